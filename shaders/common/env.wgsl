@@ -1,0 +1,84 @@
+// Environment rules, the mirror of src/env.rs (step_one, episode_start, random_action).
+// Needs rng.wgsl and layout.wgsl before it, and the including kernel must declare the storage
+// bindings `open_cells: array<u32>` and `trans: array<u32>` (the MazeSet tables).
+// SYNC: src/env.rs
+
+const ENTRY_CELL: u32 = 0x00ffffffu;
+const ENTRY_GOAL: u32 = 0x80000000u;
+const ENTRY_BUMP: u32 = 0x40000000u;
+
+const FLAG_TERMINATED: u32 = 1u;
+const FLAG_TRUNCATED: u32 = 2u;
+const FLAG_BUMPED: u32 = 4u;
+const FLAG_NEEDS_RESET: u32 = 8u;
+
+const PARAM_RANDOM_START: u32 = 1u;
+const PARAM_SAME_STEP: u32 = 2u;
+const PARAM_SUPPLIED_ACTIONS: u32 = 4u;
+
+struct EnvLocal {
+    pos: u32,
+    t: u32,
+    clock: u32,
+    episodes: u32,
+    goals: u32,
+    flags: u32,
+    ret: f32,
+    last_ret: f32,
+    reward: f32,
+}
+
+fn episode_start(desc: MazeDesc, random: bool, seed: u32, stream: u32, episode: u32) -> u32 {
+    if (random) {
+        let word = rng_hash(seed, stream, episode, DRAW_START);
+        return open_cells[desc.open_offset + rng_below(word, desc.n_open)];
+    }
+    return desc.start;
+}
+
+fn random_action(word: u32, clock: u32) -> u32 {
+    return (word >> ((clock & 15u) * 2u)) & 3u;
+}
+
+fn refresh_action_word(word: u32, first: bool, seed: u32, stream: u32, clock: u32) -> u32 {
+    if (first || (clock & 15u) == 0u) {
+        return rng_hash(seed, stream, clock >> 4u, DRAW_ACTION);
+    }
+    return word;
+}
+
+fn env_step_one(s: ptr<function, EnvLocal>, action: u32, p: EnvParams, desc: MazeDesc, stream: u32) {
+    (*s).clock = (*s).clock + 1u;
+    let random_start = (p.mode & PARAM_RANDOM_START) != 0u;
+    if (((*s).flags & FLAG_NEEDS_RESET) != 0u) {
+        (*s).pos = episode_start(desc, random_start, p.seed, stream, (*s).episodes);
+        (*s).t = 0u;
+        (*s).ret = 0.0;
+        (*s).reward = 0.0;
+        (*s).flags = 0u;
+        return;
+    }
+    let entry = trans[desc.trans_offset + (*s).pos * 4u + (action & 3u)];
+    let goal = (entry & ENTRY_GOAL) != 0u;
+    let bump = (entry & ENTRY_BUMP) != 0u;
+    let r = select(select(p.reward_step, p.reward_wall, bump), p.reward_goal, goal);
+    (*s).pos = entry & ENTRY_CELL;
+    (*s).t = (*s).t + 1u;
+    (*s).reward = r;
+    (*s).ret = (*s).ret + r;
+    let truncated = !goal && (*s).t >= p.max_steps;
+    (*s).flags = select(0u, FLAG_TERMINATED, goal) | select(0u, FLAG_TRUNCATED, truncated)
+        | select(0u, FLAG_BUMPED, bump);
+    if (goal || truncated) {
+        (*s).episodes = (*s).episodes + 1u;
+        (*s).goals = (*s).goals + select(0u, 1u, goal);
+        (*s).last_ret = (*s).ret;
+        if ((p.mode & PARAM_SAME_STEP) != 0u) {
+            (*s).pos = episode_start(desc, random_start, p.seed, stream, (*s).episodes);
+            (*s).t = 0u;
+            (*s).ret = 0.0;
+        } else {
+            (*s).flags = (*s).flags | FLAG_NEEDS_RESET;
+        }
+    }
+}

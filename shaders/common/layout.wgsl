@@ -1,0 +1,41 @@
+// Structs shared with the host. Field order, types and sizes match src/layout.rs exactly.
+// SYNC: src/layout.rs
+
+struct MazeDesc {
+    trans_offset: u32,
+    open_offset: u32,
+    n_open: u32,
+    start: u32,
+    cells: u32,
+    width: u32,
+    height: u32,
+    _pad: u32,
+}
+
+struct EnvParams {
+    n_envs: u32,
+    k_steps: u32,
+    seed: u32,
+    max_steps: u32,
+    reward_goal: f32,
+    reward_step: f32,
+    reward_wall: f32,
+    mode: u32,
+    stream_offset: u32,
+    row_width: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Env state is structure-of-arrays in one u32 buffer: field f of env i at f * n_envs + i.
+// SYNC: src/env.rs (FIELD_* constants)
+const FIELD_POS: u32 = 0u;
+const FIELD_T: u32 = 1u;
+const FIELD_CLOCK: u32 = 2u;
+const FIELD_EPISODES: u32 = 3u;
+const FIELD_GOALS: u32 = 4u;
+const FIELD_FLAGS: u32 = 5u;
+const FIELD_RET: u32 = 6u;       // f32 bits
+const FIELD_LAST_RET: u32 = 7u;  // f32 bits
+const FIELD_REWARD: u32 = 8u;    // f32 bits
+const N_FIELDS: u32 = 9u;

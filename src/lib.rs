@@ -1,0 +1,13 @@
+#![doc = include_str!("../README.md")]
+
+pub mod backend;
+pub mod batch;
+pub mod cpu;
+pub mod env;
+pub mod error;
+pub mod gpu;
+pub mod layout;
+pub mod maze;
+pub mod rng;
+
+pub use error::{Error, Result};

@@ -1,0 +1,160 @@
+//! The maze model: a grid of cells (0 wall, 1 open, 2 start, 3 goal, as in the paper's matrix),
+//! its text formats, a seeded generator, the paper's Table 2 metrics and the value-iteration oracle.
+//!
+//! Cells are stored row-major: index = row * width + col. Everything outside the grid counts as
+//! wall. Exactly one start; one or more goals.
+
+mod error;
+mod format;
+mod gen;
+mod metrics;
+pub mod render;
+mod solve;
+
+pub use error::{MazeError, MazeErrorKind};
+pub use format::{detect_format, Format, ParseOptions};
+pub use gen::GenOptions;
+pub use metrics::Metrics;
+pub use render::Overlay;
+pub use solve::{Solution, SolveOptions};
+
+/// Largest accepted width or height.
+pub const MAX_SIDE: usize = 8192;
+/// Largest accepted number of cells (2^24: cell indices then fit the 24 bits the GPU tables use).
+pub const MAX_CELLS: usize = 1 << 24;
+
+/// One grid cell. The discriminants are the paper's matrix digits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Cell {
+    Wall = 0,
+    Open = 1,
+    Start = 2,
+    Goal = 3,
+}
+
+impl Cell {
+    /// Anything an agent may stand on (open, start or goal).
+    pub fn is_passable(self) -> bool {
+        self != Cell::Wall
+    }
+}
+
+/// The four moves, numbered as everywhere in mazerl: 0 up, 1 down, 2 left, 3 right.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Action {
+    Up = 0,
+    Down = 1,
+    Left = 2,
+    Right = 3,
+}
+
+impl Action {
+    pub const ALL: [Action; 4] = [Action::Up, Action::Down, Action::Left, Action::Right];
+
+    /// (row delta, column delta).
+    pub fn delta(self) -> (isize, isize) {
+        match self {
+            Action::Up => (-1, 0),
+            Action::Down => (1, 0),
+            Action::Left => (0, -1),
+            Action::Right => (0, 1),
+        }
+    }
+}
+
+/// A validated maze: exactly one start, at least one goal, size within [`MAX_SIDE`]/[`MAX_CELLS`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Maze {
+    width: usize,
+    height: usize,
+    cells: Vec<Cell>,
+    start: usize,
+}
+
+impl Maze {
+    /// Builds a maze from row-major cells, checking the invariants above (not reachability).
+    pub fn new(width: usize, height: usize, cells: Vec<Cell>) -> Result<Self, MazeError> {
+        if width == 0 || height == 0 {
+            return Err(MazeError::new(MazeErrorKind::Empty));
+        }
+        if width > MAX_SIDE || height > MAX_SIDE || width * height > MAX_CELLS {
+            return Err(MazeError::new(MazeErrorKind::TooLarge { width, height }));
+        }
+        if cells.len() != width * height {
+            return Err(MazeError::new(MazeErrorKind::CellCount {
+                expected: width * height,
+                found: cells.len(),
+            }));
+        }
+        let mut starts = cells.iter().enumerate().filter(|(_, c)| **c == Cell::Start).map(|(i, _)| i);
+        let start = starts.next().ok_or_else(|| MazeError::new(MazeErrorKind::NoStart))?;
+        if let Some(second) = starts.next() {
+            return Err(MazeError::new(MazeErrorKind::SeveralStarts {
+                first: (start / width, start % width),
+                second: (second / width, second % width),
+            }));
+        }
+        if !cells.contains(&Cell::Goal) {
+            return Err(MazeError::new(MazeErrorKind::NoGoal));
+        }
+        Ok(Self { width, height, cells, start })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Number of cells, `width * height`.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Never true for a validated maze; present for API symmetry with `len`.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// All cells, row-major.
+    pub fn cells(&self) -> &[Cell] {
+        &self.cells
+    }
+
+    /// The cell at `(row, col)`; outside the grid is [`Cell::Wall`].
+    pub fn get(&self, row: isize, col: isize) -> Cell {
+        if row < 0 || col < 0 || row as usize >= self.height || col as usize >= self.width {
+            Cell::Wall
+        } else {
+            self.cells[row as usize * self.width + col as usize]
+        }
+    }
+
+    /// Row-major index of the start cell.
+    pub fn start(&self) -> usize {
+        self.start
+    }
+
+    /// Row-major indices of the goal cells, ascending.
+    pub fn goals(&self) -> Vec<usize> {
+        (0..self.cells.len()).filter(|&i| self.cells[i] == Cell::Goal).collect()
+    }
+
+    /// `(row, col)` of a row-major index.
+    pub fn coords(&self, index: usize) -> (usize, usize) {
+        (index / self.width, index % self.width)
+    }
+
+    /// Where `action` from cell `index` leads: the neighbour, or `None` if it is a wall or off
+    /// the grid (the agent then stays in place).
+    pub fn neighbor(&self, index: usize, action: Action) -> Option<usize> {
+        let (r, c) = self.coords(index);
+        let (dr, dc) = action.delta();
+        let (nr, nc) = (r as isize + dr, c as isize + dc);
+        self.get(nr, nc).is_passable().then(|| nr as usize * self.width + nc as usize)
+    }
+}

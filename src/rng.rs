@@ -1,0 +1,160 @@
+//! Stateless counter-based random numbers, bit-identical to `shaders/common/rng.wgsl`.
+//!
+//! Every draw in the engine is `hash(seed, stream, counter, draw)`: a pure function of its key, so a
+//! result never depends on thread count, workgroup size, batch size or shard. The hash is `pcg4d`
+//! from Jarzynski & Olano, "Hash Functions for GPU Rendering" (JCGT 2020): an integer-only
+//! PCG-family permutation of four 32-bit words. Its low output bits are weak (bit 0 of the first
+//! word is set 75% of the time when only the counter varies — `tests/rng.rs` checks this no longer
+//! shows), so the first word goes through the `lowbias32` finalizer (C. Wellons' integer hash
+//! prospector). Only wrapping u32 multiply, add, xor and shift: WGSL and Rust compute them identically.
+//!
+//! Conventions: `seed` is the user's seed; `stream` is usually the agent or environment id;
+//! `counter` is a per-stream clock (step, episode, ...); `draw` names which quantity is being drawn
+//! (see [`draw`]), so two uses of the same clock never share bits.
+// SYNC: shaders/common/rng.wgsl
+
+/// Named `draw` slots, so independent quantities keyed by the same counter get independent bits.
+// SYNC: shaders/common/rng.wgsl (DRAW_* constants)
+pub mod draw {
+    /// Random actions of the environment stepper: one word carries 16 two-bit actions.
+    pub const ACTION: u32 = 0;
+    /// The start cell of an episode when starts are random.
+    pub const START: u32 = 1;
+    /// Host-side sequential streams ([`super::Stream`]), e.g. the maze generator.
+    pub const HOST: u32 = 2;
+    /// Epsilon-greedy: the explore-or-exploit coin.
+    pub const EXPLORE: u32 = 3;
+    /// Epsilon-greedy: the random action when exploring.
+    pub const EXPLORE_ACTION: u32 = 4;
+    /// Tie-breaking among equal Q-values.
+    pub const TIE: u32 = 5;
+}
+
+/// The pcg4d permutation on four words (all arithmetic wrapping, as in WGSL).
+#[inline(always)]
+pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
+    let mut x = v[0].wrapping_mul(1664525).wrapping_add(1013904223);
+    let mut y = v[1].wrapping_mul(1664525).wrapping_add(1013904223);
+    let mut z = v[2].wrapping_mul(1664525).wrapping_add(1013904223);
+    let mut w = v[3].wrapping_mul(1664525).wrapping_add(1013904223);
+    x = x.wrapping_add(y.wrapping_mul(w));
+    y = y.wrapping_add(z.wrapping_mul(x));
+    z = z.wrapping_add(x.wrapping_mul(y));
+    w = w.wrapping_add(y.wrapping_mul(z));
+    x ^= x >> 16;
+    y ^= y >> 16;
+    z ^= z >> 16;
+    w ^= w >> 16;
+    x = x.wrapping_add(y.wrapping_mul(w));
+    y = y.wrapping_add(z.wrapping_mul(x));
+    z = z.wrapping_add(x.wrapping_mul(y));
+    w = w.wrapping_add(y.wrapping_mul(z));
+    [x, y, z, w]
+}
+
+/// The `lowbias32` finalizer: a bijection that spreads every input bit over the whole word.
+#[inline(always)]
+pub fn lowbias32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^= x >> 16;
+    x
+}
+
+/// One random word for the key `(seed, stream, counter, draw)`.
+#[inline(always)]
+pub fn hash(seed: u32, stream: u32, counter: u32, draw: u32) -> u32 {
+    lowbias32(pcg4d([seed, stream, counter, draw])[0])
+}
+
+/// A word to `f32` in `[0, 1)` from its top 24 bits (exact: every result is a multiple of 2^-24).
+#[inline(always)]
+pub fn unit_f32(word: u32) -> f32 {
+    (word >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// A word to an integer in `[0, n)` by the high half of `word * n` (Lemire's method without
+/// rejection: bias below n / 2^32, far under anything a maze-sized `n` could show).
+#[inline(always)]
+pub fn below(word: u32, n: u32) -> u32 {
+    ((word as u64 * n as u64) >> 32) as u32
+}
+
+/// A sequential host-side stream over the counter RNG: draw `i` is
+/// `hash(seed, stream, i, draw::HOST)`. For host algorithms (the maze generator) that want
+/// "the next number"; identical on every platform because it is the same pure hash.
+#[derive(Clone, Debug)]
+pub struct Stream {
+    seed: u32,
+    stream: u32,
+    counter: u32,
+}
+
+impl Stream {
+    /// A stream keyed by `(seed, stream)`, starting at counter 0.
+    pub fn new(seed: u32, stream: u32) -> Self {
+        Self { seed, stream, counter: 0 }
+    }
+
+    /// The next word.
+    pub fn next_u32(&mut self) -> u32 {
+        let w = hash(self.seed, self.stream, self.counter, draw::HOST);
+        self.counter = self.counter.wrapping_add(1);
+        w
+    }
+
+    /// The next integer in `[0, n)`; `n` must be non-zero.
+    pub fn below(&mut self, n: u32) -> u32 {
+        below(self.next_u32(), n)
+    }
+
+    /// The next `f32` in `[0, 1)`.
+    pub fn unit_f32(&mut self) -> f32 {
+        unit_f32(self.next_u32())
+    }
+
+    /// Fisher-Yates shuffle driven by this stream.
+    pub fn shuffle<T>(&mut self, items: &mut [T]) {
+        for i in (1..items.len()).rev() {
+            let j = self.below(i as u32 + 1) as usize;
+            items.swap(i, j);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_f32_range_is_half_open() {
+        assert_eq!(unit_f32(0), 0.0);
+        assert!(unit_f32(u32::MAX) < 1.0);
+        assert_eq!(unit_f32(u32::MAX), 1.0 - 1.0 / 16_777_216.0);
+    }
+
+    #[test]
+    fn below_stays_in_range() {
+        for n in [1u32, 2, 3, 7, 1281, u32::MAX] {
+            for w in [0u32, 1, 0x8000_0000, u32::MAX] {
+                assert!(below(w, n) < n, "below({w}, {n})");
+            }
+        }
+        assert_eq!(below(u32::MAX, 4), 3);
+        assert_eq!(below(0x4000_0000, 4), 1);
+    }
+
+    #[test]
+    fn streams_differ_and_repeat() {
+        let mut a = Stream::new(7, 0);
+        let mut b = Stream::new(7, 1);
+        let mut a2 = Stream::new(7, 0);
+        let xs: Vec<u32> = (0..8).map(|_| a.next_u32()).collect();
+        let ys: Vec<u32> = (0..8).map(|_| b.next_u32()).collect();
+        let xs2: Vec<u32> = (0..8).map(|_| a2.next_u32()).collect();
+        assert_ne!(xs, ys);
+        assert_eq!(xs, xs2);
+    }
+}
