@@ -35,9 +35,9 @@ impl BackendRequest {
     /// `MAZERL_BACKEND`, or `Auto` when unset.
     pub fn from_env() -> Result<Self> {
         match std::env::var("MAZERL_BACKEND") {
-            Ok(v) => v.parse().map_err(|_| {
-                Error::setting("MAZERL_BACKEND", format!("'{v}' is not one of auto, gpu, cpu"))
-            }),
+            Ok(v) => v
+                .parse()
+                .map_err(|_| Error::setting("MAZERL_BACKEND", format!("'{v}' is not one of auto, gpu, cpu"))),
             Err(_) => Ok(Self::Auto),
         }
     }
@@ -77,7 +77,9 @@ impl Selected {
 /// Picks the backend for `request`.
 pub fn select(request: BackendRequest) -> Result<Selected> {
     match request {
-        BackendRequest::Cpu => Ok(Selected { gpu: None, reason: format!("backend cpu: {}", crate::batch::cpu_name()) }),
+        BackendRequest::Cpu => {
+            Ok(Selected { gpu: None, reason: format!("backend cpu: {}", crate::batch::cpu_name()) })
+        }
         BackendRequest::Gpu => {
             let ctx = GpuContext::new(true)?;
             let reason = if ctx.is_software() {

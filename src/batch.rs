@@ -37,6 +37,10 @@ pub trait BatchEnv {
     }
     /// The current state (a readback on the GPU).
     fn state(&mut self) -> Result<EnvState>;
+    /// Blocks until all submitted steps have run (a no-op on the CPU, where `run` is synchronous).
+    fn sync(&mut self) -> Result<()> {
+        Ok(())
+    }
     /// "cpu" or "gpu".
     fn backend(&self) -> &'static str;
     /// The adapter name, or a description of the CPU path.
@@ -57,7 +61,10 @@ pub(crate) fn check_batch(set: &MazeSet, env_maze: &[u32], config: &EnvConfig) -
     }
     if config.start == crate::env::StartMode::RandomOpen {
         if let Some(m) = set.descs.iter().position(|d| d.n_open == 0) {
-            return Err(Error::setting("--random-start", format!("maze {m} has no open non-goal cell to start on")));
+            return Err(Error::setting(
+                "--random-start",
+                format!("maze {m} has no open non-goal cell to start on"),
+            ));
         }
     }
     Ok(())
@@ -69,7 +76,11 @@ pub(crate) fn check_actions(actions: Actions<'_>, n: usize, k: u32) -> Result<()
         if a.len() != n * k as usize {
             return Err(Error::setting(
                 "actions",
-                format!("expected {} actions ({k} steps x {n} environments), got {}", n * k as usize, a.len()),
+                format!(
+                    "expected {} actions ({k} steps x {n} environments), got {}",
+                    n * k as usize,
+                    a.len()
+                ),
             ));
         }
         if let Some(pos) = a.iter().position(|&x| x > 3) {

@@ -90,7 +90,9 @@ impl Rewards {
 
     /// Errors for non-finite rewards, naming the option.
     pub fn validate(&self) -> Result<()> {
-        for (name, v) in [("--reward-goal", self.goal), ("--reward-step", self.step), ("--reward-wall", self.wall)] {
+        for (name, v) in
+            [("--reward-goal", self.goal), ("--reward-step", self.step), ("--reward-wall", self.wall)]
+        {
             if !v.is_finite() {
                 return Err(Error::setting(name, format!("{v} is not a finite number")));
             }
@@ -217,8 +219,11 @@ impl MazeSet {
                 .map(|i| i as u32)
                 .collect();
             let desc = MazeDesc {
-                trans_offset: u32::try_from(set.trans.len())
-                    .map_err(|_| Error::TooLarge("the mazes together pass 2^32 table entries; use fewer or smaller mazes".into()))?,
+                trans_offset: u32::try_from(set.trans.len()).map_err(|_| {
+                    Error::TooLarge(
+                        "the mazes together pass 2^32 table entries; use fewer or smaller mazes".into(),
+                    )
+                })?,
                 open_offset: set.open.len() as u32,
                 n_open: open.len() as u32,
                 start: maze.start() as u32,
@@ -251,7 +256,14 @@ impl MazeSet {
 /// The start cell of episode `episode` of the environment with RNG stream `stream`.
 // SYNC: shaders/common/env.wgsl (episode_start)
 #[inline(always)]
-pub fn episode_start(set_open: &[u32], desc: &MazeDesc, random: bool, seed: u32, stream: u32, episode: u32) -> u32 {
+pub fn episode_start(
+    set_open: &[u32],
+    desc: &MazeDesc,
+    random: bool,
+    seed: u32,
+    stream: u32,
+    episode: u32,
+) -> u32 {
     if random {
         let word = rng::hash(seed, stream, episode, rng::draw::START);
         set_open[(desc.open_offset + rng::below(word, desc.n_open)) as usize]
@@ -417,7 +429,8 @@ pub fn step_one(s: &mut EnvLocal, action: u32, cx: &StepCtx<'_>) {
     let p = cx.params;
     s.clock = s.clock.wrapping_add(1);
     if s.flags & FLAG_NEEDS_RESET != 0 {
-        s.pos = episode_start(cx.open, cx.desc, p.mode & PARAM_RANDOM_START != 0, p.seed, cx.stream, s.episodes);
+        s.pos =
+            episode_start(cx.open, cx.desc, p.mode & PARAM_RANDOM_START != 0, p.seed, cx.stream, s.episodes);
         s.t = 0;
         s.ret = 0.0;
         s.reward = 0.0;
@@ -439,13 +452,21 @@ pub fn step_one(s: &mut EnvLocal, action: u32, cx: &StepCtx<'_>) {
     s.reward = r;
     s.ret += r;
     let truncated = !goal && s.t >= p.max_steps;
-    s.flags = (goal as u32 * FLAG_TERMINATED) | (truncated as u32 * FLAG_TRUNCATED) | (bump as u32 * FLAG_BUMPED);
+    s.flags =
+        (goal as u32 * FLAG_TERMINATED) | (truncated as u32 * FLAG_TRUNCATED) | (bump as u32 * FLAG_BUMPED);
     if goal || truncated {
         s.episodes = s.episodes.wrapping_add(1);
         s.goals = s.goals.wrapping_add(goal as u32);
         s.last_ret = s.ret;
         if p.mode & PARAM_SAME_STEP != 0 {
-            s.pos = episode_start(cx.open, cx.desc, p.mode & PARAM_RANDOM_START != 0, p.seed, cx.stream, s.episodes);
+            s.pos = episode_start(
+                cx.open,
+                cx.desc,
+                p.mode & PARAM_RANDOM_START != 0,
+                p.seed,
+                cx.stream,
+                s.episodes,
+            );
             s.t = 0;
             s.ret = 0.0;
         } else {

@@ -2,12 +2,14 @@
 
 pub mod backend;
 pub mod batch;
+pub mod bench;
 pub mod cpu;
 pub mod env;
 pub mod error;
 pub mod gpu;
 pub mod layout;
 pub mod maze;
+pub mod npy;
 pub mod rng;
 
 pub use error::{Error, Result};

@@ -1,1 +1,612 @@
-fn main(){}
+//! The `mazerl` command line: parses, calls the library, prints. Every error becomes one message
+//! on stderr and a non-zero exit; nothing here panics on user input.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Args, Parser, Subcommand};
+
+use mazerl::backend::{self, BackendRequest};
+use mazerl::batch::{new_batch, Actions};
+use mazerl::bench::{self, BenchOptions};
+use mazerl::env::{AutoReset, EnvConfig, MazeSet, Rewards, StartMode};
+use mazerl::maze::{render, GenOptions, Maze, Overlay, ParseOptions, SolveOptions};
+use mazerl::{Error, Result};
+
+/// The shipped paper maze (61x21, Table 2 metrics), used when `--maze` is not given.
+const PAPER_MAZE: &str = include_str!("../mazes/paper-61x21.txt");
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "mazerl",
+    version,
+    about = "Thousands of grid-maze environments and RL agents at once, on GPU (wgpu) or CPU (rayon)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate, measure, draw and solve mazes.
+    #[command(subcommand)]
+    Maze(MazeCmd),
+    /// Batched environments.
+    #[command(subcommand)]
+    Env(EnvCmd),
+    /// Throughput table: env-steps/s by backend and batch size.
+    Bench(BenchArgs),
+    /// GPU adapters found, and what `--backend auto` would pick.
+    Devices {
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum MazeCmd {
+    /// Generate a seeded maze (perfect maze plus braiding) and write it as digits.
+    Gen(GenArgs),
+    /// The paper's Table 2 metrics of a maze.
+    Info {
+        file: PathBuf,
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Draw a maze in the terminal, or to PNG / SVG.
+    Show(ShowArgs),
+    /// Value iteration: V* and Q* for the given rewards and gamma (the learners' oracle).
+    Solve(SolveArgs),
+}
+
+#[derive(Args, Debug)]
+struct ReadArgs {
+    /// Accept a maze whose goal cannot be reached from the start.
+    #[arg(long)]
+    allow_unreachable: bool,
+}
+
+#[derive(Args, Debug)]
+struct GenArgs {
+    /// Columns (odd, >= 3).
+    #[arg(long)]
+    width: usize,
+    /// Rows (odd, >= 3).
+    #[arg(long)]
+    height: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Target fraction of wall cells (down from the perfect maze's ~0.5).
+    #[arg(long)]
+    wall_density: Option<f64>,
+    /// Target mean number of open neighbours of an open cell.
+    #[arg(long)]
+    branching: Option<f64>,
+    /// Wanted BFS distance from start to goal (clamped to the largest there is).
+    #[arg(long)]
+    path_length: Option<u32>,
+    /// Fraction of dead ends to open before the density/branching step, in [0, 1].
+    #[arg(long)]
+    braid: Option<f64>,
+    /// Write here instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct ShowArgs {
+    file: PathBuf,
+    /// Write a PNG picture here.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write an SVG picture here.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Pixels per cell in the PNG.
+    #[arg(long, default_value_t = 12)]
+    cell_px: u32,
+    /// Overlay the BFS shortest path.
+    #[arg(long)]
+    path: bool,
+    /// Overlay the optimal policy of value iteration (default rewards, --gamma).
+    #[arg(long)]
+    policy: bool,
+    #[arg(long, default_value_t = 0.9)]
+    gamma: f64,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+#[derive(Args, Debug, Clone, Copy)]
+struct RewardArgs {
+    /// Reward for entering a goal cell.
+    #[arg(long, default_value_t = Rewards::default().goal, allow_negative_numbers = true)]
+    reward_goal: f32,
+    /// Reward for any other move.
+    #[arg(long, default_value_t = Rewards::default().step, allow_negative_numbers = true)]
+    reward_step: f32,
+    /// Reward for bumping into a wall or the grid edge (the agent stays).
+    #[arg(long, default_value_t = Rewards::default().wall, allow_negative_numbers = true)]
+    reward_wall: f32,
+}
+
+impl RewardArgs {
+    fn rewards(&self) -> Rewards {
+        Rewards { goal: self.reward_goal, step: self.reward_step, wall: self.reward_wall }
+    }
+}
+
+#[derive(Args, Debug)]
+struct SolveArgs {
+    file: PathBuf,
+    #[arg(long, default_value_t = 0.9)]
+    gamma: f64,
+    #[command(flatten)]
+    rewards: RewardArgs,
+    /// Print V*, the greedy path and the convergence as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Save V* as a float64 .npy array of shape [height, width] (NaN on walls).
+    #[arg(long)]
+    save_v: Option<PathBuf>,
+    /// Draw the optimal policy in the terminal.
+    #[arg(long)]
+    show: bool,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum EnvCmd {
+    /// Step a batch of environments with random actions and report episodes and throughput.
+    Run(EnvRunArgs),
+}
+
+#[derive(Args, Debug)]
+struct BackendArg {
+    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu.
+    #[arg(long, env = "MAZERL_BACKEND", default_value = "auto")]
+    backend: String,
+}
+
+impl BackendArg {
+    fn request(&self) -> Result<BackendRequest> {
+        self.backend.parse()
+    }
+}
+
+#[derive(Args, Debug)]
+struct EnvRunArgs {
+    /// Maze file (default: the shipped paper maze, mazes/paper-61x21.txt).
+    #[arg(long)]
+    maze: Option<PathBuf>,
+    /// Environments in the batch.
+    #[arg(long, default_value_t = 4096)]
+    envs: usize,
+    /// Steps per environment.
+    #[arg(long, default_value_t = 10_000)]
+    steps: u32,
+    /// Per-episode step cap (truncation).
+    #[arg(long, default_value_t = EnvConfig::default().max_steps)]
+    max_steps: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Start each episode on a random open cell instead of the start cell.
+    #[arg(long)]
+    random_start: bool,
+    /// Same-step auto-reset (default: next-step).
+    #[arg(long)]
+    same_step: bool,
+    #[command(flatten)]
+    rewards: RewardArgs,
+    #[command(flatten)]
+    backend: BackendArg,
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Maze file (default: the shipped paper maze).
+    #[arg(long)]
+    maze: Option<PathBuf>,
+    /// Batch sizes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096,65536")]
+    sizes: Vec<usize>,
+    /// cpu, gpu or all (default: all: the CPU path and every GPU adapter found, software labelled).
+    #[arg(long, default_value = "all")]
+    backend: String,
+    /// Short measurements (smoke runs).
+    #[arg(long)]
+    quick: bool,
+    /// One JSON array of rows on stdout (progress on stderr).
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    // A bug must still end in one line, not a trace.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("mazerl: internal error: {info}. Please report this with the command you ran.");
+    }));
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("mazerl: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Maze(cmd) => maze_cmd(cmd),
+        Command::Env(EnvCmd::Run(args)) => env_run(args),
+        Command::Bench(args) => bench_cmd(args),
+        Command::Devices { json } => devices(json),
+    }
+}
+
+/// Writes to stdout; a closed pipe (`mazerl ... | head`) ends quietly instead of erroring.
+fn emit(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(Error::io("stdout", e)),
+    }
+}
+
+fn json_text<T: serde::Serialize>(value: &T) -> Result<String> {
+    serde_json::to_string_pretty(value).map(|s| s + "\n").map_err(|e| Error::setting("json", e.to_string()))
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+fn load(path: &Path, read: &ReadArgs) -> Result<Maze> {
+    Ok(Maze::load(path, &ParseOptions { allow_unreachable: read.allow_unreachable, file: None })?)
+}
+
+fn load_or_paper(path: Option<&Path>, read: &ReadArgs) -> Result<Maze> {
+    match path {
+        Some(p) => load(p, read),
+        None => Ok(Maze::parse(
+            PAPER_MAZE,
+            &ParseOptions { allow_unreachable: false, file: Some("mazes/paper-61x21.txt".into()) },
+        )?),
+    }
+}
+
+fn maze_cmd(cmd: MazeCmd) -> Result<()> {
+    match cmd {
+        MazeCmd::Gen(a) => {
+            let opts = GenOptions {
+                width: a.width,
+                height: a.height,
+                seed: a.seed,
+                wall_density: a.wall_density,
+                branching: a.branching,
+                path_length: a.path_length,
+                braid: a.braid,
+            };
+            let maze = Maze::generate(&opts)?;
+            let m = maze.metrics();
+            eprintln!(
+                "{}x{}: wall density {:.4}, branching {:.4}, shortest path {}, dead ends {}",
+                m.width,
+                m.height,
+                m.wall_density,
+                m.branching_factor,
+                m.shortest_path.map_or("none".to_string(), |d| d.to_string()),
+                m.dead_ends
+            );
+            match a.out {
+                Some(path) => write_file(&path, maze.to_digits().as_bytes()),
+                None => emit(&maze.to_digits()),
+            }
+        }
+        MazeCmd::Info { file, json, read } => {
+            let maze = load(&file, &read)?;
+            let m = maze.metrics();
+            if json {
+                return emit(&json_text(&m)?);
+            }
+            let path = m.shortest_path.map_or("unreachable".to_string(), |d| format!("{d} steps"));
+            emit(&format!(
+                "{}\n  size              {} x {} ({} cells)\n  wall density      {:.4}\n  open ratio        {:.4}\n  \
+                 branching factor  {:.4}\n  shortest path     {path}\n  dead ends         {}\n  reachable cells   {}\n",
+                file.display(),
+                m.width,
+                m.height,
+                m.width * m.height,
+                m.wall_density,
+                m.open_ratio,
+                m.branching_factor,
+                m.dead_ends,
+                m.reachable_cells
+            ))
+        }
+        MazeCmd::Show(a) => {
+            let maze = load(&a.file, &a.read)?;
+            let path = if a.path { maze.shortest_path_cells() } else { None };
+            let solution = if a.policy {
+                Some(maze.value_iteration(&Rewards::default(), a.gamma, &SolveOptions::default())?)
+            } else {
+                None
+            };
+            let overlay =
+                Overlay { path: path.as_deref(), policy: solution.as_ref().map(|s| s.policy.as_slice()) };
+            let mut wrote = false;
+            if let Some(p) = &a.png {
+                write_file(p, &render::to_png(&maze, Some(&overlay), a.cell_px)?)?;
+                eprintln!("wrote {}", p.display());
+                wrote = true;
+            }
+            if let Some(p) = &a.svg {
+                write_file(p, render::to_svg(&maze, Some(&overlay)).as_bytes())?;
+                eprintln!("wrote {}", p.display());
+                wrote = true;
+            }
+            if !wrote {
+                emit(&render::to_terminal(&maze, Some(&overlay)))?;
+            }
+            Ok(())
+        }
+        MazeCmd::Solve(a) => solve(a),
+    }
+}
+
+fn solve(a: SolveArgs) -> Result<()> {
+    let maze = load(&a.file, &a.read)?;
+    let rewards = a.rewards.rewards();
+    let sol = maze.value_iteration(&rewards, a.gamma, &SolveOptions::default())?;
+    // The greedy path under Q* from the start, as far as it goes (at most one visit per cell).
+    let mut path = vec![maze.start()];
+    let mut seen = vec![false; maze.len()];
+    seen[maze.start()] = true;
+    let mut at = maze.start();
+    while maze.cells()[at] != mazerl::maze::Cell::Goal {
+        let Some(next) = sol.policy[at].and_then(|act| maze.neighbor(at, act)) else { break };
+        if seen[next] {
+            break;
+        }
+        seen[next] = true;
+        path.push(next);
+        at = next;
+    }
+    let reached = maze.cells()[at] == mazerl::maze::Cell::Goal;
+    if let Some(p) = &a.save_v {
+        mazerl::npy::write(p, &[maze.height(), maze.width()], &sol.v)?;
+        eprintln!("wrote {} (float64, shape [{}, {}])", p.display(), maze.height(), maze.width());
+    }
+    let v_start = sol.v[maze.start()];
+    if a.json {
+        #[derive(serde::Serialize)]
+        struct Out<'a> {
+            gamma: f64,
+            reward_goal: f32,
+            reward_step: f32,
+            reward_wall: f32,
+            iterations: usize,
+            converged: bool,
+            v_start: f64,
+            greedy_path_len: Option<usize>,
+            shortest_path: Option<u32>,
+            v: &'a [f64],
+        }
+        let v: Vec<f64> = sol.v.clone();
+        return emit(&json_text(&Out {
+            gamma: a.gamma,
+            reward_goal: rewards.goal,
+            reward_step: rewards.step,
+            reward_wall: rewards.wall,
+            iterations: sol.iterations,
+            converged: sol.converged,
+            v_start,
+            greedy_path_len: reached.then(|| path.len() - 1),
+            shortest_path: maze.metrics().shortest_path,
+            v: &v,
+        })?);
+    }
+    let mut text = format!(
+        "value iteration: gamma {}, rewards goal {} step {} wall {}\n  iterations   {} ({})\n  V*(start)    {v_start:.6}\n",
+        a.gamma,
+        rewards.goal,
+        rewards.step,
+        rewards.wall,
+        sol.iterations,
+        if sol.converged { "converged" } else { "NOT converged" },
+    );
+    text.push_str(&match (reached, maze.metrics().shortest_path) {
+        (true, Some(bfs)) => format!("  greedy path  {} steps (BFS shortest: {bfs})\n", path.len() - 1),
+        _ => "  greedy path  does not reach a goal\n".to_string(),
+    });
+    if a.show {
+        text.push_str(&render::to_terminal(&maze, Some(&Overlay { policy: Some(&sol.policy), path: None })));
+    }
+    emit(&text)
+}
+
+fn env_run(a: EnvRunArgs) -> Result<()> {
+    let maze = load_or_paper(a.maze.as_deref(), &a.read)?;
+    if a.steps == 0 {
+        return Err(Error::setting("--steps", "must be at least 1"));
+    }
+    let config = EnvConfig {
+        rewards: a.rewards.rewards(),
+        start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
+        autoreset: if a.same_step { AutoReset::SameStep } else { AutoReset::NextStep },
+        max_steps: a.max_steps,
+        seed: a.seed,
+    };
+    config.validate()?;
+    let selected = backend::select(a.backend.request()?)?;
+    eprintln!("{}", selected.reason);
+    let mut batch = new_batch(selected.gpu.as_ref(), MazeSet::single(&maze)?, vec![0; a.envs], config)?;
+    let show_progress = std::io::stderr().is_terminal();
+    let slice = a.steps.div_ceil(20).max(1);
+    let t0 = Instant::now();
+    let mut done = 0;
+    while done < a.steps {
+        let k = slice.min(a.steps - done);
+        batch.run(Actions::Random, k)?;
+        done += k;
+        if show_progress {
+            batch.sync()?;
+            eprint!("\r  {done}/{} steps per env ({:.0}%)", a.steps, 100.0 * done as f64 / a.steps as f64);
+        }
+    }
+    batch.sync()?;
+    let seconds = t0.elapsed().as_secs_f64();
+    if show_progress {
+        eprintln!();
+    }
+    let s = batch.state()?;
+    let total_steps = a.envs as u64 * a.steps as u64;
+    let episodes: u64 = s.episodes.iter().map(|&e| e as u64).sum();
+    let goals: u64 = s.goals.iter().map(|&g| g as u64).sum();
+    let ended: Vec<f32> = (0..s.len()).filter(|&i| s.episodes[i] > 0).map(|i| s.last_ret[i]).collect();
+    let mean_last_return = if ended.is_empty() {
+        None
+    } else {
+        Some(ended.iter().map(|&r| r as f64).sum::<f64>() / ended.len() as f64)
+    };
+    #[derive(serde::Serialize)]
+    struct Summary {
+        envs: usize,
+        steps_per_env: u32,
+        total_steps: u64,
+        backend: &'static str,
+        adapter: String,
+        software_adapter: bool,
+        wall_seconds: f64,
+        steps_per_second: f64,
+        episodes_ended: u64,
+        episodes_reached_goal: u64,
+        mean_last_return: Option<f64>,
+    }
+    let summary = Summary {
+        envs: a.envs,
+        steps_per_env: a.steps,
+        total_steps,
+        backend: selected.name(),
+        adapter: selected.device_name(),
+        software_adapter: selected.is_software(),
+        wall_seconds: seconds,
+        steps_per_second: total_steps as f64 / seconds,
+        episodes_ended: episodes,
+        episodes_reached_goal: goals,
+        mean_last_return,
+    };
+    if a.json {
+        return emit(&json_text(&summary)?);
+    }
+    emit(&format!(
+        "{} random-action environments x {} steps on {} ({}{})\n  {:.3e} env-steps/s ({} steps in {:.3} s)\n  \
+         episodes ended {}, reached the goal {}, mean return of each env's last episode {}\n",
+        summary.envs,
+        summary.steps_per_env,
+        summary.backend,
+        summary.adapter,
+        if summary.software_adapter { ", software adapter: not a speed figure" } else { "" },
+        summary.steps_per_second,
+        summary.total_steps,
+        summary.wall_seconds,
+        summary.episodes_ended,
+        summary.episodes_reached_goal,
+        summary.mean_last_return.map_or("n/a".into(), |r| format!("{r:.3}")),
+    ))
+}
+
+fn bench_cmd(a: BenchArgs) -> Result<()> {
+    let maze = load_or_paper(a.maze.as_deref(), &ReadArgs { allow_unreachable: false })?;
+    if a.sizes.is_empty() || a.sizes.contains(&0) {
+        return Err(Error::setting("--sizes", "give one or more batch sizes, each at least 1"));
+    }
+    let (cpu, gpu) = match a.backend.as_str() {
+        "all" => (true, true),
+        "cpu" => (true, false),
+        "gpu" => (false, true),
+        other => return Err(Error::setting("--backend", format!("'{other}' is not one of all, cpu, gpu"))),
+    };
+    let opts = if a.quick {
+        BenchOptions { min_time: Duration::from_millis(50), max_steps: 1 << 14 }
+    } else {
+        BenchOptions::default()
+    };
+    let progress = |r: &bench::BenchRow| {
+        eprintln!("  {} {} n={}: {:.3e} steps/s", r.workload, r.backend, r.n, r.steps_per_second);
+    };
+    let mut rows = Vec::new();
+    if cpu {
+        rows.extend(bench::env_step_rows(&maze, None, &a.sizes, &opts, progress)?);
+    }
+    if gpu {
+        match mazerl::gpu::GpuContext::new(true) {
+            Ok(ctx) => {
+                if ctx.is_software() {
+                    eprintln!(
+                        "note: {} is a software adapter: its figures check correctness, not speed",
+                        ctx.adapter.name
+                    );
+                }
+                let ctx = std::sync::Arc::new(ctx);
+                rows.extend(bench::env_step_rows(&maze, Some(&ctx), &a.sizes, &opts, progress)?);
+            }
+            Err(e) if cpu => eprintln!("skipping GPU rows: {e}"),
+            Err(e) => return Err(e),
+        }
+    }
+    if a.json {
+        emit(&(serde_json::to_string(&rows).map_err(|e| Error::setting("json", e.to_string()))? + "\n"))
+    } else {
+        emit(&bench::table(&rows))
+    }
+}
+
+fn devices(json: bool) -> Result<()> {
+    let adapters = mazerl::gpu::list_adapters();
+    let auto = backend::select(BackendRequest::Auto)?;
+    if json {
+        #[derive(serde::Serialize)]
+        struct Out {
+            adapters: Vec<mazerl::gpu::AdapterSummary>,
+            auto: &'static str,
+            auto_device: String,
+            reason: String,
+        }
+        return emit(&json_text(&Out {
+            adapters,
+            auto: auto.name(),
+            auto_device: auto.device_name(),
+            reason: auto.reason.clone(),
+        })?);
+    }
+    let mut text = String::new();
+    if adapters.is_empty() {
+        text.push_str(&format!("no GPU adapters.\n  {}\n", mazerl::gpu::no_adapter_message()));
+    }
+    for (i, a) in adapters.iter().enumerate() {
+        text.push_str(&format!(
+            "[{i}] {} ({}, {}{}) {}\n",
+            a.name,
+            a.backend,
+            a.device_type,
+            if a.software { ", software: correctness only" } else { "" },
+            a.driver
+        ));
+    }
+    text.push_str(&format!("{}\n", auto.reason));
+    emit(&text)
+}

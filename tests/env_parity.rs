@@ -13,10 +13,7 @@ const SIZES: [usize; 5] = [1, 63, 64, 65, 1000];
 
 fn mazes() -> Vec<(&'static str, Maze)> {
     vec![
-        (
-            "7x5",
-            common::ascii(&["S..#...", ".#.#.#.", ".#...#.", ".####..", "......G"]),
-        ),
+        ("7x5", common::ascii(&["S..#...", ".#.#.#.", ".#...#.", ".####..", "......G"])),
         ("61x21", common::random_maze(61, 21, 0.35, 5)),
     ]
 }
@@ -25,8 +22,14 @@ fn configs() -> Vec<(&'static str, EnvConfig)> {
     let base = EnvConfig { max_steps: 40, seed: 11, ..EnvConfig::default() };
     vec![
         ("fixed start, next-step reset", base),
-        ("random start, same-step reset", EnvConfig { start: StartMode::RandomOpen, autoreset: AutoReset::SameStep, ..base }),
-        ("random start, next-step reset", EnvConfig { start: StartMode::RandomOpen, seed: 0xffff_ffff, ..base }),
+        (
+            "random start, same-step reset",
+            EnvConfig { start: StartMode::RandomOpen, autoreset: AutoReset::SameStep, ..base },
+        ),
+        (
+            "random start, next-step reset",
+            EnvConfig { start: StartMode::RandomOpen, seed: 0xffff_ffff, ..base },
+        ),
     ]
 }
 
@@ -41,7 +44,15 @@ fn assert_same(what: &str, cpu: &mut dyn BatchEnv, gpu: &mut dyn BatchEnv) {
 fn pick(s: &mazerl::env::EnvState, i: usize) -> String {
     format!(
         "pos {} t {} clock {} episodes {} goals {} flags {} ret {} last_ret {} reward {}",
-        s.pos[i], s.t[i], s.clock[i], s.episodes[i], s.goals[i], s.flags[i], s.ret[i], s.last_ret[i], s.reward[i]
+        s.pos[i],
+        s.t[i],
+        s.clock[i],
+        s.episodes[i],
+        s.goals[i],
+        s.flags[i],
+        s.ret[i],
+        s.last_ret[i],
+        s.reward[i]
     )
 }
 
@@ -96,9 +107,8 @@ fn supplied_actions_and_single_steps_match() {
 fn many_different_mazes_in_one_batch_match() {
     let Some(ctx) = common::gpu() else { return };
     // 40 mazes of several sizes; each env points at one of them.
-    let mazes: Vec<Maze> = (0..40)
-        .map(|m| common::random_maze(5 + (m % 7) * 6, 3 + (m % 5) * 4, 0.3, m as u32))
-        .collect();
+    let mazes: Vec<Maze> =
+        (0..40).map(|m| common::random_maze(5 + (m % 7) * 6, 3 + (m % 5) * 4, 0.3, m as u32)).collect();
     let set = MazeSet::new(&mazes).unwrap();
     let mut rng = Stream::new(1, 2);
     let n = 1000;

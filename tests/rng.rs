@@ -69,9 +69,12 @@ fn unit_and_below_are_uniform_enough() {
 fn gpu_matches_cpu_over_a_million_keys() {
     let Some(ctx) = common::gpu() else { return };
     let count = 1 << 20;
-    for (seed, counter, draws, n) in [(0u32, 0u32, 6u32, 1u32), (0xdead_beef, 12345, 1, 0xffff_fff0), (7, u32::MAX, 16, 1281)] {
+    for (seed, counter, draws, n) in
+        [(0u32, 0u32, 6u32, 1u32), (0xdead_beef, 12345, 1, 0xffff_fff0), (7, u32::MAX, 16, 1281)]
+    {
         let want = rng_test(count, seed, counter, draws, n);
-        let got = mazerl::gpu::rng_test::rng_test(&ctx, count, seed, counter, draws, n).expect("rng_test kernel");
+        let got =
+            mazerl::gpu::rng_test::rng_test(&ctx, count, seed, counter, draws, n).expect("rng_test kernel");
         if let Some(i) = want.iter().zip(&got).position(|(a, b)| a != b) {
             panic!(
                 "seed {seed} counter {counter}: word {i} differs: cpu {:#010x} gpu {:#010x} ({})",

@@ -5,11 +5,15 @@
 
 use rayon::prelude::*;
 
-use crate::env::{refresh_action_word, random_action, step_one, EnvLocal, EnvState, MazeSet, StepCtx, PARAM_SUPPLIED_ACTIONS};
+use crate::env::{
+    random_action, refresh_action_word, step_one, EnvLocal, EnvState, MazeSet, StepCtx,
+    PARAM_SUPPLIED_ACTIONS,
+};
 use crate::layout::EnvParams;
 
 /// Environments per rayon task: enough to amortise scheduling, few enough to balance 2+ cores.
 const CHUNK: usize = 256;
+const _: () = assert!(CHUNK % GROUP == 0);
 
 /// Runs `params.k_steps` steps of every environment of `state` (all `params.n_envs` of them).
 /// `actions` is step-major (`actions[k * n + i]`) when `params.mode` has
@@ -29,10 +33,9 @@ pub fn env_step(params: &EnvParams, set: &MazeSet, env_maze: &[u32], actions: &[
         .zip(state.ret.par_chunks_mut(CHUNK))
         .zip(state.last_ret.par_chunks_mut(CHUNK))
         .zip(state.reward.par_chunks_mut(CHUNK));
-    chunks.enumerate().for_each(|(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
-        for j in 0..pos.len() {
-            let i = c * CHUNK + j;
-            let mut s = EnvLocal {
+    chunks.enumerate().for_each(
+        |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
+            let load = |j: usize| EnvLocal {
                 pos: pos[j],
                 t: t[j],
                 clock: clock[j],
@@ -43,35 +46,67 @@ pub fn env_step(params: &EnvParams, set: &MazeSet, env_maze: &[u32], actions: &[
                 last_ret: last_ret[j],
                 reward: reward[j],
             };
-            run_env(params, set, env_maze[i], actions, i, n, &mut s);
-            pos[j] = s.pos;
-            t[j] = s.t;
-            clock[j] = s.clock;
-            episodes[j] = s.episodes;
-            goals[j] = s.goals;
-            flags[j] = s.flags;
-            ret[j] = s.ret;
-            last_ret[j] = s.last_ret;
-            reward[j] = s.reward;
-        }
-    });
+            let mut local: Vec<EnvLocal> = (0..pos.len()).map(load).collect();
+            let base = c * CHUNK;
+            let mut groups = local.chunks_exact_mut(GROUP);
+            for (g, group) in groups.by_ref().enumerate() {
+                let group: &mut [EnvLocal; GROUP] = group.try_into().expect("chunks_exact");
+                run_envs(params, set, env_maze, actions, base + g * GROUP, n, group);
+            }
+            let rest = groups.into_remainder();
+            let first = base + pos.len() - rest.len();
+            for (j, s) in rest.iter_mut().enumerate() {
+                run_envs::<1>(params, set, env_maze, actions, first + j, n, std::array::from_mut(s));
+            }
+            for (j, s) in local.iter().enumerate() {
+                pos[j] = s.pos;
+                t[j] = s.t;
+                clock[j] = s.clock;
+                episodes[j] = s.episodes;
+                goals[j] = s.goals;
+                flags[j] = s.flags;
+                ret[j] = s.ret;
+                last_ret[j] = s.last_ret;
+                reward[j] = s.reward;
+            }
+        },
+    );
 }
 
-/// The body of one kernel invocation: `k_steps` steps of environment `i`.
+/// Environments stepped side by side by one thread. One environment's step is a chain of
+/// dependent loads and float adds; interleaving a few hides that latency (~1.5x here). Each
+/// environment still runs exactly the kernel's loop body, so the order changes nothing.
+const GROUP: usize = 4;
+
+/// The body of the kernel invocations for environments `first..first + G`: `k_steps` steps each.
 #[inline(always)]
-fn run_env(p: &EnvParams, set: &MazeSet, maze: u32, actions: &[u32], i: usize, n: usize, s: &mut EnvLocal) {
-    let desc = &set.descs[maze as usize];
-    let stream = p.stream_offset.wrapping_add(i as u32);
-    let cx = StepCtx { params: p, desc, trans: &set.trans, open: &set.open, stream };
+fn run_envs<const G: usize>(
+    p: &EnvParams,
+    set: &MazeSet,
+    env_maze: &[u32],
+    actions: &[u32],
+    first: usize,
+    n: usize,
+    s: &mut [EnvLocal; G],
+) {
+    let cx: [StepCtx<'_>; G] = std::array::from_fn(|g| StepCtx {
+        params: p,
+        desc: &set.descs[env_maze[first + g] as usize],
+        trans: &set.trans,
+        open: &set.open,
+        stream: p.stream_offset.wrapping_add((first + g) as u32),
+    });
     let supplied = p.mode & PARAM_SUPPLIED_ACTIONS != 0;
-    let mut word = 0u32;
+    let mut word = [0u32; G];
     for k in 0..p.k_steps {
-        let a = if supplied {
-            actions[k as usize * n + i]
-        } else {
-            word = refresh_action_word(word, k == 0, p.seed, stream, s.clock);
-            random_action(word, s.clock)
-        };
-        step_one(s, a, &cx);
+        for g in 0..G {
+            let a = if supplied {
+                actions[k as usize * n + first + g]
+            } else {
+                word[g] = refresh_action_word(word[g], k == 0, p.seed, cx[g].stream, s[g].clock);
+                random_action(word[g], s[g].clock)
+            };
+            step_one(&mut s[g], a, &cx[g]);
+        }
     }
 }

@@ -43,7 +43,10 @@ pub struct GpuEnvBatch {
 
 impl std::fmt::Debug for GpuEnvBatch {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GpuEnvBatch").field("envs", &self.env_maze.len()).field("chunks", &self.chunks.len()).finish()
+        f.debug_struct("GpuEnvBatch")
+            .field("envs", &self.env_maze.len())
+            .field("chunks", &self.chunks.len())
+            .finish()
     }
 }
 
@@ -57,10 +60,11 @@ impl GpuEnvBatch {
         let per_env = (N_FIELDS * 4) as u64;
         let chunk_envs = (ctx.max_binding() / per_env).min(u32::MAX as u64 / 2) as usize;
         if chunk_envs == 0 {
-            return Err(Error::TooLarge("the device's storage binding limit is below one environment's state".into()));
+            return Err(Error::TooLarge(
+                "the device's storage binding limit is below one environment's state".into(),
+            ));
         }
-        let mut batch =
-            Self { ctx, set, env_maze, config, pipeline, descs, trans, open, chunks: Vec::new() };
+        let mut batch = Self { ctx, set, env_maze, config, pipeline, descs, trans, open, chunks: Vec::new() };
         let n = batch.env_maze.len();
         let mut start = 0;
         while start < n {
@@ -76,8 +80,11 @@ impl GpuEnvBatch {
     fn make_chunk(&self, start: usize, n: usize) -> Result<Chunk> {
         let ctx = &self.ctx;
         let params = ctx.uniform_buffer("mazerl.env_params", std::mem::size_of::<EnvParams>() as u64);
-        let env_maze =
-            ctx.storage_buffer("mazerl.env_maze", bytemuck::cast_slice(&self.env_maze[start..start + n]), false)?;
+        let env_maze = ctx.storage_buffer(
+            "mazerl.env_maze",
+            bytemuck::cast_slice(&self.env_maze[start..start + n]),
+            false,
+        )?;
         let state = ctx.storage_buffer("mazerl.env_state", &vec![0u8; N_FIELDS * 4 * n], true)?;
         let actions = ctx.storage_buffer("mazerl.env_actions", &[], false)?;
         let bind = self.bind_group(&params, &env_maze, &state, &actions);
@@ -137,11 +144,14 @@ impl GpuEnvBatch {
         params.stream_offset = chunk.start as u32;
         params.row_width = row_width;
         ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
-        let mut encoder =
-            ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.env_step") });
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.env_step") });
         {
-            let mut pass = encoder
-                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("mazerl.env_step"), timestamp_writes: None });
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("mazerl.env_step"),
+                timestamp_writes: None,
+            });
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &chunk.bind, &[]);
             pass.dispatch_workgroups(x, y, 1);
@@ -177,7 +187,8 @@ impl BatchEnv for GpuEnvBatch {
                     }
                 }
                 Actions::Supplied(all) => {
-                    let per_dispatch = ((self.ctx.max_binding() / 4) as usize / len).clamp(1, MAX_STEPS_PER_DISPATCH as usize);
+                    let per_dispatch = ((self.ctx.max_binding() / 4) as usize / len)
+                        .clamp(1, MAX_STEPS_PER_DISPATCH as usize);
                     let mut done = 0usize;
                     while done < k as usize {
                         let kk = (k as usize - done).min(per_dispatch);
@@ -215,18 +226,15 @@ impl BatchEnv for GpuEnvBatch {
         Ok(all)
     }
 
+    fn sync(&mut self) -> Result<()> {
+        self.ctx.wait()
+    }
+
     fn backend(&self) -> &'static str {
         "gpu"
     }
 
     fn device_name(&self) -> String {
         self.ctx.adapter.name.clone()
-    }
-}
-
-impl GpuEnvBatch {
-    /// Blocks until every submitted step has run (for benchmarks timing through completion).
-    pub fn wait(&self) -> Result<()> {
-        self.ctx.wait()
     }
 }

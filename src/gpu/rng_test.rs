@@ -20,7 +20,14 @@ struct RngTestParams {
 const _: () = assert!(std::mem::size_of::<RngTestParams>() == 32);
 
 /// Runs the kernel; returns what [`crate::cpu::rng_test::rng_test`] computes, if the GPU agrees.
-pub fn rng_test(ctx: &GpuContext, count: u32, seed: u32, counter: u32, draws: u32, n: u32) -> Result<Vec<u32>> {
+pub fn rng_test(
+    ctx: &GpuContext,
+    count: u32,
+    seed: u32,
+    counter: u32,
+    draws: u32,
+    n: u32,
+) -> Result<Vec<u32>> {
     let pipeline = ctx.pipeline(&shaders::RNG_TEST)?;
     let (x, y, row_width) = ctx.grid(count);
     let params = RngTestParams { count, seed, counter, draws, n, row_width, _pad0: 0, _pad1: 0 };
@@ -40,8 +47,10 @@ pub fn rng_test(ctx: &GpuContext, count: u32, seed: u32, counter: u32, draws: u3
     let mut encoder =
         ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.rng_test") });
     {
-        let mut pass = encoder
-            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("mazerl.rng_test"), timestamp_writes: None });
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("mazerl.rng_test"),
+            timestamp_writes: None,
+        });
         pass.set_pipeline(&pipeline);
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(x, y, 1);

@@ -9,27 +9,52 @@ use super::Format;
 #[non_exhaustive]
 pub enum MazeErrorKind {
     Empty,
-    TooLarge { width: usize, height: usize },
-    CellCount { expected: usize, found: usize },
+    TooLarge {
+        width: usize,
+        height: usize,
+    },
+    CellCount {
+        expected: usize,
+        found: usize,
+    },
     NoStart,
-    SeveralStarts { first: (usize, usize), second: (usize, usize) },
+    SeveralStarts {
+        first: (usize, usize),
+        second: (usize, usize),
+    },
     NoGoal,
     /// A file could not be read; `message` is the operating system's reason.
-    Io { path: String, message: String },
+    Io {
+        path: String,
+        message: String,
+    },
     /// The bytes are not UTF-8 text.
     NotText,
     /// A character that is not part of the detected format.
-    UnknownChar { found: char, format: Format },
+    UnknownChar {
+        found: char,
+        format: Format,
+    },
     /// Row `row` (0-based) has `found` cells where the first row has `expected`.
-    RaggedRow { row: usize, expected: usize, found: usize },
+    RaggedRow {
+        row: usize,
+        expected: usize,
+        found: usize,
+    },
     /// A syntax problem of the matrix format (brackets, assignment), described in `message`.
-    Syntax { message: String },
+    Syntax {
+        message: String,
+    },
     /// A goal that no sequence of moves from the start reaches.
-    Unreachable { goal: (usize, usize) },
+    Unreachable {
+        goal: (usize, usize),
+    },
     /// An option outside its meaningful range; `name` is the option as the CLI spells it.
-    InvalidOption { name: String, message: String },
+    InvalidOption {
+        name: String,
+        message: String,
+    },
 }
-
 
 impl fmt::Display for MazeErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

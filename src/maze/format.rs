@@ -85,10 +85,9 @@ impl Scan<'_> {
             return (1, 1);
         };
         let rest = self.text.get(r.offset..).unwrap_or("");
-        let mut column = r.column;
         let mut seen = 0;
         let mut after = (r.line, r.column);
-        for ch in rest.chars() {
+        for (column, ch) in (r.column..).zip(rest.chars()) {
             let is_cell = match self.format {
                 Format::Digits => ch.is_ascii_digit(),
                 Format::Ascii => true,
@@ -107,7 +106,6 @@ impl Scan<'_> {
                 seen += 1;
                 after = (r.line, column + 1);
             }
-            column += 1;
         }
         after
     }
@@ -323,7 +321,9 @@ fn parse_unnamed(text: &str, opts: &ParseOptions) -> Result<Maze, MazeError> {
     if let Some(r) = scan.rows.iter().position(|r| r.len != width) {
         let found = scan.rows[r].len;
         let (line, column) = scan.locate(r, found.min(width));
-        return Err(MazeError::new(MazeErrorKind::RaggedRow { row: r, expected: width, found }).at(line, column));
+        return Err(
+            MazeError::new(MazeErrorKind::RaggedRow { row: r, expected: width, found }).at(line, column)
+        );
     }
     if width * height > MAX_CELLS {
         let (line, column) = scan.locate(MAX_CELLS / width, 0);
@@ -341,7 +341,9 @@ fn parse_unnamed(text: &str, opts: &ParseOptions) -> Result<Maze, MazeError> {
         let seen = reachable_mask(&maze, maze.start());
         if let Some(goal) = maze.goals().into_iter().find(|&g| !seen[g]) {
             let (line, column) = scan.locate_index(width, goal);
-            return Err(MazeError::new(MazeErrorKind::Unreachable { goal: maze.coords(goal) }).at(line, column));
+            return Err(
+                MazeError::new(MazeErrorKind::Unreachable { goal: maze.coords(goal) }).at(line, column)
+            );
         }
     }
     Ok(maze)

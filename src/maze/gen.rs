@@ -41,7 +41,8 @@ pub struct GenOptions {
     /// go down from the perfect maze's density (about 0.53 for 61x21), and not below the border.
     pub wall_density: Option<f64>,
     /// Target mean number of passable neighbours of a passable cell (a perfect maze has just under
-    /// 2). Best effort when given with `wall_density`: `metrics()` tells what was reached.
+    /// 2). Best effort when given with `wall_density`: `metrics()` tells what was reached. Alone,
+    /// a target at or below the perfect maze's mean is already met and opens nothing.
     pub branching: Option<f64>,
     /// Wanted BFS distance from start to goal; clamped to the largest distance in the maze.
     pub path_length: Option<u32>,
@@ -262,7 +263,12 @@ impl Candidates {
         for dr in -2isize..=2 {
             for dc in -2isize..=2 {
                 let (nr, nc) = (r + dr, c + dc);
-                if dr.abs() + dc.abs() <= 2 && nr >= 0 && nc >= 0 && (nr as usize) < k.h && (nc as usize) < k.w {
+                if dr.abs() + dc.abs() <= 2
+                    && nr >= 0
+                    && nc >= 0
+                    && (nr as usize) < k.h
+                    && (nc as usize) < k.w
+                {
                     self.rekey(k, nr as usize * k.w + nc as usize);
                 }
             }
@@ -381,5 +387,50 @@ impl Maze {
         })?;
         k.cells[goal] = Cell::Goal;
         Maze::new(w, h, k.cells)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn perfect_maze_keeps_border_and_pillars() {
+        let m = Maze::generate(&GenOptions::new(21, 11, 3)).unwrap();
+        for i in 0..m.len() {
+            let (r, c) = m.coords(i);
+            let border = r == 0 || c == 0 || r == 10 || c == 20;
+            if border || (r % 2 == 0 && c % 2 == 0) {
+                assert_eq!(m.cells()[i], Cell::Wall, "({r}, {c})");
+            }
+            if r % 2 == 1 && c % 2 == 1 {
+                assert!(m.cells()[i].is_passable(), "lattice cell ({r}, {c})");
+            }
+        }
+        assert_eq!(m.start(), 22);
+    }
+
+    #[test]
+    fn candidate_buckets_stay_consistent() {
+        let mut k = Carver { w: 15, h: 9, cells: vec![Cell::Wall; 135], walls: 135, pairs: 0 };
+        let mut rng = Stream::new(1, GEN_STREAM);
+        carve_perfect(&mut k, &mut rng);
+        let mut cand = Candidates::new(&k);
+        for _ in 0..20 {
+            let i = cand.pick(&[1, 2, 3, 4], &mut rng).unwrap();
+            cand.remove(i);
+            k.open(i);
+            cand.touch(&k, i);
+            for j in 0..k.cells.len() {
+                let (b, p) = cand.slot[j];
+                assert_eq!(Candidates::key(&k, j), (b != u8::MAX).then_some(b), "cell {j}");
+                if b != u8::MAX {
+                    assert_eq!(cand.buckets[b as usize][p as usize], j);
+                }
+            }
+        }
+        let degrees: usize =
+            (0..k.cells.len()).filter(|&i| k.cells[i].is_passable()).map(|i| k.degree(i)).sum();
+        assert_eq!(degrees, 2 * k.pairs);
     }
 }

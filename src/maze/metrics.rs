@@ -44,7 +44,7 @@ pub(crate) fn bfs_grid(cells: &[Cell], width: usize, sources: impl IntoIterator<
             queue.push_back(s);
         }
     }
-    let height = if width == 0 { 0 } else { cells.len() / width };
+    let height = cells.len().checked_div(width).unwrap_or(0);
     while let Some(i) = queue.pop_front() {
         let next = dist[i] + 1;
         let (r, c) = (i / width, i % width);
@@ -114,10 +114,7 @@ impl Maze {
         let mut path = Vec::with_capacity(d as usize + 1);
         path.push(at);
         while d > 0 {
-            at = Action::ALL
-                .iter()
-                .filter_map(|&a| self.neighbor(at, a))
-                .find(|&n| dist[n] == d - 1)?;
+            at = Action::ALL.iter().filter_map(|&a| self.neighbor(at, a)).find(|&n| dist[n] == d - 1)?;
             path.push(at);
             d -= 1;
         }

@@ -160,7 +160,7 @@ const MAX_PIXELS: u64 = 1 << 28;
 pub fn to_png(maze: &Maze, overlay: Option<&Overlay>, cell_px: u32) -> Result<Vec<u8>, MazeError> {
     let px = cell_px as u64;
     let (iw, ih) = (maze.width() as u64 * px, maze.height() as u64 * px);
-    if cell_px == 0 || iw * ih > MAX_PIXELS {
+    if cell_px == 0 || iw.saturating_mul(ih) > MAX_PIXELS {
         return Err(MazeError::option(
             "--cell-px",
             format!("{cell_px} gives a {iw}x{ih} image; use 1 or more, and at most 2^28 pixels in all"),

@@ -186,8 +186,11 @@ impl Maze {
         if !(0.0..=1.0).contains(&gamma) {
             return Err(MazeError::option("--gamma", format!("{gamma} must be in [0, 1]")));
         }
-        for (name, r) in [("--reward-goal", rewards.goal), ("--reward-step", rewards.step), ("--reward-wall", rewards.wall)]
-        {
+        for (name, r) in [
+            ("--reward-goal", rewards.goal),
+            ("--reward-step", rewards.step),
+            ("--reward-wall", rewards.wall),
+        ] {
             if !r.is_finite() {
                 return Err(MazeError::option(name, format!("{r} is not a finite number")));
             }
@@ -221,7 +224,8 @@ impl Maze {
                         (best_a, best) = (a, q);
                     }
                 }
-                let improves = if cur.is_finite() { best > cur + 1e-12 * (1.0 + cur.abs()) } else { best > cur };
+                let improves =
+                    if cur.is_finite() { best > cur + 1e-12 * (1.0 + cur.abs()) } else { best > cur };
                 if improves {
                     // Among equally good actions take the first, so the policy is deterministic.
                     policy[s] = Action::ALL.into_iter().find(|&a| mdp.q(&v, s, a) >= best).unwrap_or(best_a);

@@ -1,0 +1,106 @@
+//! `mazerl bench`: throughput in domain units (env-steps/s), per backend and batch size, labelled
+//! with the adapter. Times run through completion (the GPU is waited for), after a warm-up, and each
+//! measurement repeats with doubled work until it lasts long enough to trust.
+
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::batch::{new_batch, Actions};
+use crate::env::{EnvConfig, MazeSet};
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::maze::Maze;
+
+/// One line of the benchmark table.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    /// What was measured, e.g. "env_step" (random-action stepping).
+    pub workload: String,
+    /// "cpu" or "gpu".
+    pub backend: String,
+    /// Adapter name, or the CPU path with its thread count.
+    pub adapter: String,
+    /// True for a software GPU adapter: a correctness tool, not a speed figure.
+    pub software: bool,
+    /// Batch size (environments / agents).
+    pub n: usize,
+    /// Steps timed in total (n x steps per environment).
+    pub steps: u64,
+    pub seconds: f64,
+    pub steps_per_second: f64,
+}
+
+/// How long one measurement must last (doubling the work until it does).
+#[derive(Clone, Copy, Debug)]
+pub struct BenchOptions {
+    pub min_time: Duration,
+    /// Upper bound on steps per environment in one measurement.
+    pub max_steps: u32,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self { min_time: Duration::from_millis(500), max_steps: 1 << 22 }
+    }
+}
+
+/// Random-action env stepping on `maze` for each `n` in `sizes`, on the CPU path (`gpu` None) or a
+/// GPU context. `progress` sees each row as it is measured.
+pub fn env_step_rows(
+    maze: &Maze,
+    gpu: Option<&std::sync::Arc<GpuContext>>,
+    sizes: &[usize],
+    opts: &BenchOptions,
+    mut progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    let set = MazeSet::single(maze)?;
+    let config = EnvConfig::default();
+    let mut rows = Vec::new();
+    for &n in sizes {
+        let mut batch = new_batch(gpu, set.clone(), vec![0; n], config)?;
+        // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
+        batch.run(Actions::Random, 64)?;
+        batch.sync()?;
+        let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
+        let (steps, seconds) = loop {
+            let t0 = Instant::now();
+            batch.run(Actions::Random, k)?;
+            batch.sync()?;
+            let dt = t0.elapsed();
+            if dt >= opts.min_time || k >= opts.max_steps {
+                break (n as u64 * k as u64, dt.as_secs_f64());
+            }
+            // Aim straight for the minimum time, at most 8x more work at a time.
+            let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
+            k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
+        };
+        let row = BenchRow {
+            workload: "env_step".into(),
+            backend: batch.backend().into(),
+            adapter: batch.device_name(),
+            software: gpu.is_some_and(|g| g.is_software()),
+            n,
+            steps,
+            seconds,
+            steps_per_second: steps as f64 / seconds,
+        };
+        progress(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The rows as an aligned text table.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut out =
+        format!("{:<10} {:<8} {:<34} {:>8} {:>14}\n", "workload", "backend", "adapter", "n", "steps/s");
+    for r in rows {
+        let adapter = if r.software { format!("{} (software)", r.adapter) } else { r.adapter.clone() };
+        out.push_str(&format!(
+            "{:<10} {:<8} {:<34} {:>8} {:>14.3e}\n",
+            r.workload, r.backend, adapter, r.n, r.steps_per_second
+        ));
+    }
+    out
+}

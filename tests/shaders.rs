@@ -1,0 +1,147 @@
+//! Every shader parses and validates with naga on any machine (no adapter needed), and the WGSL
+//! structs and constants agree with their Rust twins in `src/layout.rs` and `src/env.rs`.
+
+use std::mem::offset_of;
+
+use mazerl::env;
+use mazerl::gpu::shaders::{COMMON, KERNELS};
+use mazerl::layout::{EnvParams, MazeDesc};
+use wgpu::naga;
+
+fn module(src: &str, name: &str) -> naga::Module {
+    let module =
+        naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: validation: {e:?}"));
+    module
+}
+
+#[test]
+fn every_kernel_validates() {
+    for kernel in KERNELS {
+        let m = module(&kernel.source(), kernel.name);
+        assert!(m.entry_points.iter().any(|e| e.name == "main"), "{}: no entry point main", kernel.name);
+    }
+}
+
+fn struct_offsets(m: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+    for (_, ty) in m.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                return (
+                    members.iter().map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset)).collect(),
+                    *span,
+                );
+            }
+        }
+    }
+    panic!("struct {name} not found in layout.wgsl");
+}
+
+#[test]
+fn wgsl_structs_match_rust_layout() {
+    let layout = COMMON.iter().find(|(p, _)| *p == "common/layout.wgsl").unwrap().1;
+    // A module that uses both structs, so naga keeps them.
+    let src = format!(
+        "{layout}\n@group(0) @binding(0) var<uniform> p: EnvParams;\n\
+         @group(0) @binding(1) var<storage, read> d: array<MazeDesc>;\n\
+         @compute @workgroup_size(1) fn main() {{ _ = p.n_envs; _ = d[0].start; }}"
+    );
+    let m = module(&src, "layout.wgsl");
+
+    let (members, span) = struct_offsets(&m, "EnvParams");
+    let rust = [
+        ("n_envs", offset_of!(EnvParams, n_envs)),
+        ("k_steps", offset_of!(EnvParams, k_steps)),
+        ("seed", offset_of!(EnvParams, seed)),
+        ("max_steps", offset_of!(EnvParams, max_steps)),
+        ("reward_goal", offset_of!(EnvParams, reward_goal)),
+        ("reward_step", offset_of!(EnvParams, reward_step)),
+        ("reward_wall", offset_of!(EnvParams, reward_wall)),
+        ("mode", offset_of!(EnvParams, mode)),
+        ("stream_offset", offset_of!(EnvParams, stream_offset)),
+        ("row_width", offset_of!(EnvParams, row_width)),
+        ("_pad0", offset_of!(EnvParams, _pad0)),
+        ("_pad1", offset_of!(EnvParams, _pad1)),
+    ];
+    assert_eq!(span as usize, std::mem::size_of::<EnvParams>(), "EnvParams size");
+    assert_eq!(members, rust.map(|(n, o)| (n.to_string(), o as u32)).to_vec(), "EnvParams fields");
+
+    let (members, span) = struct_offsets(&m, "MazeDesc");
+    let rust = [
+        ("trans_offset", offset_of!(MazeDesc, trans_offset)),
+        ("open_offset", offset_of!(MazeDesc, open_offset)),
+        ("n_open", offset_of!(MazeDesc, n_open)),
+        ("start", offset_of!(MazeDesc, start)),
+        ("cells", offset_of!(MazeDesc, cells)),
+        ("width", offset_of!(MazeDesc, width)),
+        ("height", offset_of!(MazeDesc, height)),
+        ("_pad", offset_of!(MazeDesc, _pad)),
+    ];
+    assert_eq!(span as usize, std::mem::size_of::<MazeDesc>(), "MazeDesc size");
+    assert_eq!(members, rust.map(|(n, o)| (n.to_string(), o as u32)).to_vec(), "MazeDesc fields");
+}
+
+/// `const NAME: u32 = VALUEu;` lines of a WGSL file.
+fn wgsl_consts(src: &str) -> Vec<(String, u32)> {
+    src.lines()
+        .filter_map(|l| {
+            let rest = l.trim().strip_prefix("const ")?;
+            let (name, value) = rest.split_once(": u32 = ")?;
+            let value = value.split(';').next()?.trim().trim_end_matches('u');
+            let v = match value.strip_prefix("0x") {
+                Some(hex) => u32::from_str_radix(hex, 16).ok()?,
+                None => value.parse().ok()?,
+            };
+            Some((name.to_string(), v))
+        })
+        .collect()
+}
+
+#[test]
+fn wgsl_constants_match_rust() {
+    let all: Vec<(String, u32)> = COMMON.iter().flat_map(|(_, src)| wgsl_consts(src)).collect();
+    let get = |name: &str| {
+        all.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("{name} missing in WGSL")).1
+    };
+    let rust: [(&str, u32); 25] = [
+        ("FIELD_POS", env::FIELD_POS as u32),
+        ("FIELD_T", env::FIELD_T as u32),
+        ("FIELD_CLOCK", env::FIELD_CLOCK as u32),
+        ("FIELD_EPISODES", env::FIELD_EPISODES as u32),
+        ("FIELD_GOALS", env::FIELD_GOALS as u32),
+        ("FIELD_FLAGS", env::FIELD_FLAGS as u32),
+        ("FIELD_RET", env::FIELD_RET as u32),
+        ("FIELD_LAST_RET", env::FIELD_LAST_RET as u32),
+        ("FIELD_REWARD", env::FIELD_REWARD as u32),
+        ("N_FIELDS", env::N_FIELDS as u32),
+        ("ENTRY_CELL", env::ENTRY_CELL),
+        ("ENTRY_GOAL", env::ENTRY_GOAL),
+        ("ENTRY_BUMP", env::ENTRY_BUMP),
+        ("FLAG_TERMINATED", env::FLAG_TERMINATED),
+        ("FLAG_TRUNCATED", env::FLAG_TRUNCATED),
+        ("FLAG_BUMPED", env::FLAG_BUMPED),
+        ("FLAG_NEEDS_RESET", env::FLAG_NEEDS_RESET),
+        ("PARAM_RANDOM_START", env::PARAM_RANDOM_START),
+        ("PARAM_SAME_STEP", env::PARAM_SAME_STEP),
+        ("PARAM_SUPPLIED_ACTIONS", env::PARAM_SUPPLIED_ACTIONS),
+        ("DRAW_ACTION", mazerl::rng::draw::ACTION),
+        ("DRAW_START", mazerl::rng::draw::START),
+        ("DRAW_HOST", mazerl::rng::draw::HOST),
+        ("DRAW_EXPLORE", mazerl::rng::draw::EXPLORE),
+        ("DRAW_TIE", mazerl::rng::draw::TIE),
+    ];
+    for (name, value) in rust {
+        assert_eq!(get(name), value, "{name}: WGSL vs Rust");
+    }
+    assert_eq!(get("DRAW_EXPLORE_ACTION"), mazerl::rng::draw::EXPLORE_ACTION);
+    assert_eq!(mazerl::gpu::WORKGROUP, 64);
+    for kernel in KERNELS {
+        assert!(
+            kernel.body.contains("@workgroup_size(64)"),
+            "{}: workgroup size differs from gpu::WORKGROUP",
+            kernel.name
+        );
+    }
+}
