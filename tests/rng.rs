@@ -21,7 +21,8 @@ fn bits_are_balanced_whichever_key_word_varies() {
     // random actions take two bits at a time from all 32, so a weak low bit would bias the walk
     // (bare pcg4d sets bit 0 in 75% of words when only the counter varies).
     let n = 1u32 << 16;
-    let keys: [(&str, fn(u32) -> [u32; 4]); 4] = [
+    type Key = fn(u32) -> [u32; 4];
+    let keys: [(&str, Key); 4] = [
         ("seed", |c| [c, 3, 5, 0]),
         ("stream", |c| [7, c, 5, 0]),
         ("counter", |c| [7, 3, c, 0]),

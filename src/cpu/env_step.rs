@@ -1,19 +1,38 @@
 //! CPU mirror of `shaders/env_step.wgsl`: each environment loads its state, takes `k_steps` steps
-//! with [`crate::env::step_one`] and stores it back — the kernel's loop, line for line. Rayon runs
-//! chunks of environments in parallel; since every draw is keyed by (seed, stream, clock), the
-//! result does not depend on the thread count or chunking.
+//! by the rules of [`crate::env::step_one`] and stores it back, as one kernel invocation does.
+//! Rayon runs chunks of environments in parallel; every draw is keyed by (seed, stream, clock),
+//! so the result does not depend on the thread count or chunking.
+//!
+//! Speed: a thread steps [`LANES`] environments in lockstep, structure of arrays. Each lockstep
+//! step first tries the common case (every lane makes an ordinary move: no pending reset, no goal,
+//! no step cap) as straight-line code the compiler can vectorise; if any lane has an event, that
+//! step falls back to [`step_one`] lane by lane. The fast path is `step_one` specialised to its
+//! common case, so the results are bit-identical (the parity tests compare with the GPU).
 
 use rayon::prelude::*;
 
 use crate::env::{
-    random_action, refresh_action_word, step_one, EnvLocal, EnvState, MazeSet, StepCtx,
-    PARAM_SUPPLIED_ACTIONS,
+    random_action, refresh_action_word, step_one, EnvLocal, EnvState, MazeSet, StepCtx, ENTRY_BUMP,
+    ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED, FLAG_NEEDS_RESET, PARAM_SUPPLIED_ACTIONS,
 };
 use crate::layout::EnvParams;
 
-/// Environments per rayon task: enough to amortise scheduling, few enough to balance 2+ cores.
-const CHUNK: usize = 256;
-const _: () = assert!(CHUNK % GROUP == 0);
+/// Environments a thread steps side by side. One environment's step is a chain of dependent
+/// loads and float adds; several in lockstep hide the latency and let the compiler use SIMD.
+pub const LANES: usize = 8;
+
+/// Mutable views of one chunk of every state field.
+struct Fields<'a> {
+    pos: &'a mut [u32],
+    t: &'a mut [u32],
+    clock: &'a mut [u32],
+    episodes: &'a mut [u32],
+    goals: &'a mut [u32],
+    flags: &'a mut [u32],
+    ret: &'a mut [f32],
+    last_ret: &'a mut [f32],
+    reward: &'a mut [f32],
+}
 
 /// Runs `params.k_steps` steps of every environment of `state` (all `params.n_envs` of them).
 /// `actions` is step-major (`actions[k * n + i]`) when `params.mode` has
@@ -22,72 +41,49 @@ pub fn env_step(params: &EnvParams, set: &MazeSet, env_maze: &[u32], actions: &[
     let n = state.len();
     debug_assert_eq!(n, params.n_envs as usize);
     debug_assert_eq!(env_maze.len(), n);
-    let chunks = state
+    // A few chunks per thread for balance, each a whole number of lane groups.
+    let threads = rayon::current_num_threads().max(1);
+    let chunk = (n.div_ceil(threads * 4)).next_multiple_of(LANES).clamp(LANES, 4096);
+    let s = state;
+    let parts = s
         .pos
-        .par_chunks_mut(CHUNK)
-        .zip(state.t.par_chunks_mut(CHUNK))
-        .zip(state.clock.par_chunks_mut(CHUNK))
-        .zip(state.episodes.par_chunks_mut(CHUNK))
-        .zip(state.goals.par_chunks_mut(CHUNK))
-        .zip(state.flags.par_chunks_mut(CHUNK))
-        .zip(state.ret.par_chunks_mut(CHUNK))
-        .zip(state.last_ret.par_chunks_mut(CHUNK))
-        .zip(state.reward.par_chunks_mut(CHUNK));
-    chunks.enumerate().for_each(
+        .par_chunks_mut(chunk)
+        .zip(s.t.par_chunks_mut(chunk))
+        .zip(s.clock.par_chunks_mut(chunk))
+        .zip(s.episodes.par_chunks_mut(chunk))
+        .zip(s.goals.par_chunks_mut(chunk))
+        .zip(s.flags.par_chunks_mut(chunk))
+        .zip(s.ret.par_chunks_mut(chunk))
+        .zip(s.last_ret.par_chunks_mut(chunk))
+        .zip(s.reward.par_chunks_mut(chunk));
+    parts.enumerate().for_each(
         |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
-            let load = |j: usize| EnvLocal {
-                pos: pos[j],
-                t: t[j],
-                clock: clock[j],
-                episodes: episodes[j],
-                goals: goals[j],
-                flags: flags[j],
-                ret: ret[j],
-                last_ret: last_ret[j],
-                reward: reward[j],
-            };
-            let mut local: Vec<EnvLocal> = (0..pos.len()).map(load).collect();
-            let base = c * CHUNK;
-            let mut groups = local.chunks_exact_mut(GROUP);
-            for (g, group) in groups.by_ref().enumerate() {
-                let group: &mut [EnvLocal; GROUP] = group.try_into().expect("chunks_exact");
-                run_envs(params, set, env_maze, actions, base + g * GROUP, n, group);
+            let mut f = Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward };
+            let len = f.pos.len();
+            let mut j = 0;
+            while j + LANES <= len {
+                run_lanes::<LANES>(params, set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                j += LANES;
             }
-            let rest = groups.into_remainder();
-            let first = base + pos.len() - rest.len();
-            for (j, s) in rest.iter_mut().enumerate() {
-                run_envs::<1>(params, set, env_maze, actions, first + j, n, std::array::from_mut(s));
-            }
-            for (j, s) in local.iter().enumerate() {
-                pos[j] = s.pos;
-                t[j] = s.t;
-                clock[j] = s.clock;
-                episodes[j] = s.episodes;
-                goals[j] = s.goals;
-                flags[j] = s.flags;
-                ret[j] = s.ret;
-                last_ret[j] = s.last_ret;
-                reward[j] = s.reward;
+            while j < len {
+                run_lanes::<1>(params, set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                j += 1;
             }
         },
     );
 }
 
-/// Environments stepped side by side by one thread. One environment's step is a chain of
-/// dependent loads and float adds; interleaving a few hides that latency (~1.5x here). Each
-/// environment still runs exactly the kernel's loop body, so the order changes nothing.
-const GROUP: usize = 4;
-
-/// The body of the kernel invocations for environments `first..first + G`: `k_steps` steps each.
+/// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
-fn run_envs<const G: usize>(
+fn run_lanes<const G: usize>(
     p: &EnvParams,
     set: &MazeSet,
     env_maze: &[u32],
     actions: &[u32],
     first: usize,
     n: usize,
-    s: &mut [EnvLocal; G],
+    f: &mut Fields<'_>,
+    j: usize,
 ) {
     let cx: [StepCtx<'_>; G] = std::array::from_fn(|g| StepCtx {
         params: p,
@@ -96,17 +92,75 @@ fn run_envs<const G: usize>(
         open: &set.open,
         stream: p.stream_offset.wrapping_add((first + g) as u32),
     });
+    let base: [u32; G] = std::array::from_fn(|g| cx[g].desc.trans_offset);
+    let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
+    let mut t: [u32; G] = f.t[j..j + G].try_into().expect("lane slice");
+    let mut clock: [u32; G] = f.clock[j..j + G].try_into().expect("lane slice");
+    let mut episodes: [u32; G] = f.episodes[j..j + G].try_into().expect("lane slice");
+    let mut goals: [u32; G] = f.goals[j..j + G].try_into().expect("lane slice");
+    let mut flags: [u32; G] = f.flags[j..j + G].try_into().expect("lane slice");
+    let mut ret: [f32; G] = f.ret[j..j + G].try_into().expect("lane slice");
+    let mut last_ret: [f32; G] = f.last_ret[j..j + G].try_into().expect("lane slice");
+    let mut reward: [f32; G] = f.reward[j..j + G].try_into().expect("lane slice");
+
     let supplied = p.mode & PARAM_SUPPLIED_ACTIONS != 0;
+    let trans = &set.trans[..];
     let mut word = [0u32; G];
     for k in 0..p.k_steps {
+        let mut a = [0u32; G];
         for g in 0..G {
-            let a = if supplied {
-                actions[k as usize * n + first + g]
+            a[g] = if supplied {
+                actions[k as usize * n + first + g] & 3
             } else {
-                word[g] = refresh_action_word(word[g], k == 0, p.seed, cx[g].stream, s[g].clock);
-                random_action(word[g], s[g].clock)
+                word[g] = refresh_action_word(word[g], k == 0, p.seed, cx[g].stream, clock[g]);
+                random_action(word[g], clock[g])
             };
-            step_one(&mut s[g], a, &cx[g]);
+        }
+        let mut entry = [0u32; G];
+        let mut event = false;
+        for g in 0..G {
+            entry[g] = trans[(base[g] + pos[g] * 4 + a[g]) as usize];
+            event |=
+                (flags[g] & FLAG_NEEDS_RESET != 0) | (entry[g] & ENTRY_GOAL != 0) | (t[g] + 1 >= p.max_steps);
+        }
+        if !event {
+            // step_one when the move neither resets nor ends an episode.
+            for g in 0..G {
+                let bump = entry[g] & ENTRY_BUMP != 0;
+                let r = if bump { p.reward_wall } else { p.reward_step };
+                clock[g] = clock[g].wrapping_add(1);
+                pos[g] = entry[g] & ENTRY_CELL;
+                t[g] += 1;
+                reward[g] = r;
+                ret[g] += r;
+                flags[g] = bump as u32 * FLAG_BUMPED;
+            }
+        } else {
+            for g in 0..G {
+                let mut s = EnvLocal {
+                    pos: pos[g],
+                    t: t[g],
+                    clock: clock[g],
+                    episodes: episodes[g],
+                    goals: goals[g],
+                    flags: flags[g],
+                    ret: ret[g],
+                    last_ret: last_ret[g],
+                    reward: reward[g],
+                };
+                step_one(&mut s, a[g], &cx[g]);
+                (pos[g], t[g], clock[g], episodes[g], goals[g]) = (s.pos, s.t, s.clock, s.episodes, s.goals);
+                (flags[g], ret[g], last_ret[g], reward[g]) = (s.flags, s.ret, s.last_ret, s.reward);
+            }
         }
     }
+    f.pos[j..j + G].copy_from_slice(&pos);
+    f.t[j..j + G].copy_from_slice(&t);
+    f.clock[j..j + G].copy_from_slice(&clock);
+    f.episodes[j..j + G].copy_from_slice(&episodes);
+    f.goals[j..j + G].copy_from_slice(&goals);
+    f.flags[j..j + G].copy_from_slice(&flags);
+    f.ret[j..j + G].copy_from_slice(&ret);
+    f.last_ret[j..j + G].copy_from_slice(&last_ret);
+    f.reward[j..j + G].copy_from_slice(&reward);
 }

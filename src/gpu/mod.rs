@@ -221,7 +221,7 @@ impl GpuContext {
 
     /// The largest storage binding, in bytes.
     pub fn max_binding(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size)
     }
 
     /// Workgroup counts `(x, y)` covering `n` invocations of a 1-D kernel, and the invocations per

@@ -1,0 +1,187 @@
+//! The binary: bad input gives one clear message and a non-zero exit, never a panic; the JSON
+//! interfaces scripts rely on keep their keys.
+
+use std::process::Command;
+
+use mazerl::rng::Stream;
+
+fn mazerl(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mazerl"))
+        .args(args)
+        .env("MAZERL_BACKEND", "cpu")
+        .output()
+        .expect("run mazerl");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn manifest(path: &str) -> String {
+    format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn temp_file(name: &str, bytes: &[u8]) -> String {
+    let dir = std::env::temp_dir().join(format!("mazerl-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn info_json_has_the_documented_keys_and_table2_metrics() {
+    let (code, out, err) = mazerl(&["maze", "info", &manifest("mazes/paper-61x21.txt"), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    for key in
+        ["width", "height", "wall_density", "open_ratio", "branching_factor", "shortest_path", "dead_ends"]
+    {
+        assert!(v.get(key).is_some(), "missing key {key} in {out}");
+    }
+    assert_eq!((v["width"].as_u64(), v["height"].as_u64()), (Some(61), Some(21)));
+    assert!((v["wall_density"].as_f64().unwrap() - 0.42).abs() <= 0.01);
+    assert!((v["open_ratio"].as_f64().unwrap() - 0.58).abs() <= 0.01);
+    assert!((v["branching_factor"].as_f64().unwrap() - 2.5).abs() <= 0.1);
+    assert!((v["shortest_path"].as_i64().unwrap() - 93).abs() <= 2);
+}
+
+#[test]
+fn malformed_mazes_fail_with_the_line_and_no_panic() {
+    let cases: [(&str, &[u8], &str); 5] = [
+        ("ragged.txt", b"0 0 0\n0 2 3 1\n0 0 0\n", ":2:"),
+        ("char.txt", b"0 0 0\n0 2 x\n0 3 0\n", ":2:5"),
+        ("nostart.txt", b"0 0 0\n0 1 3\n", "no start"),
+        ("empty.txt", b"", "empty"),
+        ("twostart.txt", b"2 1 2\n1 1 3\n", "several starts"),
+    ];
+    for (name, bytes, needle) in cases {
+        let path = temp_file(name, bytes);
+        let (code, _, err) = mazerl(&["maze", "info", &path]);
+        assert_ne!(code, 0, "{name}: exit 0");
+        assert!(err.contains(needle), "{name}: message lacks {needle:?}: {err}");
+        assert!(err.contains(name), "{name}: message lacks the file name: {err}");
+        assert!(!err.contains("panicked") && !err.contains("internal error"), "{name}: {err}");
+    }
+    let (code, _, err) = mazerl(&["maze", "info", "/nonexistent/maze.txt"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/nonexistent/maze.txt"), "{err}");
+}
+
+#[test]
+fn random_bytes_never_panic_the_binary() {
+    let mut rng = Stream::new(9, 9);
+    for case in 0..40 {
+        let len = rng.below(300) as usize;
+        let bytes: Vec<u8> = (0..len)
+            .map(|_| match rng.below(4) {
+                0 => b"0123\n ;,[]#.SG"[rng.below(14) as usize],
+                _ => rng.below(256) as u8,
+            })
+            .collect();
+        let path = temp_file(&format!("fuzz{case}.txt"), &bytes);
+        for cmd in [&["maze", "info"][..], &["maze", "show"], &["maze", "solve"]] {
+            let mut args = cmd.to_vec();
+            args.push(&path);
+            let (code, _, err) = mazerl(&args);
+            assert!(code == 0 || code == 1, "{cmd:?} on case {case}: exit {code}: {err}");
+            assert!(
+                !err.contains("panicked") && !err.contains("internal error"),
+                "{cmd:?} case {case}: {err}"
+            );
+        }
+    }
+}
+
+#[test]
+fn nonsense_settings_are_named() {
+    let (code, _, err) = mazerl(&["env", "run", "--max-steps", "0", "--steps", "10", "--envs", "4"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--max-steps"), "{err}");
+    let (code, _, err) = mazerl(&["env", "run", "--backend", "tpu"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--backend") && err.contains("auto, gpu, cpu"), "{err}");
+    let (code, _, err) = mazerl(&["maze", "solve", &manifest("mazes/tiny-5x5.txt"), "--gamma", "1.5"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--gamma"), "{err}");
+    let (code, _, err) = mazerl(&["maze", "gen", "--width", "4", "--height", "5"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--width"), "{err}");
+    let (code, _, err) = mazerl(&["env", "run", "--reward-goal", "NaN", "--steps", "1", "--envs", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--reward-goal"), "{err}");
+}
+
+#[test]
+fn gen_writes_what_info_reads() {
+    let path = temp_file("gen.txt", b"");
+    let (code, _, err) = mazerl(&[
+        "maze",
+        "gen",
+        "--width",
+        "31",
+        "--height",
+        "11",
+        "--seed",
+        "4",
+        "--wall-density",
+        "0.45",
+        "--out",
+        &path,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = mazerl(&["maze", "info", &path, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["width"].as_u64(), Some(31));
+    assert!((v["wall_density"].as_f64().unwrap() - 0.45).abs() < 0.01);
+}
+
+#[test]
+fn env_run_and_bench_json() {
+    let (code, out, err) =
+        mazerl(&["env", "run", "--envs", "65", "--steps", "500", "--json", "--backend", "cpu"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["total_steps"].as_u64(), Some(65 * 500));
+    assert_eq!(v["backend"].as_str(), Some("cpu"));
+    assert!(err.contains("backend cpu"), "the choice is announced: {err}");
+
+    let (code, out, err) = mazerl(&["bench", "--json", "--quick", "--backend", "cpu", "--sizes", "1,64"]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        for key in ["workload", "backend", "adapter", "n", "steps_per_second"] {
+            assert!(r.get(key).is_some(), "bench row lacks {key}: {r}");
+        }
+        assert_eq!(r["workload"].as_str(), Some("env_step"));
+        assert!(r["steps_per_second"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn show_writes_png_and_svg() {
+    let png = temp_file("m.png", b"");
+    let svg = temp_file("m.svg", b"");
+    let (code, _, err) =
+        mazerl(&["maze", "show", &manifest("mazes/paper-61x21.txt"), "--png", &png, "--svg", &svg, "--path"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    assert!(std::fs::read_to_string(&svg).unwrap().trim_start().starts_with("<svg"));
+}
+
+#[test]
+fn solve_saves_a_numpy_array() {
+    let v = temp_file("v.npy", b"");
+    let (code, out, err) = mazerl(&["maze", "solve", &manifest("mazes/paper-61x21.txt"), "--save-v", &v]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("greedy path  93 steps"), "{out}");
+    let bytes = std::fs::read(&v).unwrap();
+    assert!(bytes.starts_with(b"\x93NUMPY"));
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'<f8'") && header.contains("(21, 61)"), "{header}");
+    assert_eq!(bytes.len(), 10 + header_len + 21 * 61 * 8);
+}
