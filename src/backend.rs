@@ -97,11 +97,13 @@ pub fn select(request: BackendRequest) -> Result<Selected> {
                 let reason = format!("backend auto -> gpu: {}", ctx.adapter.name);
                 Ok(Selected { gpu: Some(Arc::new(ctx)), reason })
             }
-            Err(Error::NoGpu(why)) => {
+            // Any failure to open a GPU (none, software only, a driver that will not open)
+            // falls back to the CPU path, with the reason.
+            Err(e) => {
+                let why = e.to_string();
                 let first = why.split(". ").next().unwrap_or(&why).to_string();
                 Ok(Selected { gpu: None, reason: format!("backend auto -> cpu: {first}") })
             }
-            Err(e) => Err(e),
         },
     }
 }

@@ -13,7 +13,8 @@ use crate::gpu::GpuContext;
 /// Where the actions of a multi-step run come from.
 #[derive(Clone, Copy, Debug)]
 pub enum Actions<'a> {
-    /// Uniform random actions from the counter RNG (`hash(seed, env, clock / 16, draw::ACTION)`).
+    /// Uniform random actions from the counter RNG (`hash(seed, stream, clock / 16, draw::ACTION)`,
+    /// the stream being the environment's index in the batch).
     Random,
     /// Given actions, step-major: `actions[k * n + i]` is env `i`'s action at step `k`.
     Supplied(&'a [u32]),
@@ -47,11 +48,39 @@ pub trait BatchEnv {
     fn device_name(&self) -> String;
 }
 
+/// Most environments in one batch (their ids, the RNG streams, must fit u32).
+pub const MAX_ENVS: usize = u32::MAX as usize;
+
+/// Bytes of host memory a batch of `n` environments needs for its state (plus its maze tables).
+pub fn env_state_bytes(n: usize) -> u64 {
+    n as u64 * (crate::env::N_FIELDS as u64 * 4 + 4)
+}
+
+/// The environment list of `n` environments on maze 0, refusing sizes the host cannot hold
+/// before allocating anything (the message gives the largest that would fit).
+pub fn replicate(n: usize) -> Result<Vec<u32>> {
+    if n == 0 || n > MAX_ENVS {
+        return Err(Error::setting("--envs", format!("{n} must be between 1 and {MAX_ENVS}")));
+    }
+    crate::mem::check_host_memory(env_state_bytes(n), env_state_bytes(1), "environments")?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)
+        .map_err(|_| Error::TooLarge(format!("could not allocate {n} environments; use a smaller --envs")))?;
+    v.resize(n, 0);
+    Ok(v)
+}
+
 /// Checks a batch's construction arguments.
 pub(crate) fn check_batch(set: &MazeSet, env_maze: &[u32], config: &EnvConfig) -> Result<()> {
     config.validate()?;
     if env_maze.is_empty() {
         return Err(Error::setting("--envs", "at least one environment is needed"));
+    }
+    if env_maze.len() > MAX_ENVS {
+        return Err(Error::setting(
+            "--envs",
+            format!("{} is more than the {MAX_ENVS} one batch can hold", env_maze.len()),
+        ));
     }
     if let Some((i, &m)) = env_maze.iter().enumerate().find(|(_, &m)| m as usize >= set.len()) {
         return Err(Error::setting(

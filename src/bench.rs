@@ -1,6 +1,6 @@
 //! `mazerl bench`: throughput in domain units (env-steps/s), per backend and batch size, labelled
 //! with the adapter. Times run through completion (the GPU is waited for), after a warm-up, and each
-//! measurement repeats with doubled work until it lasts long enough to trust.
+//! measurement repeats with 2-8x more work until it lasts long enough to trust.
 
 use std::time::{Duration, Instant};
 
@@ -58,7 +58,7 @@ pub fn env_step_rows(
     let config = EnvConfig::default();
     let mut rows = Vec::new();
     for &n in sizes {
-        let mut batch = new_batch(gpu, set.clone(), vec![0; n], config)?;
+        let mut batch = new_batch(gpu, set.clone(), crate::batch::replicate(n)?, config)?;
         // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
         batch.run(Actions::Random, 64)?;
         batch.sync()?;

@@ -58,6 +58,11 @@ pub const FIELD_LAST_RET: usize = 7;
 pub const FIELD_REWARD: usize = 8;
 pub const N_FIELDS: usize = 9;
 
+/// Smallest non-zero reward magnitude (above f32 subnormals, which a GPU may flush to zero).
+pub const MIN_REWARD: f32 = 1e-30;
+/// Largest reward magnitude (so returns over millions of steps stay finite).
+pub const MAX_REWARD: f32 = 1e30;
+
 /// Reward options. Defaults: goal +10, step -0.1, wall bump -1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rewards {
@@ -95,6 +100,14 @@ impl Rewards {
         {
             if !v.is_finite() {
                 return Err(Error::setting(name, format!("{v} is not a finite number")));
+            }
+            // GPUs may flush subnormals to zero and need not handle infinities; keep rewards where
+            // both backends compute the same sums.
+            if v != 0.0 && !(MIN_REWARD..=MAX_REWARD).contains(&v.abs()) {
+                return Err(Error::setting(
+                    name,
+                    format!("{v} is outside the supported magnitude [{MIN_REWARD:e}, {MAX_REWARD:e}] (or 0)"),
+                ));
             }
         }
         Ok(())
@@ -218,19 +231,20 @@ impl MazeSet {
                 .filter(|&i| maze.cells()[i].is_passable() && maze.cells()[i] != Cell::Goal)
                 .map(|i| i as u32)
                 .collect();
+            if set.trans.len() as u64 + 4 * maze.len() as u64 > u32::MAX as u64 {
+                return Err(Error::TooLarge(
+                    "the mazes together pass 2^32 transition entries; use fewer or smaller mazes".into(),
+                ));
+            }
             let desc = MazeDesc {
-                trans_offset: u32::try_from(set.trans.len()).map_err(|_| {
-                    Error::TooLarge(
-                        "the mazes together pass 2^32 table entries; use fewer or smaller mazes".into(),
-                    )
-                })?,
+                trans_offset: set.trans.len() as u32,
                 open_offset: set.open.len() as u32,
                 n_open: open.len() as u32,
                 start: maze.start() as u32,
                 cells: maze.len() as u32,
                 width: maze.width() as u32,
                 height: maze.height() as u32,
-                _pad: 0,
+                shortest: maze.distance_to_goal()[maze.start()].unwrap_or(u32::MAX),
             };
             set.trans.extend(transition_table(maze));
             set.open.extend(open);

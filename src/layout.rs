@@ -20,7 +20,8 @@ pub struct MazeDesc {
     pub cells: u32,
     pub width: u32,
     pub height: u32,
-    pub _pad: u32,
+    /// BFS steps from the start to the nearest goal; `u32::MAX` when no goal is reachable.
+    pub shortest: u32,
 }
 const _: () = assert!(std::mem::size_of::<MazeDesc>() == 32);
 
@@ -50,3 +51,102 @@ pub struct EnvParams {
     pub _pad1: u32,
 }
 const _: () = assert!(std::mem::size_of::<EnvParams>() == 48);
+
+/// Uniform parameters of one `q_learn` dispatch (settings shared by the whole batch).
+// SYNC: shaders/common/layout.wgsl (struct QParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct QParams {
+    /// Agents in this dispatch.
+    pub n_agents: u32,
+    /// Steps each agent takes in this dispatch (fewer once its episode budget is spent).
+    pub k_steps: u32,
+    pub reward_goal: f32,
+    pub reward_step: f32,
+    pub reward_wall: f32,
+    /// [`crate::env::PARAM_RANDOM_START`] only.
+    pub mode: u32,
+    /// Invocations per row of a 2-D dispatch.
+    pub row_width: u32,
+    /// Greedy-path convergence check every this many episodes.
+    pub check_every: u32,
+    /// Learning-curve slots per agent.
+    pub curve_len: u32,
+    /// Episodes recorded one by one before the curve thins out.
+    pub curve_full: u32,
+    /// After `curve_full`, every `curve_stride`-th episode is recorded.
+    pub curve_stride: u32,
+    /// Cells of the largest maze (the stride of one agent's Q-table, in vec4s).
+    pub cells: u32,
+}
+const _: () = assert!(std::mem::size_of::<QParams>() == 48);
+
+/// One agent's settings.
+// SYNC: shaders/common/layout.wgsl (struct AgentParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AgentParams {
+    /// Initial learning rate.
+    pub alpha: f32,
+    /// Initial discount.
+    pub gamma: f32,
+    /// Initial exploration rate.
+    pub epsilon: f32,
+    /// Adaptive alpha: `alpha *= exp(-alpha_beta * mean|dQ|)` per episode; 0 = fixed.
+    pub alpha_beta: f32,
+    pub alpha_min: f32,
+    /// Adaptive gamma step; 0 = fixed.
+    pub gamma_eta: f32,
+    pub gamma_min: f32,
+    pub gamma_max: f32,
+    /// `EPS_*` in [`crate::qlearn::rules`].
+    pub eps_mode: u32,
+    /// Multiplicative decay: the factor `1 - decay`; linear: the drop per step; adaptive: the rate.
+    pub eps_param: f32,
+    pub eps_min: f32,
+    /// Per-episode step cap.
+    pub max_steps: u32,
+    /// Episode budget; the agent stops after this many episodes.
+    pub episodes: u32,
+    pub seed: u32,
+    /// RNG stream (the agent's id in its run or sweep).
+    pub stream: u32,
+    /// Index of the agent's maze in the batch's maze set.
+    pub maze: u32,
+}
+const _: () = assert!(std::mem::size_of::<AgentParams>() == 64);
+
+/// One agent's running state and results.
+// SYNC: shaders/common/layout.wgsl (struct AgentState)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AgentState {
+    pub pos: u32,
+    /// Steps in the current episode.
+    pub t: u32,
+    /// Steps since the start of training: the RNG counter.
+    pub clock: u32,
+    /// Episodes completed.
+    pub episodes: u32,
+    /// Episodes that reached a goal.
+    pub goals: u32,
+    /// 1 once the episode budget is spent.
+    pub done: u32,
+    pub ret: f32,
+    /// Return of the last completed episode (`-f32::MAX` before the first).
+    pub prev_ret: f32,
+    /// Current alpha, gamma and epsilon.
+    pub alpha: f32,
+    pub gamma: f32,
+    pub epsilon: f32,
+    /// Sum of |dQ| over the current episode.
+    pub dq_sum: f32,
+    /// Clock at the first goal (`u32::MAX`: none yet).
+    pub first_goal_step: u32,
+    /// Episode count and clock when the greedy path first equalled the BFS shortest path.
+    pub conv_episode: u32,
+    pub conv_step: u32,
+    /// Greedy path length from the start at the last check (`u32::MAX`: it does not reach a goal).
+    pub greedy_len: u32,
+}
+const _: () = assert!(std::mem::size_of::<AgentState>() == 64);

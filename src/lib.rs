@@ -9,6 +9,7 @@ pub mod error;
 pub mod gpu;
 pub mod layout;
 pub mod maze;
+pub mod mem;
 pub mod npy;
 pub mod rng;
 

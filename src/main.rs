@@ -200,9 +200,9 @@ struct EnvRunArgs {
     /// Start each episode on a random open cell instead of the start cell.
     #[arg(long)]
     random_start: bool,
-    /// Same-step auto-reset (default: next-step).
-    #[arg(long)]
-    same_step: bool,
+    /// Auto-reset: next-step (the step after an episode's end resets, reward 0) or same-step.
+    #[arg(long, default_value = "next-step", value_parser = ["next-step", "same-step"])]
+    autoreset: String,
     #[command(flatten)]
     rewards: RewardArgs,
     #[command(flatten)]
@@ -446,14 +446,15 @@ fn env_run(a: EnvRunArgs) -> Result<()> {
     let config = EnvConfig {
         rewards: a.rewards.rewards(),
         start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
-        autoreset: if a.same_step { AutoReset::SameStep } else { AutoReset::NextStep },
+        autoreset: if a.autoreset == "same-step" { AutoReset::SameStep } else { AutoReset::NextStep },
         max_steps: a.max_steps,
         seed: a.seed,
     };
     config.validate()?;
     let selected = backend::select(a.backend.request()?)?;
     eprintln!("{}", selected.reason);
-    let mut batch = new_batch(selected.gpu.as_ref(), MazeSet::single(&maze)?, vec![0; a.envs], config)?;
+    let env_maze = mazerl::batch::replicate(a.envs)?;
+    let mut batch = new_batch(selected.gpu.as_ref(), MazeSet::single(&maze)?, env_maze, config)?;
     let show_progress = std::io::stderr().is_terminal();
     let slice = a.steps.div_ceil(20).max(1);
     let t0 = Instant::now();
@@ -577,6 +578,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
 
 fn devices(json: bool) -> Result<()> {
     let adapters = mazerl::gpu::list_adapters();
+    // select(Auto) falls back to the CPU on any GPU failure, so this always answers.
     let auto = backend::select(BackendRequest::Auto)?;
     if json {
         #[derive(serde::Serialize)]

@@ -111,6 +111,18 @@ fn nonsense_settings_are_named() {
     let (code, _, err) = mazerl(&["env", "run", "--reward-goal", "NaN", "--steps", "1", "--envs", "1"]);
     assert_ne!(code, 0);
     assert!(err.contains("--reward-goal"), "{err}");
+    let (code, _, err) = mazerl(&["env", "run", "--reward-step", "1e-40", "--steps", "1", "--envs", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--reward-step"), "{err}");
+    for envs in ["18446744073709551615", "5000000000", "0"] {
+        let (code, _, err) = mazerl(&["env", "run", "--envs", envs, "--steps", "1"]);
+        assert_eq!(code, 1, "--envs {envs}: {err}");
+        assert!(err.contains("--envs"), "--envs {envs}: {err}");
+        assert!(!err.contains("internal error"), "{err}");
+    }
+    let (code, _, err) = mazerl(&["bench", "--sizes", "0"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--sizes"), "{err}");
 }
 
 #[test]

@@ -155,3 +155,23 @@ fn chunked_runs_equal_one_long_run() {
     }
     assert_eq!(a.state().unwrap().first_difference(&b.state().unwrap()), None);
 }
+
+#[test]
+fn chunked_gpu_batches_match_the_cpu() {
+    // Chunks of 100 environments: streams and supplied actions are sliced per chunk.
+    let Some(ctx) = common::gpu() else { return };
+    let maze = common::random_maze(61, 21, 0.35, 6);
+    let set = MazeSet::single(&maze).unwrap();
+    let config = EnvConfig { start: StartMode::RandomOpen, max_steps: 30, seed: 21, ..EnvConfig::default() };
+    let n = 257;
+    let mut cpu = CpuEnvBatch::new(set.clone(), vec![0; n], config).unwrap();
+    let mut gpu = GpuEnvBatch::with_chunk_limit(ctx, set, vec![0; n], config, 100).unwrap();
+    assert_same("chunks of 100, after reset", &mut cpu, &mut gpu);
+    cpu.run(Actions::Random, 77).unwrap();
+    gpu.run(Actions::Random, 77).unwrap();
+    assert_same("chunks of 100, random actions", &mut cpu, &mut gpu);
+    let actions: Vec<u32> = (0..9 * n).map(|j| hash(8, j as u32, 1, 0) & 3).collect();
+    cpu.run(Actions::Supplied(&actions), 9).unwrap();
+    gpu.run(Actions::Supplied(&actions), 9).unwrap();
+    assert_same("chunks of 100, supplied actions", &mut cpu, &mut gpu);
+}

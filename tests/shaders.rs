@@ -77,7 +77,7 @@ fn wgsl_structs_match_rust_layout() {
         ("cells", offset_of!(MazeDesc, cells)),
         ("width", offset_of!(MazeDesc, width)),
         ("height", offset_of!(MazeDesc, height)),
-        ("_pad", offset_of!(MazeDesc, _pad)),
+        ("shortest", offset_of!(MazeDesc, shortest)),
     ];
     assert_eq!(span as usize, std::mem::size_of::<MazeDesc>(), "MazeDesc size");
     assert_eq!(members, rust.map(|(n, o)| (n.to_string(), o as u32)).to_vec(), "MazeDesc fields");

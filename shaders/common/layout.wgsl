@@ -9,7 +9,7 @@ struct MazeDesc {
     cells: u32,
     width: u32,
     height: u32,
-    _pad: u32,
+    shortest: u32,
 }
 
 struct EnvParams {
@@ -39,3 +39,56 @@ const FIELD_RET: u32 = 6u;       // f32 bits
 const FIELD_LAST_RET: u32 = 7u;  // f32 bits
 const FIELD_REWARD: u32 = 8u;    // f32 bits
 const N_FIELDS: u32 = 9u;
+
+struct QParams {
+    n_agents: u32,
+    k_steps: u32,
+    reward_goal: f32,
+    reward_step: f32,
+    reward_wall: f32,
+    mode: u32,
+    row_width: u32,
+    check_every: u32,
+    curve_len: u32,
+    curve_full: u32,
+    curve_stride: u32,
+    cells: u32,
+}
+
+struct AgentParams {
+    alpha: f32,
+    gamma: f32,
+    epsilon: f32,
+    alpha_beta: f32,
+    alpha_min: f32,
+    gamma_eta: f32,
+    gamma_min: f32,
+    gamma_max: f32,
+    eps_mode: u32,
+    eps_param: f32,
+    eps_min: f32,
+    max_steps: u32,
+    episodes: u32,
+    seed: u32,
+    stream: u32,
+    maze: u32,
+}
+
+struct AgentState {
+    pos: u32,
+    t: u32,
+    clock: u32,
+    episodes: u32,
+    goals: u32,
+    done: u32,
+    ret: f32,
+    prev_ret: f32,
+    alpha: f32,
+    gamma: f32,
+    epsilon: f32,
+    dq_sum: f32,
+    first_goal_step: u32,
+    conv_episode: u32,
+    conv_step: u32,
+    greedy_len: u32,
+}

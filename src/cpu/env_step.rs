@@ -120,8 +120,9 @@ fn run_lanes<const G: usize>(
         let mut event = false;
         for g in 0..G {
             entry[g] = trans[(base[g] + pos[g] * 4 + a[g]) as usize];
-            event |=
-                (flags[g] & FLAG_NEEDS_RESET != 0) | (entry[g] & ENTRY_GOAL != 0) | (t[g] + 1 >= p.max_steps);
+            event |= (flags[g] & FLAG_NEEDS_RESET != 0)
+                | (entry[g] & ENTRY_GOAL != 0)
+                | (t[g].wrapping_add(1) >= p.max_steps);
         }
         if !event {
             // step_one when the move neither resets nor ends an episode.

@@ -52,13 +52,26 @@ impl std::fmt::Debug for GpuEnvBatch {
 
 impl GpuEnvBatch {
     pub fn new(ctx: Arc<GpuContext>, set: MazeSet, env_maze: Vec<u32>, config: EnvConfig) -> Result<Self> {
+        Self::with_chunk_limit(ctx, set, env_maze, config, usize::MAX)
+    }
+
+    /// Like [`Self::new`], with at most `max_chunk` environments per chunk (normally the device's
+    /// binding limit decides; tests use this to cross chunk boundaries with small batches).
+    pub fn with_chunk_limit(
+        ctx: Arc<GpuContext>,
+        set: MazeSet,
+        env_maze: Vec<u32>,
+        config: EnvConfig,
+        max_chunk: usize,
+    ) -> Result<Self> {
         check_batch(&set, &env_maze, &config)?;
         let pipeline = ctx.pipeline(&shaders::ENV_STEP)?;
         let descs = ctx.storage_buffer("mazerl.maze_descs", bytemuck::cast_slice(&set.descs), false)?;
         let trans = ctx.storage_buffer("mazerl.maze_trans", bytemuck::cast_slice(&set.trans), false)?;
         let open = ctx.storage_buffer("mazerl.maze_open", bytemuck::cast_slice(&set.open), false)?;
         let per_env = (N_FIELDS * 4) as u64;
-        let chunk_envs = (ctx.max_binding() / per_env).min(u32::MAX as u64 / 2) as usize;
+        let chunk_envs =
+            ((ctx.max_binding() / per_env).min(u32::MAX as u64 / 2) as usize).min(max_chunk.max(1));
         if chunk_envs == 0 {
             return Err(Error::TooLarge(
                 "the device's storage binding limit is below one environment's state".into(),
@@ -85,8 +98,8 @@ impl GpuEnvBatch {
             bytemuck::cast_slice(&self.env_maze[start..start + n]),
             false,
         )?;
-        let state = ctx.storage_buffer("mazerl.env_state", &vec![0u8; N_FIELDS * 4 * n], true)?;
-        let actions = ctx.storage_buffer("mazerl.env_actions", &[], false)?;
+        let state = ctx.zeroed_buffer("mazerl.env_state", (N_FIELDS * 4 * n) as u64, true)?;
+        let actions = ctx.zeroed_buffer("mazerl.env_actions", 4, false)?;
         let bind = self.bind_group(&params, &env_maze, &state, &actions);
         Ok(Chunk { start, n, params, env_maze, state, actions, actions_len: 1, bind })
     }
@@ -127,7 +140,7 @@ impl GpuEnvBatch {
         if self.chunks[c].actions_len >= len {
             return Ok(());
         }
-        let actions = self.ctx.storage_buffer("mazerl.env_actions", &vec![0u8; len * 4], false)?;
+        let actions = self.ctx.zeroed_buffer("mazerl.env_actions", len as u64 * 4, false)?;
         let chunk = &self.chunks[c];
         let bind = self.bind_group(&chunk.params, &chunk.env_maze, &chunk.state, &actions);
         let chunk = &mut self.chunks[c];

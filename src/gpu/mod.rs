@@ -178,11 +178,21 @@ impl GpuContext {
 
     /// A storage buffer holding `data`, checked against the binding limit first.
     pub fn storage_buffer(&self, label: &str, data: &[u8], writable: bool) -> Result<wgpu::Buffer> {
+        let buffer = self.zeroed_buffer(label, data.len() as u64, writable)?;
+        if !data.is_empty() {
+            self.queue.write_buffer(&buffer, 0, data);
+        }
+        Ok(buffer)
+    }
+
+    /// A zero-filled storage buffer of `bytes` (wgpu zero-initialises new buffers), checked against
+    /// the binding limit first. `readable` adds COPY_SRC for readback.
+    pub fn zeroed_buffer(&self, label: &str, bytes: u64, readable: bool) -> Result<wgpu::Buffer> {
         // A binding may not be empty: pad to one word.
-        let size = (data.len() as u64).max(4).next_multiple_of(4);
+        let size = bytes.max(4).next_multiple_of(4);
         self.check_binding(label, size)?;
         let mut usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        if writable {
+        if readable {
             usage |= wgpu::BufferUsages::COPY_SRC;
         }
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -191,9 +201,7 @@ impl GpuContext {
             usage,
             mapped_at_creation: false,
         });
-        if !data.is_empty() {
-            self.queue.write_buffer(&buffer, 0, data);
-        }
+        self.check()?;
         Ok(buffer)
     }
 
