@@ -78,8 +78,14 @@ pub struct QParams {
     pub curve_stride: u32,
     /// Cells of the largest maze (the stride of one agent's Q-table, in vec4s).
     pub cells: u32,
+    /// Always 0: the contraction barrier of `mulb` (see [`crate::qlearn::rules`]). A value the
+    /// shader compiler cannot know stops it from fusing a product into the following add.
+    pub zero: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
-const _: () = assert!(std::mem::size_of::<QParams>() == 48);
+const _: () = assert!(std::mem::size_of::<QParams>() == 64);
 
 /// One agent's settings.
 // SYNC: shaders/common/layout.wgsl (struct AgentParams)

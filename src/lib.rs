@@ -11,6 +11,7 @@ pub mod layout;
 pub mod maze;
 pub mod mem;
 pub mod npy;
+pub mod qlearn;
 pub mod rng;
 
 pub use error::{Error, Result};

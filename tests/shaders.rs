@@ -5,7 +5,7 @@ use std::mem::offset_of;
 
 use mazerl::env;
 use mazerl::gpu::shaders::{COMMON, KERNELS};
-use mazerl::layout::{EnvParams, MazeDesc};
+use mazerl::layout::{AgentParams, AgentState, EnvParams, MazeDesc, QParams};
 use wgpu::naga;
 
 fn module(src: &str, name: &str) -> naga::Module {
@@ -83,6 +83,45 @@ fn wgsl_structs_match_rust_layout() {
     assert_eq!(members, rust.map(|(n, o)| (n.to_string(), o as u32)).to_vec(), "MazeDesc fields");
 }
 
+macro_rules! fields {
+    ($t:ty: $($f:ident),* $(,)?) => {
+        vec![$((stringify!($f).to_string(), offset_of!($t, $f) as u32)),*]
+    };
+}
+
+#[test]
+fn q_learning_structs_match_rust_layout() {
+    let layout = COMMON.iter().find(|(p, _)| *p == "common/layout.wgsl").unwrap().1;
+    let src = format!(
+        "{layout}\n@group(0) @binding(0) var<uniform> p: QParams;\n\
+         @group(0) @binding(1) var<storage, read> a: array<AgentParams>;\n\
+         @group(0) @binding(2) var<storage, read_write> s: array<AgentState>;\n\
+         @compute @workgroup_size(1) fn main() {{ _ = p.cells; _ = a[0].maze; s[0].pos = 0u; }}"
+    );
+    let m = module(&src, "layout.wgsl");
+    let (members, span) = struct_offsets(&m, "QParams");
+    assert_eq!(span as usize, std::mem::size_of::<QParams>());
+    assert_eq!(
+        members,
+        fields!(QParams: n_agents, k_steps, reward_goal, reward_step, reward_wall, mode, row_width, check_every,
+            curve_len, curve_full, curve_stride, cells, zero, _pad0, _pad1, _pad2)
+    );
+    let (members, span) = struct_offsets(&m, "AgentParams");
+    assert_eq!(span as usize, std::mem::size_of::<AgentParams>());
+    assert_eq!(
+        members,
+        fields!(AgentParams: alpha, gamma, epsilon, alpha_beta, alpha_min, gamma_eta, gamma_min, gamma_max,
+            eps_mode, eps_param, eps_min, max_steps, episodes, seed, stream, maze)
+    );
+    let (members, span) = struct_offsets(&m, "AgentState");
+    assert_eq!(span as usize, std::mem::size_of::<AgentState>());
+    assert_eq!(
+        members,
+        fields!(AgentState: pos, t, clock, episodes, goals, done, ret, prev_ret, alpha, gamma, epsilon, dq_sum,
+            first_goal_step, conv_episode, conv_step, greedy_len)
+    );
+}
+
 /// `const NAME: u32 = VALUEu;` lines of a WGSL file.
 fn wgsl_consts(src: &str) -> Vec<(String, u32)> {
     src.lines()
@@ -136,6 +175,17 @@ fn wgsl_constants_match_rust() {
         assert_eq!(get(name), value, "{name}: WGSL vs Rust");
     }
     assert_eq!(get("DRAW_EXPLORE_ACTION"), mazerl::rng::draw::EXPLORE_ACTION);
+    use mazerl::qlearn::rules;
+    for (name, value) in [
+        ("EPS_FIXED", rules::EPS_FIXED),
+        ("EPS_NONE", rules::EPS_NONE),
+        ("EPS_DECAY", rules::EPS_DECAY),
+        ("EPS_LINEAR", rules::EPS_LINEAR),
+        ("EPS_ADAPTIVE", rules::EPS_ADAPTIVE),
+        ("NEVER", rules::NEVER),
+    ] {
+        assert_eq!(get(name), value, "{name}: WGSL vs Rust");
+    }
     assert_eq!(mazerl::gpu::WORKGROUP, 64);
     for kernel in KERNELS {
         assert!(

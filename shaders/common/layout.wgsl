@@ -53,6 +53,10 @@ struct QParams {
     curve_full: u32,
     curve_stride: u32,
     cells: u32,
+    zero: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct AgentParams {

@@ -2,4 +2,5 @@
 //! line by line with the WGSL. It is also a real, fast fallback when no GPU is present.
 
 pub mod env_step;
+pub mod q_learn;
 pub mod rng_test;

@@ -7,6 +7,7 @@
 //! into [`Error::Gpu`] at the next [`GpuContext::check`], instead of wgpu's default panic.
 
 pub mod env_step;
+pub mod q_learn;
 pub mod rng_test;
 pub mod shaders;
 

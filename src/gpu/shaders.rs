@@ -7,6 +7,7 @@ pub const COMMON: &[(&str, &str)] = &[
     ("common/rng.wgsl", include_str!("../../shaders/common/rng.wgsl")),
     ("common/layout.wgsl", include_str!("../../shaders/common/layout.wgsl")),
     ("common/env.wgsl", include_str!("../../shaders/common/env.wgsl")),
+    ("common/qlearn.wgsl", include_str!("../../shaders/common/qlearn.wgsl")),
 ];
 
 /// One compute kernel (entry point `main`).
@@ -44,6 +45,12 @@ pub const ENV_STEP: Kernel = Kernel {
     body: include_str!("../../shaders/env_step.wgsl"),
 };
 
+pub const Q_LEARN: Kernel = Kernel {
+    name: "q_learn",
+    imports: &["common/rng.wgsl", "common/layout.wgsl", "common/env.wgsl", "common/qlearn.wgsl"],
+    body: include_str!("../../shaders/q_learn.wgsl"),
+};
+
 /// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
 pub const RNG_TEST: Kernel = Kernel {
     name: "rng_test",
@@ -52,7 +59,7 @@ pub const RNG_TEST: Kernel = Kernel {
 };
 
 /// Every kernel, for validation tests.
-pub const KERNELS: &[Kernel] = &[ENV_STEP, RNG_TEST];
+pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, RNG_TEST];
 
 #[cfg(test)]
 mod tests {

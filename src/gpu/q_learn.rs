@@ -1,0 +1,167 @@
+//! Host side of `shaders/q_learn.wgsl`: agents, Q-tables and learning curves in device memory;
+//! the host writes the step count, dispatches, and reads back agent states (64 bytes an agent)
+//! after each dispatch, Q-tables and curves only at the end.
+//!
+//! Q-tables grow as agents x cells x 16 bytes. A batch whose tables would pass the device's
+//! storage binding limit is split into chunks with their own buffers and dispatches; results do
+//! not change, since each agent's draws depend only on its own seed and stream.
+
+use std::sync::Arc;
+
+use super::{shaders, GpuContext};
+use crate::error::{Error, Result};
+use crate::layout::{AgentState, QParams};
+use crate::qlearn::{QBackend, QBatchData};
+
+struct Chunk {
+    n: usize,
+    params: wgpu::Buffer,
+    state: wgpu::Buffer,
+    q: wgpu::Buffer,
+    curve: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+/// Q-learning agents on the GPU.
+pub struct GpuQBatch {
+    ctx: Arc<GpuContext>,
+    params: QParams,
+    pipeline: Arc<wgpu::ComputePipeline>,
+    chunks: Vec<Chunk>,
+    // Kept alive for the bind groups.
+    _shared: Vec<wgpu::Buffer>,
+}
+
+impl std::fmt::Debug for GpuQBatch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuQBatch")
+            .field("agents", &self.params.n_agents)
+            .field("chunks", &self.chunks.len())
+            .finish()
+    }
+}
+
+impl GpuQBatch {
+    pub fn new(ctx: Arc<GpuContext>, data: QBatchData) -> Result<Self> {
+        Self::with_chunk_limit(ctx, data, usize::MAX)
+    }
+
+    /// Like [`Self::new`] with at most `max_chunk` agents per chunk (tests cross chunk boundaries
+    /// with this; normally the binding limit decides).
+    pub fn with_chunk_limit(ctx: Arc<GpuContext>, data: QBatchData, max_chunk: usize) -> Result<Self> {
+        let pipeline = ctx.pipeline(&shaders::Q_LEARN)?;
+        let cells = data.params.cells as u64;
+        let curve_len = data.params.curve_len as u64;
+        let per_agent_max = (cells * 16).max(curve_len * 8).max(64);
+        let fit = (ctx.max_binding() / per_agent_max) as usize;
+        if fit == 0 {
+            return Err(Error::TooLarge(format!(
+                "one agent's Q-table ({} bytes) passes {}'s storage binding limit of {} bytes; use a smaller maze",
+                cells * 16,
+                ctx.adapter.name,
+                ctx.max_binding()
+            )));
+        }
+        let chunk_agents = fit.min(max_chunk.max(1));
+        let descs = ctx.storage_buffer("mazerl.maze_descs", bytemuck::cast_slice(&data.set.descs), false)?;
+        let trans = ctx.storage_buffer("mazerl.maze_trans", bytemuck::cast_slice(&data.set.trans), false)?;
+        let open = ctx.storage_buffer("mazerl.maze_open", bytemuck::cast_slice(&data.set.open), false)?;
+        let recip = ctx.storage_buffer("mazerl.q_recip", bytemuck::cast_slice(&data.recip), false)?;
+        let n = data.agents.len();
+        let mut chunks = Vec::new();
+        let mut start = 0;
+        while start < n {
+            let len = chunk_agents.min(n - start);
+            let end = start + len;
+            let params = ctx.uniform_buffer("mazerl.q_params", std::mem::size_of::<QParams>() as u64);
+            let agents =
+                ctx.storage_buffer("mazerl.q_agents", bytemuck::cast_slice(&data.agents[start..end]), false)?;
+            let state =
+                ctx.storage_buffer("mazerl.q_state", bytemuck::cast_slice(&data.state[start..end]), true)?;
+            let q_range = start * cells as usize..end * cells as usize;
+            let q = ctx.storage_buffer("mazerl.q_table", bytemuck::cast_slice(&data.q[q_range]), true)?;
+            let curve = ctx.zeroed_buffer("mazerl.q_curve", len as u64 * curve_len * 8, true)?;
+            let entries = [&params, &descs, &trans, &open, &agents, &recip, &state, &q, &curve];
+            let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("mazerl.q_learn"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries
+                    .iter()
+                    .enumerate()
+                    .map(|(b, buf)| wgpu::BindGroupEntry {
+                        binding: b as u32,
+                        resource: buf.as_entire_binding(),
+                    })
+                    .collect::<Vec<_>>(),
+            });
+            // The bind group keeps the agents buffer alive.
+            chunks.push(Chunk { n: len, params, state, q, curve, bind });
+            start = end;
+        }
+        ctx.check().map_err(|e| match e {
+            Error::Gpu(msg) if msg.to_lowercase().contains("memory") => Error::TooLarge(format!(
+                "the GPU could not allocate the batch ({:.1} MiB of Q-tables): {msg}; use fewer agents",
+                (n as u64 * cells * 16) as f64 / 1048576.0
+            )),
+            other => other,
+        })?;
+        Ok(Self { ctx, params: data.params, pipeline, chunks, _shared: vec![descs, trans, open, recip] })
+    }
+
+    fn read<T: bytemuck::Pod>(&self, pick: impl Fn(&Chunk) -> (&wgpu::Buffer, u64)) -> Result<Vec<T>> {
+        let mut out = Vec::new();
+        for chunk in &self.chunks {
+            let (buf, bytes) = pick(chunk);
+            out.extend(bytemuck::pod_collect_to_vec::<u8, T>(&self.ctx.read_buffer(buf, bytes)?));
+        }
+        Ok(out)
+    }
+}
+
+impl QBackend for GpuQBatch {
+    fn run(&mut self, k: u32) -> Result<()> {
+        let ctx = &self.ctx;
+        for chunk in &self.chunks {
+            let (x, y, row_width) = ctx.grid(chunk.n as u32);
+            let params = QParams { n_agents: chunk.n as u32, k_steps: k, row_width, ..self.params };
+            ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
+            let mut encoder = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.q_learn") });
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("mazerl.q_learn"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &chunk.bind, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            // One submit per chunk: each chunk's parameter write must land before its dispatch.
+            ctx.queue.submit([encoder.finish()]);
+        }
+        ctx.check()
+    }
+
+    fn states(&mut self) -> Result<Vec<AgentState>> {
+        self.read(|c| (&c.state, c.n as u64 * 64))
+    }
+
+    fn q_tables(&mut self) -> Result<Vec<[f32; 4]>> {
+        let cells = self.params.cells as u64;
+        self.read(|c| (&c.q, c.n as u64 * cells * 16))
+    }
+
+    fn curves(&mut self) -> Result<Vec<[u32; 2]>> {
+        let len = self.params.curve_len as u64;
+        self.read(|c| (&c.curve, c.n as u64 * len * 8))
+    }
+
+    fn backend(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn device_name(&self) -> String {
+        self.ctx.adapter.name.clone()
+    }
+}
