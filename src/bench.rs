@@ -91,6 +91,66 @@ pub fn env_step_rows(
     Ok(rows)
 }
 
+/// Tabular Q-learning on `maze` for each `n` in `sizes`: the paper's case 8 (alpha 0.7, gamma
+/// 0.7, epsilon 0.3) with epsilon-greedy and both adaptive rules on, agent-steps/s. Budgets are
+/// large enough that no agent finishes while timed.
+pub fn q_learn_rows(
+    maze: &Maze,
+    gpu: Option<&std::sync::Arc<GpuContext>>,
+    sizes: &[usize],
+    opts: &BenchOptions,
+    mut progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    use crate::qlearn::{new_q_batch, AdaptiveAlpha, AdaptiveGamma, AgentConfig, BatchConfig, QBatchData};
+    let set = MazeSet::single(maze)?;
+    let mut rows = Vec::new();
+    for &n in sizes {
+        let configs: Vec<AgentConfig> = (0..n)
+            .map(|i| AgentConfig {
+                alpha: 0.7,
+                gamma: 0.7,
+                epsilon: 0.3,
+                adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
+                adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
+                episodes: 400_000,
+                max_steps: 10_000,
+                stream: i as u32,
+                ..AgentConfig::default()
+            })
+            .collect();
+        let data = QBatchData::new(set.clone(), &configs, &BatchConfig::default())?;
+        let mut batch = new_q_batch(gpu, data)?;
+        batch.run(64)?;
+        batch.states()?;
+        let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
+        let (steps, seconds) = loop {
+            let t0 = Instant::now();
+            batch.run(k)?;
+            // A readback waits for the GPU; on the CPU it is a copy of 64 bytes per agent.
+            batch.states()?;
+            let dt = t0.elapsed();
+            if dt >= opts.min_time || k >= opts.max_steps {
+                break (n as u64 * k as u64, dt.as_secs_f64());
+            }
+            let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
+            k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
+        };
+        let row = BenchRow {
+            workload: "q_learn".into(),
+            backend: batch.backend().into(),
+            adapter: batch.device_name(),
+            software: gpu.is_some_and(|g| g.is_software()),
+            n,
+            steps,
+            seconds,
+            steps_per_second: steps as f64 / seconds,
+        };
+        progress(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
 /// The rows as an aligned text table.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut out =

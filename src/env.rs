@@ -3,7 +3,7 @@
 //! - Actions: 0 up, 1 down, 2 left, 3 right ([`crate::maze::Action`]). A move into a wall or off
 //!   the grid leaves the agent in place (a *bump*).
 //! - Rewards ([`Rewards`]): `goal` when the move enters a goal cell, else `wall` for a bump, else
-//!   `step`. Defaults: goal +10, step -0.1, wall -1.
+//!   `step`. Defaults: goal +1, step 0, wall 0 — see [`Rewards`] for why.
 //! - Reaching a goal *terminates* the episode; reaching `max_steps` steps without a goal
 //!   *truncates* it. The two are distinct flags ([`FLAG_TERMINATED`], [`FLAG_TRUNCATED`]); a step
 //!   that reaches the goal exactly at the cap is terminated, not truncated.
@@ -63,7 +63,14 @@ pub const MIN_REWARD: f32 = 1e-30;
 /// Largest reward magnitude (so returns over millions of steps stay finite).
 pub const MAX_REWARD: f32 = 1e30;
 
-/// Reward options. Defaults: goal +10, step -0.1, wall bump -1.
+/// Reward options. Defaults: goal +1, step 0, wall bump 0.
+///
+/// Why no step penalty by default: with a discount, Q*(s, a) is then `gamma^d` (d the distance
+/// to the goal after the move), so neighbouring cells differ by a factor of gamma and a greedy
+/// policy in f32 finds the shortest path even 93 steps out at the paper's gamma = 0.5. With a step
+/// penalty of -0.1 the values near the start are `-0.1 / (1 - gamma) + 10 gamma^d`, and at
+/// gamma = 0.7 the goal term (~1e-13) vanishes below f32's resolution of the penalty term: every
+/// action ties and no learner can find the path. Penalties remain an option.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rewards {
     /// For the move that enters a goal cell.
@@ -76,7 +83,7 @@ pub struct Rewards {
 
 impl Default for Rewards {
     fn default() -> Self {
-        Self { goal: 10.0, step: -0.1, wall: -1.0 }
+        Self { goal: 1.0, step: 0.0, wall: 0.0 }
     }
 }
 

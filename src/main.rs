@@ -37,7 +37,10 @@ enum Command {
     /// Batched environments.
     #[command(subcommand)]
     Env(EnvCmd),
-    /// Throughput table: env-steps/s by backend and batch size.
+    /// Train a batch of agents.
+    #[command(subcommand)]
+    Train(TrainCmd),
+    /// Throughput table: env-steps/s and Q-learning agent-steps/s by backend and batch size.
     Bench(BenchArgs),
     /// GPU adapters found, and what `--backend auto` would pick.
     Devices {
@@ -213,6 +216,93 @@ struct EnvRunArgs {
     read: ReadArgs,
 }
 
+#[derive(Subcommand, Debug)]
+enum TrainCmd {
+    /// Tabular Q-learning: N agents, each with its own Q-table, trained side by side.
+    Q(Box<TrainQArgs>),
+}
+
+#[derive(Args, Debug)]
+struct TrainQArgs {
+    /// Maze file (default: the shipped paper maze, mazes/paper-61x21.txt).
+    #[arg(long)]
+    maze: Option<PathBuf>,
+    /// Agents (seeds: --seed, streams 0..N).
+    #[arg(long, default_value_t = 50)]
+    agents: usize,
+    /// Learning rate, in (0, 1].
+    #[arg(long, default_value_t = 0.7)]
+    alpha: f32,
+    /// Discount, in [0, 1].
+    #[arg(long, default_value_t = 0.7)]
+    gamma: f32,
+    /// Exploration rate, in [0, 1].
+    #[arg(long, default_value_t = 0.3)]
+    epsilon: f32,
+    /// Pure greedy, no exploration (the paper's "without epsilon-greedy").
+    #[arg(long, conflicts_with_all = ["epsilon_decay", "epsilon_linear", "adaptive_epsilon"])]
+    no_epsilon: bool,
+    /// Multiply epsilon by (1 - D) every step, down to --epsilon-min.
+    #[arg(long, conflicts_with_all = ["epsilon_linear", "adaptive_epsilon"])]
+    epsilon_decay: Option<f32>,
+    /// Lower epsilon linearly to --epsilon-min over this many steps.
+    #[arg(long, conflicts_with = "adaptive_epsilon")]
+    epsilon_linear: Option<u32>,
+    /// Adapt epsilon per episode with this rate (down when the return rose, back up when it fell).
+    #[arg(long)]
+    adaptive_epsilon: Option<f32>,
+    #[arg(long, default_value_t = 0.01)]
+    epsilon_min: f32,
+    /// Adaptive alpha: alpha <- clamp(alpha * exp(-BETA * mean|dQ|), --alpha-min, 1) per episode.
+    #[arg(long)]
+    adaptive_alpha: Option<f32>,
+    #[arg(long, default_value_t = 0.01)]
+    alpha_min: f32,
+    /// Adaptive gamma: gamma +/- ETA per episode as the return rose or fell.
+    #[arg(long)]
+    adaptive_gamma: Option<f32>,
+    #[arg(long, default_value_t = 0.0)]
+    gamma_min: f32,
+    #[arg(long, default_value_t = 1.0)]
+    gamma_max: f32,
+    /// Initial Q value (default: --reward-goal, an optimistic start: untried actions look best,
+    /// so agents explore systematically even without epsilon).
+    #[arg(long, allow_negative_numbers = true)]
+    q_init: Option<f32>,
+    /// Episode budget per agent.
+    #[arg(long, default_value_t = 1000)]
+    episodes: u32,
+    /// Per-episode step cap.
+    #[arg(long, default_value_t = 10_000)]
+    max_steps: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Start episodes on random open cells.
+    #[arg(long)]
+    random_start: bool,
+    /// Check the greedy path against the BFS shortest path every this many episodes (0: never).
+    #[arg(long, default_value_t = 1)]
+    check_every: u32,
+    /// Steps per dispatch (0: chosen to take ~0.2 s).
+    #[arg(long, default_value_t = 0)]
+    steps_per_dispatch: u32,
+    #[command(flatten)]
+    rewards: RewardArgs,
+    #[command(flatten)]
+    backend: BackendArg,
+    /// Write agents.csv, curves.csv and summary.json here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary (with per-agent rows) as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Save the Q-tables as float32 .npy of shape [agents, height, width, 4].
+    #[arg(long)]
+    save_q: Option<PathBuf>,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
 #[derive(Args, Debug)]
 struct BenchArgs {
     /// Maze file (default: the shipped paper maze).
@@ -251,6 +341,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Maze(cmd) => maze_cmd(cmd),
         Command::Env(EnvCmd::Run(args)) => env_run(args),
+        Command::Train(TrainCmd::Q(args)) => train_q(*args),
         Command::Bench(args) => bench_cmd(args),
         Command::Devices { json } => devices(json),
     }
@@ -530,6 +621,169 @@ fn env_run(a: EnvRunArgs) -> Result<()> {
     ))
 }
 
+fn train_q(a: TrainQArgs) -> Result<()> {
+    use mazerl::qlearn::{
+        self, AdaptiveAlpha, AdaptiveGamma, AgentConfig, BatchConfig, EpsilonSchedule, QBatchData,
+    };
+    let maze = load_or_paper(a.maze.as_deref(), &a.read)?;
+    if a.agents == 0 || a.agents > u32::MAX as usize {
+        return Err(Error::setting("--agents", format!("{} must be between 1 and {}", a.agents, u32::MAX)));
+    }
+    let schedule = if a.no_epsilon {
+        EpsilonSchedule::None
+    } else if let Some(decay) = a.epsilon_decay {
+        EpsilonSchedule::Decay { decay, min: a.epsilon_min }
+    } else if let Some(steps) = a.epsilon_linear {
+        EpsilonSchedule::Linear { steps, min: a.epsilon_min }
+    } else if let Some(rate) = a.adaptive_epsilon {
+        EpsilonSchedule::Adaptive { rate, min: a.epsilon_min }
+    } else {
+        EpsilonSchedule::Fixed
+    };
+    let base = AgentConfig {
+        alpha: a.alpha,
+        gamma: a.gamma,
+        epsilon: a.epsilon,
+        epsilon_schedule: schedule,
+        adaptive_alpha: a.adaptive_alpha.map(|beta| AdaptiveAlpha { beta, min: a.alpha_min }),
+        adaptive_gamma: a.adaptive_gamma.map(|eta| AdaptiveGamma { eta, min: a.gamma_min, max: a.gamma_max }),
+        q_init: a.q_init.unwrap_or(a.rewards.reward_goal),
+        max_steps: a.max_steps,
+        episodes: a.episodes,
+        seed: a.seed,
+        stream: 0,
+        maze: 0,
+    };
+    base.validate(None)?;
+    let batch = BatchConfig {
+        rewards: a.rewards.rewards(),
+        start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
+        check_every: a.check_every,
+        ..BatchConfig::default()
+    };
+    let cells = maze.len();
+    let configs: Vec<AgentConfig> = (0..a.agents).map(|i| AgentConfig { stream: i as u32, ..base }).collect();
+    let data = QBatchData::new(MazeSet::single(&maze)?, &configs, &batch)?;
+    let params = data.params;
+    let selected = backend::select(a.backend.request()?)?;
+    eprintln!("{}", selected.reason);
+    let mut q_batch = qlearn::new_q_batch(selected.gpu.as_ref(), data)?;
+    // Ctrl-C: stop after the dispatch in flight and write what is finished.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupted: finishing the current dispatch and writing results (Ctrl-C again to quit now)");
+        });
+    }
+    let show = std::io::stderr().is_terminal();
+    let result = qlearn::train(
+        q_batch.as_mut(),
+        &configs,
+        &params,
+        a.steps_per_dispatch,
+        selected.is_software(),
+        &stop,
+        |p| {
+            if show {
+                let frac = p.episodes_done as f64 / p.episodes_total.max(1) as f64;
+                let eta = if frac > 0.0 { p.seconds * (1.0 - frac) / frac } else { f64::NAN };
+                let bar: String = (0..30).map(|i| if (i as f64) < frac * 30.0 { '#' } else { '-' }).collect();
+                eprint!(
+                    "\r[{bar}] {:5.1}%  agents done {}/{}  {:.2e} steps/s  ETA {:.0}s   ",
+                    100.0 * frac,
+                    p.agents_done,
+                    p.agents,
+                    p.steps as f64 / p.seconds.max(1e-9),
+                    eta
+                );
+            }
+        },
+    )?;
+    if show {
+        eprintln!();
+    }
+    if let Some(path) = &a.save_q {
+        let q = q_batch.q_tables()?;
+        let flat: Vec<f32> = q.iter().flat_map(|r| r.iter().copied()).collect();
+        let per_agent = params.cells as usize * 4;
+        // Tables are sized for the largest maze of the batch; here there is one maze.
+        let used: Vec<f32> = flat.chunks(per_agent).flat_map(|c| c[..cells * 4].iter().copied()).collect();
+        mazerl::npy::write(path, &[a.agents, maze.height(), maze.width(), 4], &used)?;
+        eprintln!(
+            "wrote {} (float32, shape [{}, {}, {}, 4])",
+            path.display(),
+            a.agents,
+            maze.height(),
+            maze.width()
+        );
+    }
+    if let Some(dir) = &a.out {
+        write_train_outputs(dir, &result)?;
+        eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
+    }
+    if a.json {
+        return emit(&json_text(&result)?);
+    }
+    let shortest = maze.metrics().shortest_path.map_or("none".into(), |d| d.to_string());
+    emit(&format!(
+        "Q-learning: {} agents on {} ({}{}){}\n  {} steps in {:.3} s: {:.3e} agent-steps/s\n  converged (greedy path = \
+         BFS shortest {shortest}): {:.0}% of agents\n  mean final greedy path length: {}\n",
+        result.agents,
+        result.backend,
+        result.adapter,
+        if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
+        if result.interrupted { " [interrupted]" } else { "" },
+        result.total_steps,
+        result.wall_seconds,
+        result.agent_steps_per_second,
+        100.0 * result.converged_fraction,
+        result.mean_final_path_len.map_or("no agent reaches the goal greedily".into(), |l| format!("{l:.2}")),
+    ))
+}
+
+fn write_train_outputs(dir: &Path, r: &mazerl::qlearn::TrainResult) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let opt = |v: Option<u32>| v.map_or(String::new(), |x| x.to_string());
+    let mut agents = String::from(
+        "agent,seed,stream,alpha,gamma,epsilon,episodes,goals,steps,steps_to_first_goal,converged,converged_episode,\
+         converged_steps,converged_seconds,final_path_len,final_alpha,final_gamma,final_epsilon\n",
+    );
+    let mut curves = String::from("agent,episode,steps,return\n");
+    for row in &r.rows {
+        agents.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            row.agent,
+            row.seed,
+            row.stream,
+            row.alpha,
+            row.gamma,
+            row.epsilon,
+            row.episodes,
+            row.goals,
+            row.steps,
+            opt(row.steps_to_first_goal),
+            row.converged,
+            opt(row.converged_episode),
+            opt(row.converged_steps),
+            row.converged_seconds.map_or(String::new(), |s| format!("{s:.6}")),
+            opt(row.final_path_len),
+            row.final_alpha,
+            row.final_gamma,
+            row.final_epsilon
+        ));
+        for p in &row.curve {
+            curves.push_str(&format!("{},{},{},{}\n", row.agent, p.episode, p.steps, p.ret));
+        }
+    }
+    write_file(&dir.join("agents.csv"), agents.as_bytes())?;
+    write_file(&dir.join("curves.csv"), curves.as_bytes())?;
+    write_file(&dir.join("summary.json"), json_text(r)?.as_bytes())
+}
+
 fn bench_cmd(a: BenchArgs) -> Result<()> {
     let maze = load_or_paper(a.maze.as_deref(), &ReadArgs { allow_unreachable: false })?;
     if a.sizes.is_empty() || a.sizes.contains(&0) {
@@ -552,6 +806,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     let mut rows = Vec::new();
     if cpu {
         rows.extend(bench::env_step_rows(&maze, None, &a.sizes, &opts, progress)?);
+        rows.extend(bench::q_learn_rows(&maze, None, &a.sizes, &opts, progress)?);
     }
     if gpu {
         match mazerl::gpu::GpuContext::new(true) {
@@ -564,6 +819,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
                 }
                 let ctx = std::sync::Arc::new(ctx);
                 rows.extend(bench::env_step_rows(&maze, Some(&ctx), &a.sizes, &opts, progress)?);
+                rows.extend(bench::q_learn_rows(&maze, Some(&ctx), &a.sizes, &opts, progress)?);
             }
             Err(e) if cpu => eprintln!("skipping GPU rows: {e}"),
             Err(e) => return Err(e),

@@ -163,14 +163,15 @@ fn env_run_and_bench_json() {
     let (code, out, err) = mazerl(&["bench", "--json", "--quick", "--backend", "cpu", "--sizes", "1,64"]);
     assert_eq!(code, 0, "{err}");
     let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 4, "env_step and q_learn at n = 1 and 64");
     for r in &rows {
         for key in ["workload", "backend", "adapter", "n", "steps_per_second"] {
             assert!(r.get(key).is_some(), "bench row lacks {key}: {r}");
         }
-        assert_eq!(r["workload"].as_str(), Some("env_step"));
         assert!(r["steps_per_second"].as_f64().unwrap() > 0.0);
     }
+    let workloads: Vec<&str> = rows.iter().map(|r| r["workload"].as_str().unwrap()).collect();
+    assert_eq!(workloads, ["env_step", "env_step", "q_learn", "q_learn"]);
 }
 
 #[test]
@@ -196,4 +197,73 @@ fn solve_saves_a_numpy_array() {
     let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
     assert!(header.contains("'<f8'") && header.contains("(21, 61)"), "{header}");
     assert_eq!(bytes.len(), 10 + header_len + 21 * 61 * 8);
+}
+
+#[test]
+fn train_q_case_8_converges_and_writes_everything() {
+    let q = temp_file("q.npy", b"");
+    let out = std::env::temp_dir().join(format!("mazerl-cli-{}/train-out", std::process::id()));
+    let (code, stdout, err) = mazerl(&[
+        "train",
+        "q",
+        "--agents",
+        "6",
+        "--alpha",
+        "0.7",
+        "--gamma",
+        "0.7",
+        "--epsilon",
+        "0.3",
+        "--json",
+        "--save-q",
+        &q,
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("json summary");
+    for key in [
+        "agents",
+        "backend",
+        "adapter",
+        "total_steps",
+        "wall_seconds",
+        "agent_steps_per_second",
+        "converged_fraction",
+        "mean_final_path_len",
+        "rows",
+    ] {
+        assert!(v.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(v["converged_fraction"].as_f64(), Some(1.0), "{stdout}");
+    assert_eq!(v["mean_final_path_len"].as_f64(), Some(93.0));
+    assert_eq!(v["rows"].as_array().unwrap().len(), 6);
+    let bytes = std::fs::read(&q).unwrap();
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'<f4'") && header.contains("(6, 21, 61, 4)"), "{header}");
+    assert_eq!(bytes.len(), 10 + header_len + 6 * 21 * 61 * 4 * 4);
+    let agents = std::fs::read_to_string(out.join("agents.csv")).unwrap();
+    assert_eq!(agents.lines().count(), 7, "header + 6 agents");
+    assert!(std::fs::read_to_string(out.join("curves.csv")).unwrap().lines().count() > 6);
+    assert!(std::fs::read_to_string(out.join("summary.json")).unwrap().contains("converged_fraction"));
+}
+
+#[test]
+fn train_q_rejects_nonsense() {
+    for (args, name) in [
+        (&["--alpha", "0"][..], "--alpha"),
+        (&["--gamma", "1.5"], "--gamma"),
+        (&["--epsilon", "NaN"], "--epsilon"),
+        (&["--agents", "0"], "--agents"),
+        (&["--epsilon-decay", "2"], "--epsilon-decay"),
+    ] {
+        let mut all = vec!["train", "q", "--episodes", "1"];
+        all.extend_from_slice(args);
+        let (code, _, err) = mazerl(&all);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.contains(name), "{args:?}: {err}");
+    }
 }

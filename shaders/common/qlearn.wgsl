@@ -151,12 +151,8 @@ fn q_step(s: ptr<function, AgentState>, q_base: u32, curve_base: u32, p: QParams
     let qs = q_table[q_base + cell];
     let word = rng_hash(ap.seed, ap.stream, (*s).clock, DRAW_EXPLORE);
     let explore = ap.eps_mode != EPS_NONE && rng_unit_f32(word) < (*s).epsilon;
-    var a: u32;
-    if (explore) {
-        a = word & 3u;
-    } else {
-        a = argmax_tie(qs, ap.seed, ap.stream, (*s).clock);
-    }
+    let greedy = argmax_tie(qs, ap.seed, ap.stream, (*s).clock);
+    let a = select(greedy, word & 3u, explore);
     let entry = trans[desc.trans_offset + cell * 4u + a];
     let goal = (entry & ENTRY_GOAL) != 0u;
     let bump = (entry & ENTRY_BUMP) != 0u;

@@ -193,7 +193,9 @@ pub fn q_step(s: &mut AgentState, q: &mut [[f32; 4]], curve: &mut [[u32; 2]], cx
     let qs = q[cell as usize];
     let word = rng::hash(ap.seed, ap.stream, s.clock, draw::EXPLORE);
     let explore = ap.eps_mode != EPS_NONE && rng::unit_f32(word) < s.epsilon;
-    let a = if explore { word & 3 } else { argmax_tie(qs, ap.seed, ap.stream, s.clock) };
+    // Both candidates, then a select: the explore coin is unpredictable, a branch on it is not.
+    let greedy = argmax_tie(qs, ap.seed, ap.stream, s.clock);
+    let a = if explore { word & 3 } else { greedy };
     let entry = cx.trans[(cx.desc.trans_offset + cell * 4 + a) as usize];
     let goal = entry & ENTRY_GOAL != 0;
     let bump = entry & ENTRY_BUMP != 0;
