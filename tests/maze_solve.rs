@@ -5,6 +5,12 @@ use mazerl::env::Rewards;
 use mazerl::maze::{Action, Cell, GenOptions, Maze, ParseOptions, SolveOptions};
 use mazerl::rng::Stream;
 
+/// Rewards with step and wall penalties (goal 10, step -0.1, wall -1): they exercise every term of
+/// the solver, and gamma = 1 converges with them.
+fn penalties() -> Rewards {
+    Rewards { goal: 10.0, step: -0.1, wall: -1.0 }
+}
+
 fn parse(text: &str) -> Maze {
     Maze::parse(text, &ParseOptions { allow_unreachable: true, file: None }).unwrap()
 }
@@ -24,7 +30,7 @@ fn corridor_value(d: u32, r: &Rewards, gamma: f64) -> f64 {
 #[test]
 fn corridor_matches_the_closed_form() {
     let m = parse("2 1 1 1 1 1 3");
-    let r = Rewards::default();
+    let r = penalties();
     for gamma in [0.0, 0.5, 0.9, 0.99, 1.0] {
         let s = solve(&m, &r, gamma);
         for i in 0..6 {
@@ -47,7 +53,7 @@ fn corridor_matches_the_closed_form() {
 #[test]
 fn walls_are_nan_and_dead_regions_follow_the_convention() {
     let m = parse("2 1 0 1 1\n0 3 0 0 0");
-    let r = Rewards::default();
+    let r = penalties();
     let s = solve(&m, &r, 0.9);
     assert!(s.v[2].is_nan() && s.q[2].iter().all(|q| q.is_nan()) && s.policy[2].is_none());
     // Cells 3, 4 cannot reach the goal: the best is to keep stepping (-0.1 beats bumping, -1).
@@ -63,11 +69,9 @@ fn greedy_policy_walks_a_shortest_path() {
         Maze::load(concat!(env!("CARGO_MANIFEST_DIR"), "/mazes/paper-61x21.txt"), &ParseOptions::default())
             .unwrap();
     let want = m.metrics().shortest_path.unwrap();
-    for (r, gamma) in [
-        (Rewards::default(), 0.9),
-        (Rewards::default(), 1.0),
-        (Rewards { goal: 1.0, step: -1.0, wall: -1.0 }, 0.99),
-    ] {
+    for (r, gamma) in
+        [(penalties(), 0.9), (penalties(), 1.0), (Rewards { goal: 1.0, step: -1.0, wall: -1.0 }, 0.99)]
+    {
         let s = solve(&m, &r, gamma);
         let mut at = m.start();
         let mut steps = 0;
@@ -133,7 +137,7 @@ fn agrees_with_plain_value_iteration_for_any_rewards() {
 #[test]
 fn rejects_bad_gamma_and_rewards() {
     let m = parse("2 1 3");
-    let r = Rewards::default();
+    let r = penalties();
     for gamma in [-0.1, 1.5, f64::NAN] {
         let e = m.value_iteration(&r, gamma, &SolveOptions::default()).unwrap_err();
         assert!(e.to_string().contains("--gamma"), "{e}");
