@@ -31,6 +31,8 @@ fn bench_backend(c: &mut Criterion, name: &str, gpu: Option<&Arc<GpuContext>>) {
                 adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
                 adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
                 episodes: 400_000,
+                // As `train q` starts by default: optimistic, at the goal reward.
+                q_init: 1.0,
                 stream: i as u32,
                 ..AgentConfig::default()
             })

@@ -107,3 +107,22 @@ fn chunked_gpu_batch_agrees_with_the_cpu() {
     }
     compare("150 agents in chunks of 64", &mut cpu, &mut gpu);
 }
+
+#[test]
+fn one_long_run_is_split_without_losing_steps() {
+    // 70 000 steps in one call: more than one dispatch may loop on some drivers (llvmpipe ends
+    // shader loops after 65535 iterations), so the GPU side must split it, invisibly.
+    let Some(ctx) = common::gpu() else { return };
+    let maze = common::random_maze(15, 7, 0.2, 4);
+    let configs: Vec<AgentConfig> =
+        (0..3).map(|i| AgentConfig { episodes: 5000, max_steps: 100, ..mixed(i) }).collect();
+    let batch = BatchConfig { curve_len: 8, curve_full: 4, ..BatchConfig::default() };
+    let d = QBatchData::new(MazeSet::single(&maze).unwrap(), &configs, &batch).unwrap();
+    let mut cpu = CpuQBatch::new(d.clone());
+    let mut gpu = GpuQBatch::new(ctx, d).unwrap();
+    cpu.run(70_000).unwrap();
+    gpu.run(70_000).unwrap();
+    let clocks: Vec<u32> = gpu.states().unwrap().iter().map(|s| s.clock).collect();
+    assert!(clocks.iter().all(|&c| c == 70_000), "GPU clocks {clocks:?}");
+    compare("3 agents, one 70000-step run", &mut cpu, &mut gpu);
+}

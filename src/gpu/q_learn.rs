@@ -13,6 +13,13 @@ use crate::error::{Error, Result};
 use crate::layout::{AgentState, QParams};
 use crate::qlearn::{QBackend, QBatchData};
 
+/// Steps per dispatch at most. llvmpipe silently stops a shader's loops once they have run
+/// 65535 iterations in all (measured: a 2^20-step dispatch "ran" at 1e10 steps/s, and 16384-step
+/// dispatches lost steps once tie-breaking and greedy-path loops added their iterations), and long
+/// dispatches trip driver watchdogs elsewhere; larger `run` requests are split. At 65536 agents a
+/// 4096-step dispatch is still 2.7e8 agent-steps, so the split costs nothing measurable.
+pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
+
 struct Chunk {
     n: usize,
     params: wgpu::Buffer,
@@ -120,27 +127,13 @@ impl GpuQBatch {
 
 impl QBackend for GpuQBatch {
     fn run(&mut self, k: u32) -> Result<()> {
-        let ctx = &self.ctx;
-        for chunk in &self.chunks {
-            let (x, y, row_width) = ctx.grid(chunk.n as u32);
-            let params = QParams { n_agents: chunk.n as u32, k_steps: k, row_width, ..self.params };
-            ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
-            let mut encoder = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.q_learn") });
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("mazerl.q_learn"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &chunk.bind, &[]);
-                pass.dispatch_workgroups(x, y, 1);
-            }
-            // One submit per chunk: each chunk's parameter write must land before its dispatch.
-            ctx.queue.submit([encoder.finish()]);
+        let mut done = 0;
+        while done < k {
+            let kk = (k - done).min(MAX_STEPS_PER_DISPATCH);
+            self.dispatch(kk)?;
+            done += kk;
         }
-        ctx.check()
+        Ok(())
     }
 
     fn states(&mut self) -> Result<Vec<AgentState>> {
@@ -163,5 +156,32 @@ impl QBackend for GpuQBatch {
 
     fn device_name(&self) -> String {
         self.ctx.adapter.name.clone()
+    }
+}
+
+impl GpuQBatch {
+    /// One dispatch of `k` steps per chunk.
+    fn dispatch(&self, k: u32) -> Result<()> {
+        let ctx = &self.ctx;
+        for chunk in &self.chunks {
+            let (x, y, row_width) = ctx.grid(chunk.n as u32);
+            let params = QParams { n_agents: chunk.n as u32, k_steps: k, row_width, ..self.params };
+            ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
+            let mut encoder = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.q_learn") });
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("mazerl.q_learn"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &chunk.bind, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            // One submit per chunk: each chunk's parameter write must land before its dispatch.
+            ctx.queue.submit([encoder.finish()]);
+        }
+        ctx.check()
     }
 }
