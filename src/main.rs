@@ -661,9 +661,13 @@ fn train_q(a: TrainQArgs) -> Result<()> {
         check_every: a.check_every,
         ..BatchConfig::default()
     };
-    let cells = maze.len();
+    // Refuse a batch the host cannot hold before building anything for it (configs and result
+    // rows add ~256 bytes an agent to the tables).
+    let per_agent = qlearn::bytes_per_agent(maze.len(), batch.curve_len) + 256;
+    mazerl::mem::check_host_memory(per_agent * a.agents as u64, per_agent, "agents of this maze")?;
     let configs: Vec<AgentConfig> = (0..a.agents).map(|i| AgentConfig { stream: i as u32, ..base }).collect();
-    let data = QBatchData::new(MazeSet::single(&maze)?, &configs, &batch)?;
+    let set = MazeSet::single(&maze)?;
+    let data = QBatchData::new(set.clone(), &configs, &batch)?;
     let params = data.params;
     let selected = backend::select(a.backend.request()?)?;
     eprintln!("{}", selected.reason);
@@ -682,6 +686,7 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     let show = std::io::stderr().is_terminal();
     let result = qlearn::train(
         q_batch.as_mut(),
+        &set,
         &configs,
         &params,
         a.steps_per_dispatch,
@@ -707,12 +712,10 @@ fn train_q(a: TrainQArgs) -> Result<()> {
         eprintln!();
     }
     if let Some(path) = &a.save_q {
+        // One maze: each agent's table is exactly height x width rows of 4.
         let q = q_batch.q_tables()?;
-        let flat: Vec<f32> = q.iter().flat_map(|r| r.iter().copied()).collect();
-        let per_agent = params.cells as usize * 4;
-        // Tables are sized for the largest maze of the batch; here there is one maze.
-        let used: Vec<f32> = flat.chunks(per_agent).flat_map(|c| c[..cells * 4].iter().copied()).collect();
-        mazerl::npy::write(path, &[a.agents, maze.height(), maze.width(), 4], &used)?;
+        let flat: &[f32] = bytemuck::cast_slice(&q);
+        mazerl::npy::write(path, &[a.agents, maze.height(), maze.width(), 4], flat)?;
         eprintln!(
             "wrote {} (float32, shape [{}, {}, {}, 4])",
             path.display(),

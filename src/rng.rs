@@ -24,7 +24,7 @@ pub mod draw {
     pub const HOST: u32 = 2;
     /// Epsilon-greedy: the explore-or-exploit coin.
     pub const EXPLORE: u32 = 3;
-    /// Epsilon-greedy: the random action when exploring.
+    /// Reserved (unused): the exploring action is the low two bits of the `EXPLORE` word.
     pub const EXPLORE_ACTION: u32 = 4;
     /// Tie-breaking among equal Q-values.
     pub const TIE: u32 = 5;

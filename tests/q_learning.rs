@@ -18,10 +18,11 @@ fn paper_maze() -> Maze {
 }
 
 fn run(maze: &Maze, configs: &[AgentConfig], batch: &BatchConfig) -> (TrainResult, Vec<[f32; 4]>) {
-    let data = QBatchData::new(MazeSet::single(maze).unwrap(), configs, batch).unwrap();
+    let set = MazeSet::single(maze).unwrap();
+    let data = QBatchData::new(set.clone(), configs, batch).unwrap();
     let params = data.params;
     let mut b = CpuQBatch::new(data);
-    let r = train(&mut b, configs, &params, 0, false, &AtomicBool::new(false), |_| {}).unwrap();
+    let r = train(&mut b, &set, configs, &params, 0, false, &AtomicBool::new(false), |_| {}).unwrap();
     (r, b.q_tables().unwrap())
 }
 
@@ -177,7 +178,33 @@ fn nonsense_settings_are_errors_naming_the_option() {
             "--gamma-min",
         ),
     ];
-    for (cfg, name) in bad {
+    let more = [
+        (
+            AgentConfig {
+                epsilon: 0.005,
+                epsilon_schedule: EpsilonSchedule::Decay { decay: 0.001, min: 0.01 },
+                ..AgentConfig::default()
+            },
+            "--epsilon-min",
+        ),
+        (
+            AgentConfig {
+                alpha: 0.005,
+                adaptive_alpha: Some(AdaptiveAlpha { beta: 1.0, min: 0.01 }),
+                ..AgentConfig::default()
+            },
+            "--alpha-min",
+        ),
+        (
+            AgentConfig {
+                gamma: 0.99,
+                adaptive_gamma: Some(AdaptiveGamma { eta: 0.1, min: 0.5, max: 0.9 }),
+                ..AgentConfig::default()
+            },
+            "--gamma-min",
+        ),
+    ];
+    for (cfg, name) in bad.into_iter().chain(more) {
         let err = QBatchData::new(set.clone(), &[cfg], &BatchConfig::default()).unwrap_err().to_string();
         assert!(err.contains(name), "expected {name} in: {err}");
     }
@@ -189,11 +216,38 @@ fn nonsense_settings_are_errors_naming_the_option() {
 fn a_stop_request_returns_partial_results() {
     let maze = paper_maze();
     let configs = [AgentConfig { episodes: 100_000, ..AgentConfig::default() }];
-    let data = QBatchData::new(MazeSet::single(&maze).unwrap(), &configs, &BatchConfig::default()).unwrap();
+    let set = MazeSet::single(&maze).unwrap();
+    let data = QBatchData::new(set.clone(), &configs, &BatchConfig::default()).unwrap();
     let params = data.params;
     let mut b = CpuQBatch::new(data);
-    let r = train(&mut b, &configs, &params, 1000, false, &AtomicBool::new(true), |_| {}).unwrap();
+    let r = train(&mut b, &set, &configs, &params, 1000, false, &AtomicBool::new(true), |_| {}).unwrap();
     assert!(r.interrupted);
     assert_eq!(r.total_steps, 1000, "stops after the dispatch in flight");
     assert_eq!(r.rows.len(), 1);
+}
+
+#[test]
+fn the_last_episode_counts_and_interrupted_agents_get_a_full_greedy_walk() {
+    let maze = paper_maze();
+    let set = MazeSet::single(&maze).unwrap();
+    // Checks every 5000 episodes never fire in a 1000-episode budget: convergence must still be
+    // seen at the end.
+    let configs = [AgentConfig { q_init: 1.0, episodes: 1000, ..AgentConfig::default() }];
+    let batch = BatchConfig { check_every: 5000, ..BatchConfig::default() };
+    let (r, _) = run(&maze, &configs, &batch);
+    assert_eq!(r.rows[0].final_path_len, Some(93));
+    assert!(r.rows[0].converged && r.rows[0].converged_episode == Some(1000));
+
+    // Train to convergence, then stop a second batch with the same agent mid-budget: its final
+    // path comes from a full walk, not the last (capped) check.
+    let configs = [AgentConfig { q_init: 1.0, episodes: 100_000, ..AgentConfig::default() }];
+    let data =
+        QBatchData::new(set.clone(), &configs, &BatchConfig { check_every: 0, ..BatchConfig::default() })
+            .unwrap();
+    let params = data.params;
+    let mut b = CpuQBatch::new(data);
+    b.run(3_000_000).unwrap();
+    let r = train(&mut b, &set, &configs, &params, 1000, false, &AtomicBool::new(true), |_| {}).unwrap();
+    assert!(r.interrupted);
+    assert_eq!(r.rows[0].final_path_len, Some(93));
 }

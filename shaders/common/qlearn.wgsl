@@ -142,6 +142,10 @@ fn end_episode(s: ptr<function, AgentState>, q_base: u32, curve_base: u32, p: QP
     if ((*s).episodes >= ap.episodes) {
         (*s).done = 1u;
         (*s).greedy_len = greedy_len(q_base, desc, ap.max_steps);
+        if (desc.shortest != NEVER && (*s).conv_episode == NEVER && (*s).greedy_len == desc.shortest) {
+            (*s).conv_episode = (*s).episodes;
+            (*s).conv_step = (*s).clock;
+        }
     }
 }
 

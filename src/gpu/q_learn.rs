@@ -35,6 +35,8 @@ pub struct GpuQBatch {
     params: QParams,
     pipeline: Arc<wgpu::ComputePipeline>,
     chunks: Vec<Chunk>,
+    /// Steps per dispatch at most on this adapter (see [`MAX_STEPS_PER_DISPATCH`]).
+    steps_cap: u32,
     // Kept alive for the bind groups.
     _shared: Vec<wgpu::Buffer>,
 }
@@ -112,7 +114,33 @@ impl GpuQBatch {
             )),
             other => other,
         })?;
-        Ok(Self { ctx, params: data.params, pipeline, chunks, _shared: vec![descs, trans, open, recip] })
+        // On llvmpipe every loop iteration counts toward its limit: a step may add up to 4
+        // tie-breaking iterations and, at a checked episode end, a greedy walk of up to
+        // min(shortest, cells) more. Size dispatches so that even one episode per step stays under.
+        let walk = if data.params.check_every > 0 {
+            data.set
+                .descs
+                .iter()
+                .map(|d| d.shortest.min(d.cells))
+                .filter(|&w| w != u32::MAX)
+                .max()
+                .unwrap_or(0)
+        } else {
+            0
+        };
+        let steps_cap = if ctx.is_software() {
+            (60_000 / (5 + walk)).clamp(1, MAX_STEPS_PER_DISPATCH)
+        } else {
+            MAX_STEPS_PER_DISPATCH
+        };
+        Ok(Self {
+            ctx,
+            params: data.params,
+            pipeline,
+            chunks,
+            steps_cap,
+            _shared: vec![descs, trans, open, recip],
+        })
     }
 
     fn read<T: bytemuck::Pod>(&self, pick: impl Fn(&Chunk) -> (&wgpu::Buffer, u64)) -> Result<Vec<T>> {
@@ -129,7 +157,7 @@ impl QBackend for GpuQBatch {
     fn run(&mut self, k: u32) -> Result<()> {
         let mut done = 0;
         while done < k {
-            let kk = (k - done).min(MAX_STEPS_PER_DISPATCH);
+            let kk = (k - done).min(self.steps_cap);
             self.dispatch(kk)?;
             done += kk;
         }

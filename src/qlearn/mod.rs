@@ -130,11 +130,15 @@ impl AgentConfig {
                 check(decay.is_finite() && decay > 0.0 && decay < 1.0, w, "--epsilon-decay", || {
                     format!("{decay} must be in (0, 1)")
                 })?;
-                check(unit(min), w, "--epsilon-min", || format!("{min} must be in [0, 1]"))?;
+                check(unit(min) && min <= self.epsilon, w, "--epsilon-min", || {
+                    format!("{min} must be in [0, --epsilon]")
+                })?;
             }
             EpsilonSchedule::Linear { steps, min } => {
                 check(steps >= 1, w, "--epsilon-linear", || "must be at least 1 step".into())?;
-                check(unit(min), w, "--epsilon-min", || format!("{min} must be in [0, 1]"))?;
+                check(unit(min) && min <= self.epsilon, w, "--epsilon-min", || {
+                    format!("{min} must be in [0, --epsilon]")
+                })?;
             }
             EpsilonSchedule::Adaptive { rate, min } => {
                 check(rate.is_finite() && rate > 0.0 && rate <= 1.0, w, "--adaptive-epsilon", || {
@@ -149,17 +153,32 @@ impl AgentConfig {
             check(a.beta.is_finite() && a.beta > 0.0, w, "--adaptive-alpha", || {
                 format!("{} must be a positive number", a.beta)
             })?;
-            check(a.min.is_finite() && a.min > 0.0 && a.min <= 1.0, w, "--alpha-min", || {
-                format!("{} must be in (0, 1]", a.min)
+            check(a.min.is_finite() && a.min > 0.0 && a.min <= self.alpha, w, "--alpha-min", || {
+                format!("{} must be in (0, --alpha]", a.min)
+            })?;
+            // recip[t] for t up to max_steps lives in one table (and one GPU binding).
+            check(self.max_steps <= MAX_STEPS_ADAPTIVE_ALPHA, w, "--max-steps", || {
+                format!(
+                    "{} is above {MAX_STEPS_ADAPTIVE_ALPHA}, the most adaptive alpha supports",
+                    self.max_steps
+                )
             })?;
         }
         if let Some(g) = self.adaptive_gamma {
             check(g.eta.is_finite() && g.eta > 0.0 && g.eta <= 1.0, w, "--adaptive-gamma", || {
                 format!("{} must be in (0, 1]", g.eta)
             })?;
-            check(unit(g.min) && unit(g.max) && g.min <= g.max, w, "--gamma-min/--gamma-max", || {
-                format!("[{}, {}] must be a range inside [0, 1]", g.min, g.max)
-            })?;
+            check(
+                unit(g.min) && unit(g.max) && g.min <= self.gamma && self.gamma <= g.max,
+                w,
+                "--gamma-min/--gamma-max",
+                || {
+                    format!(
+                        "[{}, {}] must be a range inside [0, 1] that holds --gamma {}",
+                        g.min, g.max, self.gamma
+                    )
+                },
+            )?;
         }
         Ok(())
     }
@@ -223,6 +242,9 @@ impl Default for BatchConfig {
         }
     }
 }
+
+/// Largest per-episode step cap with adaptive alpha (its reciprocal table has one entry a step).
+pub const MAX_STEPS_ADAPTIVE_ALPHA: u32 = 1 << 24;
 
 /// Bytes one agent needs on the device (or host): Q-table, params, state, learning curve.
 pub fn bytes_per_agent(cells: usize, curve_len: u32) -> u64 {
@@ -308,16 +330,22 @@ impl QBatchData {
         let curve_full = batch.curve_full.min(batch.curve_len);
         let rest = (batch.curve_len - curve_full).max(1);
         let curve_stride = max_episodes.saturating_sub(curve_full).div_ceil(rest).max(1);
-        let max_steps = configs.iter().map(|c| c.max_steps).max().unwrap_or(1);
+        // 1/t for adaptive alpha's mean |dQ|, t up to the largest step cap of an agent that adapts
+        // alpha; a single unused entry when none does.
+        let recip_len = configs
+            .iter()
+            .filter(|c| c.adaptive_alpha.is_some())
+            .map(|c| c.max_steps as u64)
+            .max()
+            .unwrap_or(0);
         let n = configs.len();
         let bytes = bytes_per_agent(cells as usize, batch.curve_len) * n as u64;
         crate::mem::check_host_memory(
-            bytes,
+            bytes + recip_len * 4,
             bytes_per_agent(cells as usize, batch.curve_len),
             "agents of this maze",
         )?;
-        let recip =
-            std::iter::once(0.0).chain((1..=max_steps as u64).map(|t| (1.0 / t as f64) as f32)).collect();
+        let recip = std::iter::once(0.0).chain((1..=recip_len).map(|t| (1.0 / t as f64) as f32)).collect();
         let mut q = Vec::new();
         q.try_reserve_exact(n * cells as usize).map_err(|_| too_large_host(bytes))?;
         for c in configs {

@@ -9,7 +9,7 @@
 //!   rounded on its own, as Rust (which never contracts) rounds it;
 //! - no division on the device: `mean|dQ|` multiplies by a host-computed reciprocal table, and the
 //!   linear epsilon schedule by a host-computed slope;
-//! - `exp` is [`exp_neg`], a polynomial of explicit fmas with bit-exact constants, identical on
+//! - `exp` is [`exp_neg`], a polynomial of [`mulb`] products and adds with bit-exact constants, identical on
 //!   both sides (WGSL's `exp` only has bounded precision);
 //! - min/max only ever see finite numbers (rewards are validated finite).
 //!
@@ -284,6 +284,11 @@ pub fn end_episode(s: &mut AgentState, q: &[[f32; 4]], curve: &mut [[u32; 2]], c
     if s.episodes >= ap.episodes {
         s.done = 1;
         s.greedy_len = greedy_len(q, cx.desc, cx.trans, ap.max_steps);
+        // The last episode counts for convergence even between checks.
+        if cx.desc.shortest != NEVER && s.conv_episode == NEVER && s.greedy_len == cx.desc.shortest {
+            s.conv_episode = s.episodes;
+            s.conv_step = s.clock;
+        }
     }
 }
 

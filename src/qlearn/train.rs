@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::rules::NEVER;
+use super::rules::{greedy_len, NEVER};
 use super::{AgentConfig, QBackend};
+use crate::env::MazeSet;
 use crate::error::Result;
 use crate::layout::{AgentState, QParams};
 
@@ -84,12 +85,13 @@ fn opt(v: u32) -> Option<u32> {
     (v != NEVER).then_some(v)
 }
 
-/// Trains `batch` to the end of every agent's budget. `configs` are the batch's agents (for the
-/// result rows), `params` its shared parameters (for the curve layout). Each dispatch runs
+/// Trains `batch` to the end of every agent's budget. `set` and `configs` are the batch's mazes and
+/// agents (for the result rows), `params` its shared parameters (for the curve layout). Each dispatch runs
 /// `steps_per_dispatch` steps (0: chosen to take about 0.2 s). `stop` ends training early, after
 /// the dispatch in flight; `progress` sees every dispatch.
 pub fn train(
     batch: &mut dyn QBackend,
+    set: &MazeSet,
     configs: &[AgentConfig],
     params: &QParams,
     steps_per_dispatch: u32,
@@ -137,14 +139,28 @@ pub fn train(
         }
     }
     let wall_seconds = t0.elapsed().as_secs_f64();
+    if interrupted {
+        // Agents stopped mid-budget carry the last periodic check, a walk capped at the shortest
+        // path; walk their current greedy path in full instead.
+        let q = batch.q_tables()?;
+        let cells = params.cells as usize;
+        for (i, s) in states.iter_mut().enumerate() {
+            if s.done == 0 {
+                let desc = &set.descs[configs[i].maze as usize];
+                s.greedy_len =
+                    greedy_len(&q[i * cells..(i + 1) * cells], desc, &set.trans, configs[i].max_steps);
+            }
+        }
+    }
     let curves = batch.curves()?;
     let curve_len = params.curve_len as usize;
     let rows: Vec<AgentResult> = (0..n)
         .map(|i| {
             let (s, c) = (&states[i], &configs[i]);
             let converged_steps = opt(s.conv_step);
-            let converged_seconds = converged_steps
-                .and_then(|cs| marks.iter().find(|(clk, _)| *clk >= cs as u64).map(|&(_, secs)| secs));
+            let converged_seconds = converged_steps.and_then(|cs| {
+                marks.get(marks.partition_point(|(clk, _)| *clk < cs as u64)).map(|&(_, secs)| secs)
+            });
             let recorded = s.episodes.min(params.curve_full) as usize
                 + (s.episodes.saturating_sub(params.curve_full) as usize)
                     .div_ceil(params.curve_stride.max(1) as usize);
