@@ -31,7 +31,47 @@ pub struct BenchRow {
     pub steps_per_second: f64,
 }
 
-/// How long one measurement must last (doubling the work until it does).
+impl BenchRow {
+    fn new(
+        workload: &str,
+        backend: &str,
+        adapter: String,
+        gpu: Option<&std::sync::Arc<GpuContext>>,
+        n: usize,
+        steps: u64,
+        seconds: f64,
+    ) -> Self {
+        Self {
+            workload: workload.into(),
+            backend: backend.into(),
+            adapter,
+            software: gpu.is_some_and(|g| g.is_software()),
+            n,
+            steps,
+            seconds,
+            steps_per_second: steps as f64 / seconds,
+        }
+    }
+}
+
+/// Times `run(k)` (k steps for each of `n` environments or agents, through completion), growing
+/// `k` until one run lasts `opts.min_time`. Returns (steps timed, seconds).
+fn measure(n: usize, opts: &BenchOptions, mut run: impl FnMut(u32) -> Result<()>) -> Result<(u64, f64)> {
+    let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
+    loop {
+        let t0 = Instant::now();
+        run(k)?;
+        let dt = t0.elapsed();
+        if dt >= opts.min_time || k >= opts.max_steps {
+            return Ok((n as u64 * k as u64, dt.as_secs_f64()));
+        }
+        // Aim straight for the minimum time, at most 8x more work at a time.
+        let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
+        k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
+    }
+}
+
+/// How long one measurement must last (growing the work until it does).
 #[derive(Clone, Copy, Debug)]
 pub struct BenchOptions {
     pub min_time: Duration,
@@ -62,29 +102,11 @@ pub fn env_step_rows(
         // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
         batch.run(Actions::Random, 64)?;
         batch.sync()?;
-        let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
-        let (steps, seconds) = loop {
-            let t0 = Instant::now();
+        let (steps, seconds) = measure(n, opts, |k| {
             batch.run(Actions::Random, k)?;
-            batch.sync()?;
-            let dt = t0.elapsed();
-            if dt >= opts.min_time || k >= opts.max_steps {
-                break (n as u64 * k as u64, dt.as_secs_f64());
-            }
-            // Aim straight for the minimum time, at most 8x more work at a time.
-            let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
-            k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
-        };
-        let row = BenchRow {
-            workload: "env_step".into(),
-            backend: batch.backend().into(),
-            adapter: batch.device_name(),
-            software: gpu.is_some_and(|g| g.is_software()),
-            n,
-            steps,
-            seconds,
-            steps_per_second: steps as f64 / seconds,
-        };
+            batch.sync()
+        })?;
+        let row = BenchRow::new("env_step", batch.backend(), batch.device_name(), gpu, n, steps, seconds);
         progress(&row);
         rows.push(row);
     }
@@ -124,29 +146,12 @@ pub fn q_learn_rows(
         let mut batch = new_q_batch(gpu, data)?;
         batch.run(64)?;
         batch.states()?;
-        let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
-        let (steps, seconds) = loop {
-            let t0 = Instant::now();
+        let (steps, seconds) = measure(n, opts, |k| {
             batch.run(k)?;
             // A readback waits for the GPU; on the CPU it is a copy of 64 bytes per agent.
-            batch.states()?;
-            let dt = t0.elapsed();
-            if dt >= opts.min_time || k >= opts.max_steps {
-                break (n as u64 * k as u64, dt.as_secs_f64());
-            }
-            let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
-            k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
-        };
-        let row = BenchRow {
-            workload: "q_learn".into(),
-            backend: batch.backend().into(),
-            adapter: batch.device_name(),
-            software: gpu.is_some_and(|g| g.is_software()),
-            n,
-            steps,
-            seconds,
-            steps_per_second: steps as f64 / seconds,
-        };
+            batch.states().map(|_| ())
+        })?;
+        let row = BenchRow::new("q_learn", batch.backend(), batch.device_name(), gpu, n, steps, seconds);
         progress(&row);
         rows.push(row);
     }

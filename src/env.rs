@@ -88,18 +88,6 @@ impl Default for Rewards {
 }
 
 impl Rewards {
-    /// The reward of a move given its transition entry.
-    #[inline(always)]
-    pub fn of_entry(&self, entry: u32) -> f32 {
-        if entry & ENTRY_GOAL != 0 {
-            self.goal
-        } else if entry & ENTRY_BUMP != 0 {
-            self.wall
-        } else {
-            self.step
-        }
-    }
-
     /// Errors for non-finite rewards, naming the option.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in
@@ -443,6 +431,20 @@ pub fn refresh_action_word(word: u32, first: bool, seed: u32, stream: u32, clock
     }
 }
 
+/// The reward of a move given its transition entry: `goal` when it enters a goal, else `wall` for
+/// a bump, else `step`.
+// SYNC: shaders/common/env.wgsl, shaders/common/qlearn.wgsl (the select chains)
+#[inline(always)]
+pub fn reward_of(entry: u32, goal: f32, step: f32, wall: f32) -> f32 {
+    if entry & ENTRY_GOAL != 0 {
+        goal
+    } else if entry & ENTRY_BUMP != 0 {
+        wall
+    } else {
+        step
+    }
+}
+
 /// One step of one environment under the rules in the module docs.
 // SYNC: shaders/common/env.wgsl (env_step_one)
 #[inline(always)]
@@ -461,13 +463,7 @@ pub fn step_one(s: &mut EnvLocal, action: u32, cx: &StepCtx<'_>) {
     let entry = cx.trans[(cx.desc.trans_offset + s.pos * 4 + (action & 3)) as usize];
     let goal = entry & ENTRY_GOAL != 0;
     let bump = entry & ENTRY_BUMP != 0;
-    let r = if goal {
-        p.reward_goal
-    } else if bump {
-        p.reward_wall
-    } else {
-        p.reward_step
-    };
+    let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
     s.pos = entry & ENTRY_CELL;
     s.t += 1;
     s.reward = r;

@@ -152,26 +152,12 @@ impl GpuEnvBatch {
 
     fn dispatch(&self, chunk: &Chunk, k: u32, supplied: bool) {
         let ctx = &self.ctx;
-        let (x, y, row_width) = ctx.grid(chunk.n as u32);
+        let (_, _, row_width) = ctx.grid(chunk.n as u32);
         let mut params = self.config.params(chunk.n as u32, k, supplied);
         params.stream_offset = chunk.start as u32;
         params.row_width = row_width;
         ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
-        let mut encoder = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.env_step") });
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("mazerl.env_step"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &chunk.bind, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
-        // Submission order is execution order on one queue, and write_buffer lands before the next
-        // submit, so each sub-dispatch sees its own parameters.
-        ctx.queue.submit([encoder.finish()]);
+        ctx.dispatch(&self.pipeline, &chunk.bind, chunk.n as u32, "mazerl.env_step");
     }
 }
 

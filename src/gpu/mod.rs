@@ -243,6 +243,27 @@ impl GpuContext {
         (x, y, x * WORKGROUP)
     }
 
+    /// Submits one dispatch of `pipeline` over `n` invocations (a 2-D grid when `n` needs more
+    /// workgroups than one dimension allows; kernels rebuild their index from the row width the
+    /// caller put in its parameters, see [`Self::grid`]).
+    pub fn dispatch(&self, pipeline: &wgpu::ComputePipeline, bind: &wgpu::BindGroup, n: u32, label: &str) {
+        let (x, y, _) = self.grid(n);
+        let mut encoder =
+            self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        // Submission order is execution order on one queue, and a queue.write_buffer lands before
+        // the next submit, so each dispatch sees the parameters written just before it.
+        self.queue.submit([encoder.finish()]);
+    }
+
     /// Copies `size` bytes of `src` to the host. Blocks until the GPU is done with everything
     /// submitted before.
     pub fn read_buffer(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {

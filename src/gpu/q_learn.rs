@@ -192,23 +192,10 @@ impl GpuQBatch {
     fn dispatch(&self, k: u32) -> Result<()> {
         let ctx = &self.ctx;
         for chunk in &self.chunks {
-            let (x, y, row_width) = ctx.grid(chunk.n as u32);
+            let (_, _, row_width) = ctx.grid(chunk.n as u32);
             let params = QParams { n_agents: chunk.n as u32, k_steps: k, row_width, ..self.params };
             ctx.queue.write_buffer(&chunk.params, 0, bytemuck::bytes_of(&params));
-            let mut encoder = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.q_learn") });
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("mazerl.q_learn"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &chunk.bind, &[]);
-                pass.dispatch_workgroups(x, y, 1);
-            }
-            // One submit per chunk: each chunk's parameter write must land before its dispatch.
-            ctx.queue.submit([encoder.finish()]);
+            ctx.dispatch(&self.pipeline, &chunk.bind, chunk.n as u32, "mazerl.q_learn");
         }
         ctx.check()
     }

@@ -29,7 +29,7 @@ pub fn rng_test(
     n: u32,
 ) -> Result<Vec<u32>> {
     let pipeline = ctx.pipeline(&shaders::RNG_TEST)?;
-    let (x, y, row_width) = ctx.grid(count);
+    let (_, _, row_width) = ctx.grid(count);
     let params = RngTestParams { count, seed, counter, draws, n, row_width, _pad0: 0, _pad1: 0 };
     let uniform = ctx.uniform_buffer("mazerl.rng_test.params", std::mem::size_of::<RngTestParams>() as u64);
     ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
@@ -44,18 +44,7 @@ pub fn rng_test(
             wgpu::BindGroupEntry { binding: 1, resource: out.as_entire_binding() },
         ],
     });
-    let mut encoder =
-        ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("mazerl.rng_test") });
-    {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("mazerl.rng_test"),
-            timestamp_writes: None,
-        });
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bind, &[]);
-        pass.dispatch_workgroups(x, y, 1);
-    }
-    ctx.queue.submit([encoder.finish()]);
+    ctx.dispatch(&pipeline, &bind, count, "mazerl.rng_test");
     let bytes = ctx.read_buffer(&out, out_bytes.len() as u64)?;
     Ok(bytemuck::pod_collect_to_vec(&bytes))
 }

@@ -26,7 +26,7 @@
 //!    the learning curve, the convergence check, and a same-step reset to the next start.
 // SYNC: shaders/common/qlearn.wgsl
 
-use crate::env::{episode_start, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
+use crate::env::{episode_start, reward_of, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{AgentParams, AgentState, MazeDesc, QParams};
 use crate::rng::{self, draw};
 
@@ -198,14 +198,7 @@ pub fn q_step(s: &mut AgentState, q: &mut [[f32; 4]], curve: &mut [[u32; 2]], cx
     let a = if explore { word & 3 } else { greedy };
     let entry = cx.trans[(cx.desc.trans_offset + cell * 4 + a) as usize];
     let goal = entry & ENTRY_GOAL != 0;
-    let bump = entry & ENTRY_BUMP != 0;
-    let r = if goal {
-        p.reward_goal
-    } else if bump {
-        p.reward_wall
-    } else {
-        p.reward_step
-    };
+    let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
     let next = entry & ENTRY_CELL;
     let t1 = s.t + 1;
     let truncated = !goal && t1 >= ap.max_steps;
