@@ -7,10 +7,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use mazerl::bench::q_learn_workload;
 use mazerl::env::MazeSet;
 use mazerl::gpu::GpuContext;
 use mazerl::maze::{Maze, ParseOptions};
-use mazerl::qlearn::{new_q_batch, AdaptiveAlpha, AdaptiveGamma, AgentConfig, BatchConfig, QBatchData};
+use mazerl::qlearn::{new_q_batch, BatchConfig, QBatchData};
 
 fn sizes() -> Vec<usize> {
     if std::env::var("MAZERL_BENCH_QUICK").is_ok_and(|v| v == "1") {
@@ -26,18 +27,8 @@ fn bench_backend(c: &mut Criterion, name: &str, gpu: Option<&Arc<GpuContext>>) {
     let mut group = c.benchmark_group(format!("q_learning/{name}"));
     group.measurement_time(Duration::from_secs(3)).sample_size(10);
     for n in sizes() {
-        let configs: Vec<AgentConfig> = (0..n)
-            .map(|i| AgentConfig {
-                adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
-                adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
-                episodes: 400_000,
-                // As `train q` starts by default: optimistic, at the goal reward.
-                q_init: 1.0,
-                stream: i as u32,
-                ..AgentConfig::default()
-            })
-            .collect();
-        let data = QBatchData::new(set.clone(), &configs, &BatchConfig::default()).expect("batch");
+        let data =
+            QBatchData::new(set.clone(), &q_learn_workload(n), &BatchConfig::default()).expect("batch");
         let mut batch = new_q_batch(gpu, data).expect("backend");
         let k = ((1u64 << 21) / n as u64).clamp(64, 1 << 15) as u32;
         group.throughput(Throughput::Elements(n as u64 * k as u64));

@@ -113,6 +113,27 @@ pub fn env_step_rows(
     Ok(rows)
 }
 
+/// The Q-learning benchmark's agents (also used by `benches/q_learning.rs`): the paper's case 8
+/// (alpha 0.7, gamma 0.7, epsilon 0.3) with both adaptive rules on, starting optimistically as
+/// `train q` does, with budgets large enough that no agent finishes while timed.
+pub fn q_learn_workload(n: usize) -> Vec<crate::qlearn::AgentConfig> {
+    use crate::qlearn::{AdaptiveAlpha, AdaptiveGamma, AgentConfig};
+    (0..n)
+        .map(|i| AgentConfig {
+            alpha: 0.7,
+            gamma: 0.7,
+            epsilon: 0.3,
+            adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
+            adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
+            episodes: 400_000,
+            q_init: 1.0,
+            max_steps: 10_000,
+            stream: i as u32,
+            ..AgentConfig::default()
+        })
+        .collect()
+}
+
 /// Tabular Q-learning on `maze` for each `n` in `sizes`: the paper's case 8 (alpha 0.7, gamma
 /// 0.7, epsilon 0.3) with epsilon-greedy and both adaptive rules on, agent-steps/s. Budgets are
 /// large enough that no agent finishes while timed.
@@ -123,26 +144,11 @@ pub fn q_learn_rows(
     opts: &BenchOptions,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>> {
-    use crate::qlearn::{new_q_batch, AdaptiveAlpha, AdaptiveGamma, AgentConfig, BatchConfig, QBatchData};
+    use crate::qlearn::{new_q_batch, BatchConfig, QBatchData};
     let set = MazeSet::single(maze)?;
     let mut rows = Vec::new();
     for &n in sizes {
-        let configs: Vec<AgentConfig> = (0..n)
-            .map(|i| AgentConfig {
-                alpha: 0.7,
-                gamma: 0.7,
-                epsilon: 0.3,
-                adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
-                adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
-                episodes: 400_000,
-                // As `train q` starts by default: optimistic, at the goal reward.
-                q_init: 1.0,
-                max_steps: 10_000,
-                stream: i as u32,
-                ..AgentConfig::default()
-            })
-            .collect();
-        let data = QBatchData::new(set.clone(), &configs, &BatchConfig::default())?;
+        let data = QBatchData::new(set.clone(), &q_learn_workload(n), &BatchConfig::default())?;
         let mut batch = new_q_batch(gpu, data)?;
         batch.run(64)?;
         batch.states()?;
