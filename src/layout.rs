@@ -156,3 +156,136 @@ pub struct AgentState {
     pub greedy_len: u32,
 }
 const _: () = assert!(std::mem::size_of::<AgentState>() == 64);
+
+/// Uniform parameters of one `dqn_train` dispatch (settings shared by the whole batch).
+// SYNC: shaders/common/layout.wgsl (struct DqnParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnParams {
+    /// Agents in this dispatch.
+    pub n_agents: u32,
+    /// Environment steps each agent takes in this dispatch (fewer once its budget is spent).
+    pub k_steps: u32,
+    pub reward_goal: f32,
+    pub reward_step: f32,
+    pub reward_wall: f32,
+    /// [`crate::env::PARAM_RANDOM_START`] only.
+    pub mode: u32,
+    /// Workgroups per row of a 2-D dispatch (one workgroup per agent).
+    pub row_groups: u32,
+    /// Greedy-path convergence check every this many episodes (0: never).
+    pub check_every: u32,
+    pub curve_len: u32,
+    pub curve_full: u32,
+    pub curve_stride: u32,
+    /// `ENC_*` in [`crate::dqn`].
+    pub encoding: u32,
+    /// Input width: cells of the largest maze (one-hot) or features per cell.
+    pub in_dim: u32,
+    /// Cells of the largest maze: the stride of one maze's rows in the feature table.
+    pub cells: u32,
+    /// Every `holdout_every`-th transition goes to the held-out memory instead of the replay.
+    pub holdout_every: u32,
+    /// Always 0: the contraction barrier of `mulb` (see [`crate::qlearn::rules`]).
+    pub zero: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnParams>() == 64);
+
+/// One DQN agent's settings and where its buffers start.
+// SYNC: shaders/common/layout.wgsl (struct DqnAgentParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnAgentParams {
+    /// Neurons in each of the two hidden layers.
+    pub hidden: u32,
+    /// Minibatch size.
+    pub batch: u32,
+    /// Replay capacity (transitions).
+    pub capacity: u32,
+    /// Held-out memory capacity (transitions).
+    pub holdout: u32,
+    /// Transitions stored before the first gradient step.
+    pub learn_start: u32,
+    /// A gradient step every this many environment steps.
+    pub train_every: u32,
+    /// Hard target update every this many gradient steps; 0 = soft updates with `tau`.
+    pub target_every: u32,
+    pub tau: f32,
+    pub gamma: f32,
+    pub epsilon: f32,
+    pub eps_mode: u32,
+    pub eps_param: f32,
+    pub eps_min: f32,
+    pub lr: f32,
+    /// `OPT_*` in [`crate::dqn`].
+    pub optimizer: u32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub adam_eps: f32,
+    /// `LOSS_*` in [`crate::dqn`].
+    pub loss: u32,
+    pub huber_delta: f32,
+    /// Element-wise gradient clip (0: none).
+    pub grad_clip: f32,
+    /// L2 weight decay (added to the gradient).
+    pub weight_decay: f32,
+    /// 1: double DQN targets.
+    pub double_q: u32,
+    /// `1 / batch`, computed on the host.
+    pub inv_batch: f32,
+    pub max_steps: u32,
+    pub episodes: u32,
+    pub seed: u32,
+    pub stream: u32,
+    /// First maze of the agent's training set in the batch's maze set, and how many it cycles
+    /// through (episode `e` runs on maze `maze + e % maze_count`).
+    pub maze: u32,
+    pub maze_count: u32,
+    /// Offset (in f32s) of the agent's network region: online, target, gradient, then Adam's m and v.
+    pub net_offset: u32,
+    /// Offset (in u32 pairs) of the agent's replay region: `capacity` then `holdout` transitions.
+    pub replay_offset: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 128);
+
+/// One DQN agent's running state and results.
+// SYNC: shaders/common/layout.wgsl (struct DqnAgentState)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnAgentState {
+    pub pos: u32,
+    /// Steps in the current episode.
+    pub t: u32,
+    /// Environment steps since the start of training: the RNG counter of acting.
+    pub clock: u32,
+    pub episodes: u32,
+    pub goals: u32,
+    /// 1 once the episode budget is spent.
+    pub done: u32,
+    pub ret: f32,
+    /// Return of the last completed episode (`-f32::MAX` before the first).
+    pub prev_ret: f32,
+    pub epsilon: f32,
+    /// Transitions written to the replay memory, and to the held-out memory.
+    pub stored: u32,
+    pub held: u32,
+    /// Gradient steps taken: the RNG counter of minibatch sampling.
+    pub updates: u32,
+    /// Sum of minibatch losses and gradient steps in the current episode.
+    pub loss_sum: f32,
+    pub ep_updates: u32,
+    /// beta1^updates and beta2^updates (Adam's bias correction).
+    pub beta1_t: f32,
+    pub beta2_t: f32,
+    /// The maze of the current episode.
+    pub maze_cur: u32,
+    pub first_goal_step: u32,
+    pub conv_episode: u32,
+    pub conv_step: u32,
+    /// Greedy path length at the last check (`u32::MAX`: it does not reach a goal).
+    pub greedy_len: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnAgentState>() == 96);

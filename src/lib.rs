@@ -4,6 +4,7 @@ pub mod backend;
 pub mod batch;
 pub mod bench;
 pub mod cpu;
+pub mod dqn;
 pub mod env;
 pub mod error;
 pub mod gpu;

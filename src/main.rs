@@ -11,6 +11,7 @@ use clap::{Args, Parser, Subcommand};
 use mazerl::backend::{self, BackendRequest};
 use mazerl::batch::{new_batch, Actions};
 use mazerl::bench::{self, BenchOptions};
+use mazerl::dqn::{DqnBatchConfig, DqnConfig};
 use mazerl::env::{AutoReset, EnvConfig, MazeSet, Rewards, StartMode};
 use mazerl::maze::{render, GenOptions, Maze, Overlay, ParseOptions, SolveOptions};
 use mazerl::{Error, Result};
@@ -220,6 +221,135 @@ struct EnvRunArgs {
 enum TrainCmd {
     /// Tabular Q-learning: N agents, each with its own Q-table, trained side by side.
     Q(Box<TrainQArgs>),
+    /// Deep Q-networks: N small networks (widths from --hidden, in turn) trained side by side.
+    Dqn(Box<TrainDqnArgs>),
+}
+
+#[derive(Args, Debug)]
+struct TrainDqnArgs {
+    /// Maze file; give it several times (or comma-separated) to train every network on all of them,
+    /// one per iteration in turn (default: the shipped paper maze).
+    #[arg(long, value_delimiter = ',')]
+    maze: Vec<PathBuf>,
+    /// Mazes the networks never saw: report the greedy policy's success rate on them.
+    #[arg(long, value_delimiter = ',')]
+    eval_mazes: Vec<PathBuf>,
+    /// Networks (seed --seed, streams 0..N).
+    #[arg(long, default_value_t = 9)]
+    agents: usize,
+    /// Hidden widths (1..=64), taken by the agents in turn (default: the paper's Table 5).
+    #[arg(long, value_delimiter = ',', default_value = "20,20,15,10,25,5,30,18,15")]
+    hidden: Vec<u32>,
+    /// Iterations per network: one iteration is one training episode.
+    #[arg(long, default_value_t = DqnConfig::default().episodes)]
+    iterations: u32,
+    /// Per-episode step cap.
+    #[arg(long, default_value_t = DqnConfig::default().max_steps)]
+    max_steps: u32,
+    /// What the network sees: onehot (cell index), coords (row, col), sensors (walls around,
+    /// position, offset to the goal).
+    #[arg(long, default_value = "onehot")]
+    encoding: String,
+    #[arg(long, default_value_t = DqnConfig::default().gamma)]
+    gamma: f32,
+    #[arg(long, default_value_t = DqnConfig::default().epsilon)]
+    epsilon: f32,
+    /// Pure greedy, no exploration.
+    #[arg(long, conflicts_with_all = ["epsilon_decay", "epsilon_linear", "adaptive_epsilon", "epsilon_fixed"])]
+    no_epsilon: bool,
+    /// Keep epsilon constant.
+    #[arg(long, conflicts_with_all = ["epsilon_decay", "epsilon_linear", "adaptive_epsilon"])]
+    epsilon_fixed: bool,
+    /// Multiply epsilon by (1 - D) every step, down to --epsilon-min (the default schedule).
+    #[arg(long, conflicts_with_all = ["epsilon_linear", "adaptive_epsilon"])]
+    epsilon_decay: Option<f32>,
+    /// Lower epsilon linearly to --epsilon-min over this many steps.
+    #[arg(long, conflicts_with = "adaptive_epsilon")]
+    epsilon_linear: Option<u32>,
+    /// Adapt epsilon per episode with this rate.
+    #[arg(long)]
+    adaptive_epsilon: Option<f32>,
+    #[arg(long, default_value_t = 0.05)]
+    epsilon_min: f32,
+    /// Learning rate.
+    #[arg(long, default_value_t = DqnConfig::default().lr)]
+    lr: f32,
+    /// sgd or adam.
+    #[arg(long, default_value = "adam")]
+    optimizer: String,
+    #[arg(long, default_value_t = 0.9)]
+    beta1: f32,
+    #[arg(long, default_value_t = 0.999)]
+    beta2: f32,
+    #[arg(long, default_value_t = 1e-8)]
+    adam_eps: f32,
+    /// Huber loss with this delta instead of MSE.
+    #[arg(long)]
+    huber: Option<f32>,
+    /// Clip every gradient element to [-C, C].
+    #[arg(long)]
+    grad_clip: Option<f32>,
+    /// L2 weight decay (added to the gradient).
+    #[arg(long, default_value_t = 0.0)]
+    weight_decay: f32,
+    /// Minibatch size (1..=64).
+    #[arg(long, default_value_t = DqnConfig::default().batch_size)]
+    batch_size: u32,
+    /// Replay memory capacity (transitions).
+    #[arg(long, default_value_t = DqnConfig::default().buffer)]
+    buffer: u32,
+    /// Held-out memory capacity (transitions never trained on, for the R^2 against TD targets).
+    #[arg(long, default_value_t = DqnConfig::default().holdout)]
+    holdout: u32,
+    /// Transitions stored before the first gradient step.
+    #[arg(long, default_value_t = DqnConfig::default().learn_start)]
+    learn_start: u32,
+    /// A gradient step every this many environment steps.
+    #[arg(long, default_value_t = DqnConfig::default().train_every)]
+    train_every: u32,
+    /// Copy the online network to the target network every this many gradient steps.
+    #[arg(long, default_value_t = 200, conflicts_with = "tau")]
+    target_update: u32,
+    /// Soft target updates: target += TAU (online - target) every gradient step.
+    #[arg(long)]
+    tau: Option<f32>,
+    /// Double DQN targets.
+    #[arg(long)]
+    double: bool,
+    /// Initial bias of the Q outputs.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    q_init: f32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Start episodes on random open cells (exploring starts).
+    #[arg(long)]
+    random_start: bool,
+    /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
+    #[arg(long, default_value_t = DqnBatchConfig::default().check_every)]
+    check_every: u32,
+    /// Environment steps per dispatch (0: chosen to take ~0.2 s).
+    #[arg(long, default_value_t = 0)]
+    steps_per_dispatch: u32,
+    #[command(flatten)]
+    rewards: RewardArgs,
+    #[command(flatten)]
+    backend: BackendArg,
+    /// Write agents.csv, curves.csv and summary.json here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary (with per-agent rows) as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Save every network's Q-values at every cell as float32 .npy, shape [agents, height, width, 4]
+    /// (the layout of `train q --save-q`).
+    #[arg(long)]
+    save_q: Option<PathBuf>,
+    /// Save every network's weights as .safetensors (tensors agent<i>.w1 .. agent<i>.b3,
+    /// weights input-major: w[k][j] maps input k to output j).
+    #[arg(long)]
+    save_weights: Option<PathBuf>,
+    #[command(flatten)]
+    read: ReadArgs,
 }
 
 #[derive(Args, Debug)]
@@ -342,6 +472,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Maze(cmd) => maze_cmd(cmd),
         Command::Env(EnvCmd::Run(args)) => env_run(args),
         Command::Train(TrainCmd::Q(args)) => train_q(*args),
+        Command::Train(TrainCmd::Dqn(args)) => train_dqn(*args),
         Command::Bench(args) => bench_cmd(args),
         Command::Devices { json } => devices(json),
     }
@@ -672,17 +803,7 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     let selected = backend::select(a.backend.request()?)?;
     eprintln!("{}", selected.reason);
     let mut q_batch = qlearn::new_q_batch(selected.gpu.as_ref(), data)?;
-    // Ctrl-C: stop after the dispatch in flight and write what is finished.
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, std::sync::atomic::Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupted: finishing the current dispatch and writing results (Ctrl-C again to quit now)");
-        });
-    }
+    let stop = stop_on_ctrl_c();
     let show = std::io::stderr().is_terminal();
     let result = qlearn::train(
         q_batch.as_mut(),
@@ -692,21 +813,7 @@ fn train_q(a: TrainQArgs) -> Result<()> {
         a.steps_per_dispatch,
         selected.is_software(),
         &stop,
-        |p| {
-            if show {
-                let frac = p.episodes_done as f64 / p.episodes_total.max(1) as f64;
-                let eta = if frac > 0.0 { p.seconds * (1.0 - frac) / frac } else { f64::NAN };
-                let bar: String = (0..30).map(|i| if (i as f64) < frac * 30.0 { '#' } else { '-' }).collect();
-                eprint!(
-                    "\r[{bar}] {:5.1}%  agents done {}/{}  {:.2e} steps/s  ETA {:.0}s   ",
-                    100.0 * frac,
-                    p.agents_done,
-                    p.agents,
-                    p.steps as f64 / p.seconds.max(1e-9),
-                    eta
-                );
-            }
-        },
+        |p| progress_bar(show, p),
     )?;
     if show {
         eprintln!();
@@ -748,6 +855,39 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     ))
 }
 
+/// Ctrl-C: the first stops training after the dispatch in flight (results are written); a second
+/// one quits at once.
+fn stop_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\ninterrupted: finishing the current dispatch and writing results (Ctrl-C again to quit now)"
+        );
+    });
+    stop
+}
+
+/// One line of progress on stderr (when it is a terminal).
+fn progress_bar(show: bool, p: &mazerl::qlearn::Progress) {
+    if show {
+        let frac = p.episodes_done as f64 / p.episodes_total.max(1) as f64;
+        let eta = if frac > 0.0 { p.seconds * (1.0 - frac) / frac } else { f64::NAN };
+        let bar: String = (0..30).map(|i| if (i as f64) < frac * 30.0 { '#' } else { '-' }).collect();
+        eprint!(
+            "\r[{bar}] {:5.1}%  agents done {}/{}  {:.2e} steps/s  ETA {:.0}s   ",
+            100.0 * frac,
+            p.agents_done,
+            p.agents,
+            p.steps as f64 / p.seconds.max(1e-9),
+            eta
+        );
+    }
+}
+
 fn write_train_outputs(dir: &Path, r: &mazerl::qlearn::TrainResult) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let opt = |v: Option<u32>| v.map_or(String::new(), |x| x.to_string());
@@ -780,6 +920,242 @@ fn write_train_outputs(dir: &Path, r: &mazerl::qlearn::TrainResult) -> Result<()
         ));
         for p in &row.curve {
             curves.push_str(&format!("{},{},{},{}\n", row.agent, p.episode, p.steps, p.ret));
+        }
+    }
+    write_file(&dir.join("agents.csv"), agents.as_bytes())?;
+    write_file(&dir.join("curves.csv"), curves.as_bytes())?;
+    write_file(&dir.join("summary.json"), json_text(r)?.as_bytes())
+}
+
+fn train_dqn(a: TrainDqnArgs) -> Result<()> {
+    use mazerl::dqn::{self, DqnBatchData, Encoding, Loss, Optimizer, TargetUpdate};
+    use mazerl::qlearn::EpsilonSchedule;
+    let mazes: Vec<Maze> = if a.maze.is_empty() {
+        vec![load_or_paper(None, &a.read)?]
+    } else {
+        a.maze.iter().map(|p| load(p, &a.read)).collect::<Result<_>>()?
+    };
+    let eval: Vec<Maze> = a.eval_mazes.iter().map(|p| load(p, &a.read)).collect::<Result<_>>()?;
+    if a.agents == 0 || a.agents > u32::MAX as usize {
+        return Err(Error::setting("--agents", format!("{} must be between 1 and {}", a.agents, u32::MAX)));
+    }
+    if a.hidden.is_empty() {
+        return Err(Error::setting("--hidden", "give at least one width"));
+    }
+    let encoding = match a.encoding.as_str() {
+        "onehot" | "one-hot" => Encoding::OneHot,
+        "coords" => Encoding::Coords,
+        "sensors" => Encoding::Sensors,
+        other => {
+            return Err(Error::setting(
+                "--encoding",
+                format!("'{other}' is not one of onehot, coords, sensors"),
+            ))
+        }
+    };
+    let optimizer = match a.optimizer.as_str() {
+        "sgd" => Optimizer::Sgd,
+        "adam" => Optimizer::Adam { beta1: a.beta1, beta2: a.beta2, eps: a.adam_eps },
+        other => return Err(Error::setting("--optimizer", format!("'{other}' is not one of sgd, adam"))),
+    };
+    let default_decay = match DqnConfig::default().epsilon_schedule {
+        EpsilonSchedule::Decay { decay, .. } => decay,
+        _ => 1e-4,
+    };
+    let schedule = if a.no_epsilon {
+        EpsilonSchedule::None
+    } else if a.epsilon_fixed {
+        EpsilonSchedule::Fixed
+    } else if let Some(steps) = a.epsilon_linear {
+        EpsilonSchedule::Linear { steps, min: a.epsilon_min }
+    } else if let Some(rate) = a.adaptive_epsilon {
+        EpsilonSchedule::Adaptive { rate, min: a.epsilon_min }
+    } else {
+        EpsilonSchedule::Decay { decay: a.epsilon_decay.unwrap_or(default_decay), min: a.epsilon_min }
+    };
+    let base = DqnConfig {
+        hidden: a.hidden[0],
+        gamma: a.gamma,
+        epsilon: a.epsilon,
+        epsilon_schedule: schedule,
+        lr: a.lr,
+        optimizer,
+        loss: a.huber.map_or(Loss::Mse, |delta| Loss::Huber { delta }),
+        grad_clip: a.grad_clip,
+        weight_decay: a.weight_decay,
+        batch_size: a.batch_size,
+        buffer: a.buffer,
+        holdout: a.holdout,
+        learn_start: a.learn_start,
+        train_every: a.train_every,
+        target: a.tau.map_or(TargetUpdate::Hard { every: a.target_update }, |tau| TargetUpdate::Soft { tau }),
+        double_q: a.double,
+        q_init: a.q_init,
+        max_steps: a.max_steps,
+        episodes: a.iterations,
+        seed: a.seed,
+        stream: 0,
+        maze: 0,
+        maze_count: mazes.len() as u32,
+    };
+    for &h in &a.hidden {
+        DqnConfig { hidden: h, ..base }.validate(None)?;
+    }
+    let batch = DqnBatchConfig {
+        rewards: a.rewards.rewards(),
+        start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
+        encoding,
+        check_every: a.check_every,
+        ..DqnBatchConfig::default()
+    };
+    let cells = mazes.iter().map(|m| m.len()).max().unwrap_or(1) as u32;
+    let widest = DqnConfig { hidden: *a.hidden.iter().max().unwrap_or(&1), ..base };
+    let per_agent = dqn::bytes_per_agent(encoding.in_dim(cells), &widest, batch.curve_len) + 512;
+    mazerl::mem::check_host_memory(per_agent * a.agents as u64, per_agent, "networks of this size")?;
+    let configs: Vec<DqnConfig> = (0..a.agents)
+        .map(|i| DqnConfig { hidden: a.hidden[i % a.hidden.len()], stream: i as u32, ..base })
+        .collect();
+    let data = DqnBatchData::new(&mazes, &configs, &batch)?;
+    let selected = backend::select(a.backend.request()?)?;
+    eprintln!("{}", selected.reason);
+    let mut nets = dqn::new_dqn_batch(selected.gpu.as_ref(), data.clone())?;
+    let stop = stop_on_ctrl_c();
+    let show = std::io::stderr().is_terminal();
+    let result = dqn::train(
+        nets.as_mut(),
+        &data,
+        &mazes,
+        &configs,
+        &eval,
+        a.steps_per_dispatch,
+        selected.is_software(),
+        &stop,
+        |p| progress_bar(show, p),
+    )?;
+    if show {
+        eprintln!();
+    }
+    if a.save_q.is_some() || a.save_weights.is_some() {
+        let all = nets.nets()?;
+        if let Some(path) = &a.save_q {
+            let maze = &mazes[0];
+            let mut flat: Vec<f32> = Vec::with_capacity(a.agents * maze.len() * 4);
+            for ap in &data.agents {
+                let l = dqn::NetLayout::new(data.params.in_dim, ap.hidden);
+                let th = &all[ap.net_offset as usize..][..l.len];
+                let q = dqn::metrics::q_values(th, &l, &data.params, &data.feat, 0, maze.len() as u32);
+                flat.extend(q.iter().flatten());
+            }
+            mazerl::npy::write(path, &[a.agents, maze.height(), maze.width(), 4], &flat)?;
+            eprintln!(
+                "wrote {} (float32, shape [{}, {}, {}, 4])",
+                path.display(),
+                a.agents,
+                maze.height(),
+                maze.width()
+            );
+        }
+        if let Some(path) = &a.save_weights {
+            let bytes = dqn::weights::safetensors(&all, &data)?;
+            write_file(path, &bytes)?;
+            eprintln!("wrote {} (safetensors, {} networks)", path.display(), a.agents);
+        }
+    }
+    if let Some(dir) = &a.out {
+        write_dqn_outputs(dir, &result)?;
+        eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
+    }
+    if a.json {
+        return emit(&json_text(&result)?);
+    }
+    let shortest = mazes[0].metrics().shortest_path.map_or("none".into(), |d| d.to_string());
+    let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
+    let mut text = format!(
+        "DQN: {} networks on {} ({}{}){}, encoding {}\n  {} env steps, {} gradient steps in {:.2} s ({:.2} ms per \
+         iteration): {:.3e} sample-gradients/s\n  greedy path = BFS shortest {shortest}: {:.0}% of networks (converged \
+         at a check: {:.0}%); reaches the goal: {:.0}%\n  R^2 vs TD targets (held out): {}   R^2 vs V*: {}\n",
+        result.agents,
+        result.backend,
+        result.adapter,
+        if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
+        if result.interrupted { " [interrupted]" } else { "" },
+        result.encoding,
+        result.total_steps,
+        result.total_updates,
+        result.wall_seconds,
+        1e3 * result.seconds_per_iteration,
+        result.sample_gradients_per_second,
+        100.0 * result.optimal_fraction,
+        100.0 * result.converged_fraction,
+        100.0 * result.success_fraction,
+        f(result.r2_targets_mean),
+        f(result.r2_vstar_mean),
+    );
+    if let Some(e) = result.eval_success_mean {
+        text.push_str(&format!("  success on {} unseen mazes: {:.1}%\n", eval.len(), 100.0 * e));
+    }
+    text.push_str("  hidden  path  R2_targets  R2_vstar  converged_at\n");
+    for r in &result.rows {
+        text.push_str(&format!(
+            "  {:>6}  {:>4}  {:>10}  {:>8}  {:>12}\n",
+            r.hidden,
+            r.final_path_len.map_or("-".into(), |l| l.to_string()),
+            f(r.r2_targets),
+            f(r.r2_vstar),
+            r.converged_episode.map_or("-".into(), |e| e.to_string())
+        ));
+    }
+    emit(&text)
+}
+
+fn write_dqn_outputs(dir: &Path, r: &mazerl::dqn::DqnTrainResult) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let opt = |v: Option<u32>| v.map_or(String::new(), |x| x.to_string());
+    let optf = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.6}"));
+    let mut agents = String::from(
+        "agent,seed,stream,hidden,gamma,lr,batch_size,episodes,goals,steps,updates,steps_to_first_goal,converged,\
+         converged_episode,converged_steps,converged_seconds,final_path_len,success,optimal,final_epsilon,final_loss,\
+         r2_targets,r2_vstar,eval_success,agent_seconds\n",
+    );
+    let mut curves = String::from("agent,episode,steps,return,loss\n");
+    for row in &r.rows {
+        agents.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            row.agent,
+            row.seed,
+            row.stream,
+            row.hidden,
+            row.gamma,
+            row.lr,
+            row.batch_size,
+            row.episodes,
+            row.goals,
+            row.steps,
+            row.updates,
+            opt(row.steps_to_first_goal),
+            row.converged,
+            opt(row.converged_episode),
+            opt(row.converged_steps),
+            optf(row.converged_seconds),
+            opt(row.final_path_len),
+            row.success,
+            row.optimal,
+            row.final_epsilon,
+            row.final_loss.map_or(String::new(), |l| l.to_string()),
+            optf(row.r2_targets),
+            optf(row.r2_vstar),
+            optf(row.eval_success),
+            optf(row.agent_seconds),
+        ));
+        for p in &row.curve {
+            curves.push_str(&format!(
+                "{},{},{},{},{}\n",
+                row.agent,
+                p.episode,
+                p.steps,
+                p.ret,
+                p.loss.map_or(String::new(), |l| l.to_string())
+            ));
         }
     }
     write_file(&dir.join("agents.csv"), agents.as_bytes())?;

@@ -28,6 +28,11 @@ pub mod draw {
     pub const EXPLORE_ACTION: u32 = 4;
     /// Tie-breaking among equal Q-values.
     pub const TIE: u32 = 5;
+    /// DQN weight initialisation (counter = the parameter's index).
+    pub const INIT: u32 = 6;
+    /// DQN minibatch sampling: `SAMPLE + i` for the `i`-th transition of a minibatch (counter = the
+    /// gradient step); `i < 64`.
+    pub const SAMPLE: u32 = 64;
 }
 
 /// The pcg4d permutation on four words (all arithmetic wrapping, as in WGSL).

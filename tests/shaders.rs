@@ -5,7 +5,9 @@ use std::mem::offset_of;
 
 use mazerl::env;
 use mazerl::gpu::shaders::{COMMON, KERNELS};
-use mazerl::layout::{AgentParams, AgentState, EnvParams, MazeDesc, QParams};
+use mazerl::layout::{
+    AgentParams, AgentState, DqnAgentParams, DqnAgentState, DqnParams, EnvParams, MazeDesc, QParams,
+};
 use wgpu::naga;
 
 fn module(src: &str, name: &str) -> naga::Module {
@@ -122,6 +124,42 @@ fn q_learning_structs_match_rust_layout() {
     );
 }
 
+#[test]
+fn dqn_structs_match_rust_layout() {
+    let layout = COMMON.iter().find(|(p, _)| *p == "common/layout.wgsl").unwrap().1;
+    let src = format!(
+        "{layout}\n@group(0) @binding(0) var<uniform> p: DqnParams;\n\
+         @group(0) @binding(1) var<storage, read> a: array<DqnAgentParams>;\n\
+         @group(0) @binding(2) var<storage, read_write> s: array<DqnAgentState>;\n\
+         @compute @workgroup_size(1) fn main() {{ _ = p.cells; _ = a[0].maze; s[0].pos = 0u; }}"
+    );
+    let m = module(&src, "layout.wgsl");
+    let (members, span) = struct_offsets(&m, "DqnParams");
+    assert_eq!(span as usize, std::mem::size_of::<DqnParams>());
+    assert_eq!(
+        members,
+        fields!(DqnParams: n_agents, k_steps, reward_goal, reward_step, reward_wall, mode, row_groups,
+            check_every, curve_len, curve_full, curve_stride, encoding, in_dim, cells, holdout_every, zero)
+    );
+    let (members, span) = struct_offsets(&m, "DqnAgentParams");
+    assert_eq!(span as usize, std::mem::size_of::<DqnAgentParams>());
+    assert_eq!(
+        members,
+        fields!(DqnAgentParams: hidden, batch, capacity, holdout, learn_start, train_every, target_every,
+            tau, gamma, epsilon, eps_mode, eps_param, eps_min, lr, optimizer, beta1, beta2, adam_eps, loss,
+            huber_delta, grad_clip, weight_decay, double_q, inv_batch, max_steps, episodes, seed, stream,
+            maze, maze_count, net_offset, replay_offset)
+    );
+    let (members, span) = struct_offsets(&m, "DqnAgentState");
+    assert_eq!(span as usize, std::mem::size_of::<DqnAgentState>());
+    assert_eq!(
+        members,
+        fields!(DqnAgentState: pos, t, clock, episodes, goals, done, ret, prev_ret, epsilon, stored, held,
+            updates, loss_sum, ep_updates, beta1_t, beta2_t, maze_cur, first_goal_step, conv_episode,
+            conv_step, greedy_len, _pad0, _pad1, _pad2)
+    );
+}
+
 /// `const NAME: u32 = VALUEu;` lines of a WGSL file.
 fn wgsl_consts(src: &str) -> Vec<(String, u32)> {
     src.lines()
@@ -186,6 +224,16 @@ fn wgsl_constants_match_rust() {
     ] {
         assert_eq!(get(name), value, "{name}: WGSL vs Rust");
     }
+    assert_eq!(get("DRAW_INIT"), mazerl::rng::draw::INIT);
+    assert_eq!(get("DRAW_SAMPLE"), mazerl::rng::draw::SAMPLE);
+    // The DQN kernel's own constants (declared in its body).
+    let dqn: Vec<(String, u32)> = wgsl_consts(mazerl::gpu::shaders::DQN_TRAIN.body);
+    let dget = |name: &str| dqn.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("{name} missing")).1;
+    assert_eq!(dget("ENC_ONEHOT"), mazerl::dqn::ENC_ONEHOT);
+    assert_eq!(dget("OPT_ADAM"), mazerl::dqn::OPT_ADAM);
+    assert_eq!(dget("LOSS_HUBER"), mazerl::dqn::LOSS_HUBER);
+    assert_eq!(dget("HMAX") as usize, mazerl::dqn::HMAX);
+    assert!(mazerl::dqn::MAX_BATCH as usize <= mazerl::dqn::HMAX, "one sampling thread per minibatch entry");
     assert_eq!(mazerl::gpu::WORKGROUP, 64);
     for kernel in KERNELS {
         assert!(

@@ -1,22 +1,9 @@
 // The Q-learning step, the mirror of src/qlearn/rules.rs (read its module docs for the rules, for
 // why no product is ever fused into an add (mulb), and why no step divides).
-// Needs rng.wgsl, layout.wgsl and env.wgsl before it, and the including kernel must declare
+// Needs rng.wgsl, layout.wgsl, env.wgsl and policy.wgsl before it, and the including kernel must declare
 // params: QParams and the bindings trans, open_cells, q_table: array<vec4<f32>>,
 // curve: array<vec2<u32>>, recip: array<f32>.
 // SYNC: src/qlearn/rules.rs
-
-const EPS_FIXED: u32 = 0u;
-const EPS_NONE: u32 = 1u;
-const EPS_DECAY: u32 = 2u;
-const EPS_LINEAR: u32 = 3u;
-const EPS_ADAPTIVE: u32 = 4u;
-const NEVER: u32 = 0xffffffffu;
-
-// The product rounded on its own: params.zero is 0 at run time, but the compiler cannot know it,
-// so it cannot contract the product into a following add.
-fn mulb(a: f32, b: f32) -> f32 {
-    return bitcast<f32>(bitcast<u32>(a * b) ^ params.zero);
-}
 
 fn exp_neg(x: f32) -> f32 {
     if (!(x < 87.0)) {
@@ -34,37 +21,6 @@ fn exp_neg(x: f32) -> f32 {
     p = mulb(p, r) + 1.0;
     p = mulb(p, r) + 1.0;
     return p * bitcast<f32>(u32(i32(n) + 127) << 23u);
-}
-
-fn max4(q: vec4<f32>) -> f32 {
-    return max(max(q.x, q.y), max(q.z, q.w));
-}
-
-fn argmax_first(q: vec4<f32>) -> u32 {
-    let m = max4(q);
-    return select(select(select(3u, 2u, q.z == m), 1u, q.y == m), 0u, q.x == m);
-}
-
-fn argmax_tie(q: vec4<f32>, seed: u32, stream: u32, clock: u32) -> u32 {
-    let m = max4(q);
-    let mask = select(0u, 1u, q.x == m) | select(0u, 2u, q.y == m) | select(0u, 4u, q.z == m)
-        | select(0u, 8u, q.w == m);
-    let ties = countOneBits(mask);
-    if (ties <= 1u) {
-        return select(countTrailingZeros(mask), 0u, mask == 0u);
-    }
-    var k = rng_below(rng_hash(seed, stream, clock, DRAW_TIE), ties);
-    var chosen = 0u;
-    for (var a = 0u; a < 4u; a = a + 1u) {
-        if ((mask & (1u << a)) != 0u) {
-            if (k == 0u) {
-                chosen = a;
-                break;
-            }
-            k = k - 1u;
-        }
-    }
-    return chosen;
 }
 
 fn greedy_len(q_base: u32, desc: MazeDesc, limit: u32) -> u32 {
@@ -91,15 +47,7 @@ fn greedy_len(q_base: u32, desc: MazeDesc, limit: u32) -> u32 {
 
 // The learning-curve slot of episode e, or NEVER when it is not recorded.
 fn curve_slot(p: QParams, e: u32) -> u32 {
-    var slot: u32;
-    if (e < p.curve_full) {
-        slot = e;
-    } else if ((e - p.curve_full) % p.curve_stride == 0u) {
-        slot = p.curve_full + (e - p.curve_full) / p.curve_stride;
-    } else {
-        return NEVER;
-    }
-    return select(NEVER, slot, slot < p.curve_len);
+    return curve_slot_of(e, p.curve_full, p.curve_stride, p.curve_len);
 }
 
 fn end_episode(s: ptr<function, AgentState>, q_base: u32, curve_base: u32, p: QParams, ap: AgentParams,

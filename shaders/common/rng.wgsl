@@ -9,6 +9,8 @@ const DRAW_HOST: u32 = 2u;
 const DRAW_EXPLORE: u32 = 3u;
 const DRAW_EXPLORE_ACTION: u32 = 4u;
 const DRAW_TIE: u32 = 5u;
+const DRAW_INIT: u32 = 6u;
+const DRAW_SAMPLE: u32 = 64u;
 
 fn pcg4d(key: vec4<u32>) -> vec4<u32> {
     var v = key * 1664525u + 1013904223u;

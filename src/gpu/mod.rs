@@ -6,6 +6,7 @@
 //! tests can bring their own. Validation errors are captured by a handler on the device and turned
 //! into [`Error::Gpu`] at the next [`GpuContext::check`], instead of wgpu's default panic.
 
+pub mod dqn_train;
 pub mod env_step;
 pub mod q_learn;
 pub mod rng_test;

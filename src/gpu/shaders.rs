@@ -7,6 +7,7 @@ pub const COMMON: &[(&str, &str)] = &[
     ("common/rng.wgsl", include_str!("../../shaders/common/rng.wgsl")),
     ("common/layout.wgsl", include_str!("../../shaders/common/layout.wgsl")),
     ("common/env.wgsl", include_str!("../../shaders/common/env.wgsl")),
+    ("common/policy.wgsl", include_str!("../../shaders/common/policy.wgsl")),
     ("common/qlearn.wgsl", include_str!("../../shaders/common/qlearn.wgsl")),
 ];
 
@@ -47,8 +48,20 @@ pub const ENV_STEP: Kernel = Kernel {
 
 pub const Q_LEARN: Kernel = Kernel {
     name: "q_learn",
-    imports: &["common/rng.wgsl", "common/layout.wgsl", "common/env.wgsl", "common/qlearn.wgsl"],
+    imports: &[
+        "common/rng.wgsl",
+        "common/layout.wgsl",
+        "common/env.wgsl",
+        "common/policy.wgsl",
+        "common/qlearn.wgsl",
+    ],
     body: include_str!("../../shaders/q_learn.wgsl"),
+};
+
+pub const DQN_TRAIN: Kernel = Kernel {
+    name: "dqn_train",
+    imports: &["common/rng.wgsl", "common/layout.wgsl", "common/env.wgsl", "common/policy.wgsl"],
+    body: include_str!("../../shaders/dqn_train.wgsl"),
 };
 
 /// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
@@ -59,7 +72,7 @@ pub const RNG_TEST: Kernel = Kernel {
 };
 
 /// Every kernel, for validation tests.
-pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, RNG_TEST];
+pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, DQN_TRAIN, RNG_TEST];
 
 #[cfg(test)]
 mod tests {

@@ -91,7 +91,7 @@ impl Default for AgentConfig {
     }
 }
 
-fn check(cond: bool, who: &str, name: &str, msg: impl FnOnce() -> String) -> Result<()> {
+pub(crate) fn check(cond: bool, who: &str, name: &str, msg: impl FnOnce() -> String) -> Result<()> {
     if cond {
         Ok(())
     } else {
@@ -99,8 +99,53 @@ fn check(cond: bool, who: &str, name: &str, msg: impl FnOnce() -> String) -> Res
     }
 }
 
-fn unit(v: f32) -> bool {
+pub(crate) fn unit(v: f32) -> bool {
     v.is_finite() && (0.0..=1.0).contains(&v)
+}
+
+/// Errors for an epsilon schedule that makes no sense with the start value `epsilon` (`who` names
+/// the agent in messages).
+pub fn validate_schedule(epsilon: f32, schedule: EpsilonSchedule, who: &str) -> Result<()> {
+    let w = who;
+    match schedule {
+        EpsilonSchedule::Fixed | EpsilonSchedule::None => {}
+        EpsilonSchedule::Decay { decay, min } => {
+            check(decay.is_finite() && decay > 0.0 && decay < 1.0, w, "--epsilon-decay", || {
+                format!("{decay} must be in (0, 1)")
+            })?;
+            check(unit(min) && min <= epsilon, w, "--epsilon-min", || {
+                format!("{min} must be in [0, --epsilon]")
+            })?;
+        }
+        EpsilonSchedule::Linear { steps, min } => {
+            check(steps >= 1, w, "--epsilon-linear", || "must be at least 1 step".into())?;
+            check(unit(min) && min <= epsilon, w, "--epsilon-min", || {
+                format!("{min} must be in [0, --epsilon]")
+            })?;
+        }
+        EpsilonSchedule::Adaptive { rate, min } => {
+            check(rate.is_finite() && rate > 0.0 && rate <= 1.0, w, "--adaptive-epsilon", || {
+                format!("{rate} must be in (0, 1]")
+            })?;
+            check(unit(min) && min <= epsilon, w, "--epsilon-min", || {
+                format!("{min} must be in [0, --epsilon]")
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// The device form of an epsilon schedule: `(eps_mode, eps_param, eps_min)`.
+pub fn schedule_params(epsilon: f32, schedule: EpsilonSchedule) -> (u32, f32, f32) {
+    match schedule {
+        EpsilonSchedule::Fixed => (EPS_FIXED, 0.0, 0.0),
+        EpsilonSchedule::None => (EPS_NONE, 0.0, 0.0),
+        EpsilonSchedule::Decay { decay, min } => (EPS_DECAY, 1.0 - decay, min),
+        EpsilonSchedule::Linear { steps, min } => {
+            (EPS_LINEAR, ((epsilon - min).max(0.0) as f64 / steps as f64) as f32, min)
+        }
+        EpsilonSchedule::Adaptive { rate, min } => (EPS_ADAPTIVE, rate, min),
+    }
 }
 
 impl AgentConfig {
@@ -124,31 +169,7 @@ impl AgentConfig {
                 self.episodes, self.max_steps
             )
         })?;
-        match self.epsilon_schedule {
-            EpsilonSchedule::Fixed | EpsilonSchedule::None => {}
-            EpsilonSchedule::Decay { decay, min } => {
-                check(decay.is_finite() && decay > 0.0 && decay < 1.0, w, "--epsilon-decay", || {
-                    format!("{decay} must be in (0, 1)")
-                })?;
-                check(unit(min) && min <= self.epsilon, w, "--epsilon-min", || {
-                    format!("{min} must be in [0, --epsilon]")
-                })?;
-            }
-            EpsilonSchedule::Linear { steps, min } => {
-                check(steps >= 1, w, "--epsilon-linear", || "must be at least 1 step".into())?;
-                check(unit(min) && min <= self.epsilon, w, "--epsilon-min", || {
-                    format!("{min} must be in [0, --epsilon]")
-                })?;
-            }
-            EpsilonSchedule::Adaptive { rate, min } => {
-                check(rate.is_finite() && rate > 0.0 && rate <= 1.0, w, "--adaptive-epsilon", || {
-                    format!("{rate} must be in (0, 1]")
-                })?;
-                check(unit(min) && min <= self.epsilon, w, "--epsilon-min", || {
-                    format!("{min} must be in [0, --epsilon]")
-                })?;
-            }
-        }
+        validate_schedule(self.epsilon, self.epsilon_schedule, w)?;
         if let Some(a) = self.adaptive_alpha {
             check(a.beta.is_finite() && a.beta > 0.0, w, "--adaptive-alpha", || {
                 format!("{} must be a positive number", a.beta)
@@ -185,15 +206,7 @@ impl AgentConfig {
 
     /// The device form.
     pub fn params(&self) -> AgentParams {
-        let (eps_mode, eps_param, eps_min) = match self.epsilon_schedule {
-            EpsilonSchedule::Fixed => (EPS_FIXED, 0.0, 0.0),
-            EpsilonSchedule::None => (EPS_NONE, 0.0, 0.0),
-            EpsilonSchedule::Decay { decay, min } => (EPS_DECAY, 1.0 - decay, min),
-            EpsilonSchedule::Linear { steps, min } => {
-                (EPS_LINEAR, ((self.epsilon - min).max(0.0) as f64 / steps as f64) as f32, min)
-            }
-            EpsilonSchedule::Adaptive { rate, min } => (EPS_ADAPTIVE, rate, min),
-        };
+        let (eps_mode, eps_param, eps_min) = schedule_params(self.epsilon, self.epsilon_schedule);
         let (alpha_beta, alpha_min) = self.adaptive_alpha.map_or((0.0, 0.0), |a| (a.beta, a.min));
         let (gamma_eta, gamma_min, gamma_max) =
             self.adaptive_gamma.map_or((0.0, 0.0, 1.0), |g| (g.eta, g.min, g.max));

@@ -161,14 +161,21 @@ pub fn greedy_len(q: &[[f32; 4]], desc: &MazeDesc, trans: &[u32], limit: u32) ->
 /// below `curve_full` each get a slot, then every `curve_stride`-th one until the curve is full.
 #[inline(always)]
 pub fn curve_slot(p: &QParams, e: u32) -> Option<u32> {
-    let slot = if e < p.curve_full {
+    curve_slot_of(e, p.curve_full, p.curve_stride, p.curve_len)
+}
+
+/// [`curve_slot`] with the layout spelled out (shared by the DQN curves).
+// SYNC: shaders/common/qlearn.wgsl (curve_slot)
+#[inline(always)]
+pub fn curve_slot_of(e: u32, curve_full: u32, curve_stride: u32, curve_len: u32) -> Option<u32> {
+    let slot = if e < curve_full {
         e
-    } else if (e - p.curve_full) % p.curve_stride == 0 {
-        p.curve_full + (e - p.curve_full) / p.curve_stride
+    } else if (e - curve_full) % curve_stride == 0 {
+        curve_full + (e - curve_full) / curve_stride
     } else {
         return None;
     };
-    (slot < p.curve_len).then_some(slot)
+    (slot < curve_len).then_some(slot)
 }
 
 /// Everything one agent's step reads besides its own state and table.

@@ -1,0 +1,63 @@
+// What both learners share: the epsilon-schedule codes, the contraction barrier mulb, the greedy
+// choices and the learning-curve slots. Mirror: src/qlearn/rules.rs (read its module docs for why
+// no product is ever fused into an add). The including kernel must declare a uniform `params`
+// with a `zero: u32` field (always 0).
+// SYNC: src/qlearn/rules.rs
+
+const EPS_FIXED: u32 = 0u;
+const EPS_NONE: u32 = 1u;
+const EPS_DECAY: u32 = 2u;
+const EPS_LINEAR: u32 = 3u;
+const EPS_ADAPTIVE: u32 = 4u;
+const NEVER: u32 = 0xffffffffu;
+
+// The product rounded on its own: params.zero is 0 at run time, but the compiler cannot know it,
+// so it cannot contract the product into a following add.
+fn mulb(a: f32, b: f32) -> f32 {
+    return bitcast<f32>(bitcast<u32>(a * b) ^ params.zero);
+}
+
+fn max4(q: vec4<f32>) -> f32 {
+    return max(max(q.x, q.y), max(q.z, q.w));
+}
+
+fn argmax_first(q: vec4<f32>) -> u32 {
+    let m = max4(q);
+    return select(select(select(3u, 2u, q.z == m), 1u, q.y == m), 0u, q.x == m);
+}
+
+fn argmax_tie(q: vec4<f32>, seed: u32, stream: u32, clock: u32) -> u32 {
+    let m = max4(q);
+    let mask = select(0u, 1u, q.x == m) | select(0u, 2u, q.y == m) | select(0u, 4u, q.z == m)
+        | select(0u, 8u, q.w == m);
+    let ties = countOneBits(mask);
+    if (ties <= 1u) {
+        return select(countTrailingZeros(mask), 0u, mask == 0u);
+    }
+    var k = rng_below(rng_hash(seed, stream, clock, DRAW_TIE), ties);
+    var chosen = 0u;
+    for (var a = 0u; a < 4u; a = a + 1u) {
+        if ((mask & (1u << a)) != 0u) {
+            if (k == 0u) {
+                chosen = a;
+                break;
+            }
+            k = k - 1u;
+        }
+    }
+    return chosen;
+}
+
+// The learning-curve slot of episode e, or NEVER when it is not recorded: episodes below
+// curve_full each get a slot, then every curve_stride-th one until the curve is full.
+fn curve_slot_of(e: u32, curve_full: u32, curve_stride: u32, curve_len: u32) -> u32 {
+    var slot: u32;
+    if (e < curve_full) {
+        slot = e;
+    } else if ((e - curve_full) % curve_stride == 0u) {
+        slot = curve_full + (e - curve_full) / curve_stride;
+    } else {
+        return NEVER;
+    }
+    return select(NEVER, slot, slot < curve_len);
+}

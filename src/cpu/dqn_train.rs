@@ -1,0 +1,518 @@
+//! CPU mirror of `shaders/dqn_train.wgsl`: DQN agents, each running up to `k_steps` environment
+//! steps (acting, storing the transition, and a minibatch gradient step every `train_every` steps),
+//! as one workgroup does on the GPU. Rayon spreads agents over threads.
+//!
+//! Written to match the WGSL operation for operation, so that with SGD the two give the same
+//! bits (Adam's `sqrt` and division are not exact on GPUs; see `tests/dqn_parity.rs`):
+//! - every sum runs in one fixed order: `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (the GPU's
+//!   thread `j` runs this loop serially; here the loop over `k` is outside so the compiler can
+//!   vectorise over `j`, which keeps each `z[j]`'s order);
+//! - products that feed an add go through [`mulb`], never fused (see [`crate::qlearn::rules`]);
+//! - ReLU is `select(0, z, z > 0)`, so `-0` never leaks out of `max`.
+//!
+//! The network: `x -> W1,b1 -> ReLU -> W2,b2 -> ReLU -> W3,b3 -> Q[4]`, weights input-major
+//! (`W[k][j]` at `k * out + j`), see [`NetLayout`]. With the one-hot encoding `x` is never built:
+//! layer 1 reads row `cell` of `W1`, and only the rows of sampled cells get gradients and updates.
+
+use rayon::prelude::*;
+
+use crate::dqn::{NetLayout, ENC_ONEHOT, HMAX, LOSS_HUBER, OPT_ADAM, SAMPLE_DRAW};
+use crate::env::{episode_start, reward_of, MazeSet, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
+use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
+use crate::qlearn::rules::{
+    argmax_first, argmax_tie, curve_slot_of, max4, mulb, EPS_ADAPTIVE, EPS_DECAY, EPS_LINEAR, EPS_NONE, NEVER,
+};
+use crate::rng::{self, draw};
+
+/// Activations of one forward pass.
+#[derive(Clone, Debug)]
+pub struct Acts {
+    pub z1: [f32; HMAX],
+    pub a1: [f32; HMAX],
+    pub z2: [f32; HMAX],
+    pub a2: [f32; HMAX],
+    pub q: [f32; 4],
+}
+
+impl Default for Acts {
+    fn default() -> Self {
+        Self { z1: [0.0; HMAX], a1: [0.0; HMAX], z2: [0.0; HMAX], a2: [0.0; HMAX], q: [0.0; 4] }
+    }
+}
+
+/// What the network sees of a cell: a one-hot index, or a row of the feature table.
+#[derive(Clone, Copy, Debug)]
+pub enum Input<'a> {
+    OneHot(usize),
+    Dense(&'a [f32]),
+}
+
+/// The input of `cell` of maze `maze`.
+#[inline(always)]
+pub fn input<'a>(p: &DqnParams, feat: &'a [f32], maze: u32, cell: u32) -> Input<'a> {
+    if p.encoding == ENC_ONEHOT {
+        Input::OneHot(cell as usize)
+    } else {
+        let d = p.in_dim as usize;
+        let at = (maze as usize * p.cells as usize + cell as usize) * d;
+        Input::Dense(&feat[at..at + d])
+    }
+}
+
+#[inline(always)]
+fn relu(z: f32) -> f32 {
+    if z > 0.0 {
+        z
+    } else {
+        0.0
+    }
+}
+
+/// `z[j] = b[j] + sum_k w[k][j] * x[k]` in order of `k`, for `out` outputs.
+#[inline(always)]
+fn dense_layer(w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
+    let out = z.len();
+    z.copy_from_slice(&b[..out]);
+    for (k, &xk) in x.iter().enumerate() {
+        let row = &w[k * out..(k + 1) * out];
+        for (zj, &wj) in z.iter_mut().zip(row) {
+            *zj += mulb(wj, xk);
+        }
+    }
+}
+
+/// One forward pass of the network `th` (laid out by `l`) on input `x`.
+// SYNC: shaders/dqn_train.wgsl (forward)
+#[inline(always)]
+pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
+    let h = l.h;
+    let z1 = &mut acts.z1[..h];
+    match x {
+        Input::OneHot(c) => {
+            let row = &th[l.w1 + c * h..l.w1 + (c + 1) * h];
+            for ((z, &b), &w) in z1.iter_mut().zip(&th[l.b1..l.b1 + h]).zip(row) {
+                *z = b + w;
+            }
+        }
+        Input::Dense(x) => dense_layer(&th[l.w1..l.b1], &th[l.b1..], x, z1),
+    }
+    for j in 0..h {
+        acts.a1[j] = relu(acts.z1[j]);
+    }
+    dense_layer(&th[l.w2..l.b2], &th[l.b2..], &acts.a1[..h], &mut acts.z2[..h]);
+    for j in 0..h {
+        acts.a2[j] = relu(acts.z2[j]);
+    }
+    dense_layer(&th[l.w3..l.b3], &th[l.b3..], &acts.a2[..h], &mut acts.q);
+}
+
+/// Everything an agent's step reads besides its own state and buffers.
+#[derive(Clone, Copy, Debug)]
+pub struct DqnCtx<'a> {
+    pub p: &'a DqnParams,
+    pub ap: &'a DqnAgentParams,
+    pub set: &'a MazeSet,
+    pub feat: &'a [f32],
+    pub l: NetLayout,
+}
+
+/// Per-agent scratch memory (the GPU's workgroup memory).
+#[derive(Clone, Debug)]
+pub struct Scratch {
+    acts: Acts,
+    next: Acts,
+    /// Replay indices of the minibatch in flight.
+    pub cells: Vec<u32>,
+    /// `W2` transposed, for a vectorised backward pass.
+    w2t: Vec<f32>,
+    dz2: [f32; HMAX],
+    dz1: [f32; HMAX],
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self {
+            acts: Acts::default(),
+            next: Acts::default(),
+            cells: Vec::with_capacity(crate::dqn::MAX_BATCH as usize),
+            w2t: Vec::new(),
+            dz2: [0.0; HMAX],
+            dz1: [0.0; HMAX],
+        }
+    }
+}
+
+/// Greedy (first-max) path length from `desc`'s start under network `th`, or [`NEVER`] when it
+/// bumps or needs more than `limit` steps (at most the maze's cell count).
+// SYNC: shaders/dqn_train.wgsl (greedy_walk)
+pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mut Acts) -> u32 {
+    let desc = &cx.set.descs[maze as usize];
+    let mut cell = desc.start;
+    for i in 0..limit.min(desc.cells) {
+        forward(th, &cx.l, input(cx.p, cx.feat, maze, cell), acts);
+        let entry = cx.set.trans[(desc.trans_offset + cell * 4 + argmax_first(acts.q)) as usize];
+        if entry & ENTRY_BUMP != 0 {
+            return NEVER;
+        }
+        if entry & ENTRY_GOAL != 0 {
+            return i + 1;
+        }
+        cell = entry & ENTRY_CELL;
+    }
+    NEVER
+}
+
+/// The optimiser on one parameter (gradient `g` at `i` of the gradient region): clip, weight decay,
+/// then SGD or Adam (`lr_t` is Adam's bias-corrected step size).
+// SYNC: shaders/dqn_train.wgsl (opt_update)
+#[inline(always)]
+fn opt_update(net: &mut [f32], i: usize, pn: usize, ap: &DqnAgentParams, lr_t: f32) {
+    let th = net[i];
+    let mut g = net[2 * pn + i];
+    if ap.grad_clip > 0.0 {
+        g = g.max(-ap.grad_clip).min(ap.grad_clip);
+    }
+    if ap.weight_decay > 0.0 {
+        g += mulb(ap.weight_decay, th);
+    }
+    if ap.optimizer == OPT_ADAM {
+        let m = mulb(ap.beta1, net[3 * pn + i]) + mulb(1.0 - ap.beta1, g);
+        let v = mulb(ap.beta2, net[4 * pn + i]) + mulb(1.0 - ap.beta2, g * g);
+        net[3 * pn + i] = m;
+        net[4 * pn + i] = v;
+        net[i] = th - lr_t * m / (v.sqrt() + ap.adam_eps);
+    } else {
+        net[i] = th - mulb(ap.lr, g);
+    }
+}
+
+/// The gradient of the minibatch `sc.cells` (replay indices) into the gradient region of `net`
+/// (zeroed first: the dense part whole, `W1` only on sampled rows when one-hot); returns the
+/// minibatch's summed loss (`inv_batch` times it is the mean).
+// SYNC: shaders/dqn_train.wgsl (minibatch_grad)
+pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut Scratch) -> f32 {
+    let (p, ap, l) = (cx.p, cx.ap, cx.l);
+    let (h, pn) = (l.h, l.len);
+    let onehot = p.encoding == ENC_ONEHOT;
+    let b = sc.cells.len();
+    let dense_from = if onehot { l.b1 } else { 0 };
+    net[2 * pn + dense_from..3 * pn].fill(0.0);
+    if onehot {
+        for i in 0..b {
+            let c = (replay[2 * sc.cells[i] as usize] & ENTRY_CELL) as usize;
+            net[2 * pn + l.w1 + c * h..2 * pn + l.w1 + (c + 1) * h].fill(0.0);
+        }
+    }
+    // W2 transposed: da1[k] = sum_j W2[k][j] dz2[j] then runs over contiguous memory.
+    sc.w2t.resize(h * h, 0.0);
+    for k in 0..h {
+        for j in 0..h {
+            sc.w2t[j * h + k] = net[l.w2 + k * h + j];
+        }
+    }
+    let mut batch_loss = 0.0f32;
+    for i in 0..b {
+        let idx = sc.cells[i] as usize;
+        let rec = replay[2 * idx];
+        let entry = replay[2 * idx + 1];
+        let cell = rec & ENTRY_CELL;
+        let a = ((rec >> 24) & 3) as usize;
+        let maze = ap.maze + (rec >> 26);
+        let goal = entry & ENTRY_GOAL != 0;
+        let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
+        let y = if goal {
+            r
+        } else {
+            let x_next = input(p, cx.feat, maze, entry & ENTRY_CELL);
+            let qn = if ap.double_q != 0 {
+                forward(&net[..pn], &l, x_next, &mut sc.next);
+                let best = argmax_first(sc.next.q) as usize;
+                forward(&net[pn..2 * pn], &l, x_next, &mut sc.next);
+                sc.next.q[best]
+            } else {
+                forward(&net[pn..2 * pn], &l, x_next, &mut sc.next);
+                max4(sc.next.q)
+            };
+            mulb(ap.gamma, qn) + r
+        };
+        let x = input(p, cx.feat, maze, cell);
+        forward(&net[..pn], &l, x, &mut sc.acts);
+        let e = sc.acts.q[a] - y;
+        let g = if ap.loss == LOSS_HUBER {
+            let ae = e.abs();
+            batch_loss += if ae <= ap.huber_delta {
+                mulb(0.5 * e, e)
+            } else {
+                mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta)
+            };
+            e.max(-ap.huber_delta).min(ap.huber_delta) * ap.inv_batch
+        } else {
+            batch_loss += mulb(e, e);
+            (e + e) * ap.inv_batch
+        };
+        // Backward. Output layer: only action a has a gradient.
+        let gr = 2 * pn;
+        net[gr + l.b3 + a] += g;
+        for k in 0..h {
+            net[gr + l.w3 + k * 4 + a] += mulb(sc.acts.a2[k], g);
+        }
+        for k in 0..h {
+            sc.dz2[k] = if sc.acts.z2[k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
+        }
+        for j in 0..h {
+            net[gr + l.b2 + j] += sc.dz2[j];
+        }
+        for k in 0..h {
+            let ak = sc.acts.a1[k];
+            let row = &mut net[gr + l.w2 + k * h..gr + l.w2 + (k + 1) * h];
+            for (gw, &d) in row.iter_mut().zip(&sc.dz2[..h]) {
+                *gw += mulb(ak, d);
+            }
+        }
+        let mut da1 = [0.0f32; HMAX];
+        for j in 0..h {
+            let d = sc.dz2[j];
+            let col = &sc.w2t[j * h..(j + 1) * h];
+            for (acc, &w) in da1[..h].iter_mut().zip(col) {
+                *acc += mulb(w, d);
+            }
+        }
+        for k in 0..h {
+            sc.dz1[k] = if sc.acts.z1[k] > 0.0 { da1[k] } else { 0.0 };
+        }
+        for k in 0..h {
+            net[gr + l.b1 + k] += sc.dz1[k];
+        }
+        match x {
+            Input::OneHot(c) => {
+                let row = &mut net[gr + l.w1 + c * h..gr + l.w1 + (c + 1) * h];
+                for (gw, &d) in row.iter_mut().zip(&sc.dz1[..h]) {
+                    *gw += d;
+                }
+            }
+            Input::Dense(_) => {
+                // The feature row again (the borrow of `x` ends before `net` is written).
+                let d_in = p.in_dim as usize;
+                let at = (maze as usize * p.cells as usize + cell as usize) * d_in;
+                for d in 0..d_in {
+                    let xd = cx.feat[at + d];
+                    let row = &mut net[gr + l.w1 + d * h..gr + l.w1 + (d + 1) * h];
+                    for (gw, &dz) in row.iter_mut().zip(&sc.dz1[..h]) {
+                        *gw += mulb(xd, dz);
+                    }
+                }
+            }
+        }
+    }
+    batch_loss
+}
+
+/// One minibatch gradient step (see the module docs of [`crate::dqn`] for the rule).
+// SYNC: shaders/dqn_train.wgsl (train_step)
+fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
+    let (p, ap, l) = (cx.p, cx.ap, cx.l);
+    let (h, pn) = (l.h, l.len);
+    let onehot = p.encoding == ENC_ONEHOT;
+    let n = s.stored.min(ap.capacity);
+    let b = ap.batch as usize;
+    sc.cells.clear();
+    for i in 0..b {
+        let idx = rng::below(rng::hash(ap.seed, ap.stream, s.updates, SAMPLE_DRAW + i as u32), n);
+        sc.cells.push(idx);
+    }
+    let batch_loss = minibatch_grad(net, replay, cx, sc);
+    let dense_from = if onehot { l.b1 } else { 0 };
+    // The optimiser: Adam's bias correction first, then every parameter with a gradient.
+    let mut lr_t = ap.lr;
+    if ap.optimizer == OPT_ADAM {
+        s.beta1_t *= ap.beta1;
+        s.beta2_t *= ap.beta2;
+        lr_t = ap.lr * (1.0 - s.beta2_t).sqrt() / (1.0 - s.beta1_t);
+    }
+    for i in dense_from..pn {
+        opt_update(net, i, pn, ap, lr_t);
+    }
+    if onehot {
+        for i in 0..b {
+            let c = replay[2 * sc.cells[i] as usize] & ENTRY_CELL;
+            // Each sampled row once: at its first occurrence in the minibatch.
+            let first = (0..i).all(|i2| replay[2 * sc.cells[i2] as usize] & ENTRY_CELL != c);
+            if first {
+                for j in 0..h {
+                    opt_update(net, l.w1 + c as usize * h + j, pn, ap, lr_t);
+                }
+            }
+        }
+    }
+    s.updates = s.updates.wrapping_add(1);
+    s.loss_sum += mulb(batch_loss, ap.inv_batch);
+    s.ep_updates += 1;
+    // The target network.
+    if ap.target_every > 0 {
+        if s.updates % ap.target_every == 0 {
+            let (online, rest) = net.split_at_mut(pn);
+            rest[..pn].copy_from_slice(online);
+        }
+    } else {
+        let (online, rest) = net.split_at_mut(pn);
+        for (t, &o) in rest[..pn].iter_mut().zip(online.iter()) {
+            *t += mulb(ap.tau, o - *t);
+        }
+    }
+}
+
+/// The end of an episode: learning curve, adaptive epsilon, counters, the next episode's maze and
+/// start, the convergence check.
+// SYNC: shaders/dqn_train.wgsl (end_episode)
+fn end_episode(
+    s: &mut DqnAgentState,
+    net: &[f32],
+    curve: &mut [[u32; 4]],
+    cx: &DqnCtx<'_>,
+    goal: bool,
+    sc: &mut Scratch,
+) {
+    let (p, ap) = (cx.p, cx.ap);
+    if let Some(slot) = curve_slot_of(s.episodes, p.curve_full, p.curve_stride, p.curve_len) {
+        curve[slot as usize] = [s.t, s.ret.to_bits(), s.loss_sum.to_bits(), s.ep_updates];
+    }
+    if ap.eps_mode == EPS_ADAPTIVE {
+        s.epsilon = if s.ret > s.prev_ret {
+            (s.epsilon * (1.0 - ap.eps_param)).max(ap.eps_min)
+        } else {
+            (s.epsilon + mulb(ap.eps_param, ap.epsilon - s.epsilon)).min(ap.epsilon)
+        };
+    }
+    s.prev_ret = s.ret;
+    s.episodes += 1;
+    s.goals += goal as u32;
+    s.t = 0;
+    s.ret = 0.0;
+    s.loss_sum = 0.0;
+    s.ep_updates = 0;
+    s.maze_cur = ap.maze + s.episodes % ap.maze_count;
+    let desc: &MazeDesc = &cx.set.descs[s.maze_cur as usize];
+    s.pos =
+        episode_start(&cx.set.open, desc, p.mode & PARAM_RANDOM_START != 0, ap.seed, ap.stream, s.episodes);
+    let home = &cx.set.descs[ap.maze as usize];
+    if p.check_every > 0
+        && ap.maze_count == 1
+        && home.shortest != NEVER
+        && s.conv_episode == NEVER
+        && (s.episodes % p.check_every == 0 || s.episodes >= ap.episodes)
+    {
+        s.greedy_len = greedy_walk(&net[..cx.l.len], cx, ap.maze, home.shortest, &mut sc.acts);
+        if s.greedy_len == home.shortest {
+            s.conv_episode = s.episodes;
+            s.conv_step = s.clock;
+        }
+    }
+    if s.episodes >= ap.episodes {
+        s.done = 1;
+    }
+}
+
+/// One environment step of one agent: act epsilon-greedily on the online network, store the
+/// transition, train every `train_every` steps once `learn_start` transitions are stored, and end
+/// the episode on a goal or the step cap.
+// SYNC: shaders/dqn_train.wgsl (dqn_step)
+pub fn dqn_step(
+    s: &mut DqnAgentState,
+    net: &mut [f32],
+    replay: &mut [u32],
+    curve: &mut [[u32; 4]],
+    cx: &DqnCtx<'_>,
+    sc: &mut Scratch,
+) {
+    let (p, ap) = (cx.p, cx.ap);
+    let desc = &cx.set.descs[s.maze_cur as usize];
+    let cell = s.pos;
+    forward(&net[..cx.l.len], &cx.l, input(p, cx.feat, s.maze_cur, cell), &mut sc.acts);
+    let word = rng::hash(ap.seed, ap.stream, s.clock, draw::EXPLORE);
+    let explore = ap.eps_mode != EPS_NONE && rng::unit_f32(word) < s.epsilon;
+    let greedy = argmax_tie(sc.acts.q, ap.seed, ap.stream, s.clock);
+    let a = if explore { word & 3 } else { greedy };
+    let entry = cx.set.trans[(desc.trans_offset + cell * 4 + a) as usize];
+    let goal = entry & ENTRY_GOAL != 0;
+    let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
+    let t1 = s.t + 1;
+    let truncated = !goal && t1 >= ap.max_steps;
+    let rec = cell | a << 24 | (s.maze_cur - ap.maze) << 26;
+    let slot = if ap.holdout > 0 && s.clock % p.holdout_every == p.holdout_every - 1 {
+        s.held += 1;
+        ap.capacity + (s.held - 1) % ap.holdout
+    } else {
+        s.stored += 1;
+        (s.stored - 1) % ap.capacity
+    };
+    replay[2 * slot as usize] = rec;
+    replay[2 * slot as usize + 1] = entry;
+    s.ret += r;
+    s.t = t1;
+    s.clock = s.clock.wrapping_add(1);
+    if ap.eps_mode == EPS_DECAY {
+        s.epsilon = (s.epsilon * ap.eps_param).max(ap.eps_min);
+    } else if ap.eps_mode == EPS_LINEAR {
+        s.epsilon = (ap.epsilon - mulb(ap.eps_param, s.clock as f32)).max(ap.eps_min);
+    }
+    if s.stored >= ap.learn_start && s.clock % ap.train_every == 0 {
+        train_step(s, net, replay, cx, sc);
+    }
+    if goal && s.first_goal_step == NEVER {
+        s.first_goal_step = s.clock;
+    }
+    if goal || truncated {
+        end_episode(s, net, curve, cx, goal, sc);
+    } else {
+        s.pos = entry & ENTRY_CELL;
+    }
+}
+
+/// `params.k_steps` steps of every agent. `net`, `replay` and `curve` are the batch's buffers;
+/// agent `i`'s regions start at `agents[i].net_offset`, `agents[i].replay_offset` (in pairs) and
+/// `i * curve_len`, and are laid out in agent order. Each agent's compute time adds to `seconds`.
+pub fn dqn_train(
+    params: &DqnParams,
+    set: &MazeSet,
+    feat: &[f32],
+    agents: &[DqnAgentParams],
+    state: &mut [DqnAgentState],
+    net: &mut [f32],
+    replay: &mut [u32],
+    curve: &mut [[u32; 4]],
+    seconds: &mut [f64],
+) {
+    let curve_len = params.curve_len as usize;
+    let nets = split_regions(net, agents.iter().map(|ap| crate::dqn::net_region_len(params, ap)));
+    let replays = split_regions(replay, agents.iter().map(|ap| 2 * (ap.capacity + ap.holdout) as usize));
+    state
+        .par_iter_mut()
+        .zip(nets)
+        .zip(replays)
+        .zip(curve.par_chunks_mut(curve_len.max(1)))
+        .zip(agents.par_iter())
+        .zip(seconds.par_iter_mut())
+        .for_each(|(((((s, net), replay), curve), ap), secs)| {
+            let t0 = std::time::Instant::now();
+            let cx = DqnCtx { p: params, ap, set, feat, l: NetLayout::new(params.in_dim, ap.hidden) };
+            let mut sc = Scratch::default();
+            for _ in 0..params.k_steps {
+                if s.done != 0 {
+                    break;
+                }
+                dqn_step(s, net, replay, curve, &cx, &mut sc);
+            }
+            *secs += t0.elapsed().as_secs_f64();
+        });
+}
+
+/// `buf` cut into consecutive regions of the given lengths.
+fn split_regions<T>(mut buf: &mut [T], lens: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for len in lens {
+        let (head, tail) = buf.split_at_mut(len);
+        out.push(head);
+        buf = tail;
+    }
+    out
+}

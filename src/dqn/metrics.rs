@@ -1,0 +1,206 @@
+//! What a trained network is measured by, on the host, from its read-back weights (the same
+//! numbers for both backends):
+//!
+//! - **R^2 against the TD targets** on the held-out transitions (never trained on):
+//!   `1 - sum (Q(s,a) - y)^2 / sum (y - mean y)^2`, `y` computed as in training (target network,
+//!   double DQN if on). This is our reading of the paper's "regression" (MATLAB's regression plot
+//!   of network outputs against targets).
+//! - **R^2 against V\***: `max_a Q(s, .)` against value iteration's exact V* over every
+//!   non-goal cell that reaches a goal — an oracle no sample can flatter.
+//! - The **greedy path** (first-max actions) from the start, at most `min(max_steps, cells)` steps.
+//! - **Generalisation**: the greedy policy's success rate on mazes the network never saw.
+
+use std::collections::HashMap;
+
+use super::{Encoding, NetLayout};
+use crate::cpu::dqn_train::{forward, greedy_walk, input, Acts, DqnCtx};
+use crate::env::{reward_of, MazeSet, Rewards, ENTRY_CELL, ENTRY_GOAL};
+use crate::error::{Error, Result};
+use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams};
+use crate::maze::SolveOptions;
+use crate::maze::{Cell, Maze};
+use crate::qlearn::rules::{argmax_first, max4, NEVER};
+
+/// `1 - SS_res / SS_tot` (`None` for fewer than two points or constant targets).
+pub fn r2(pred: &[f64], target: &[f64]) -> Option<f64> {
+    if pred.len() < 2 || pred.len() != target.len() {
+        return None;
+    }
+    let mean = target.iter().sum::<f64>() / target.len() as f64;
+    let ss_tot: f64 = target.iter().map(|y| (y - mean).powi(2)).sum();
+    let ss_res: f64 = pred.iter().zip(target).map(|(p, y)| (p - y).powi(2)).sum();
+    (ss_tot > 0.0).then(|| 1.0 - ss_res / ss_tot)
+}
+
+/// Q-values of every cell of maze `maze` under network `th` (walls included, as the network sees
+/// them), row-major: the `--save-q` layout.
+pub fn q_values(
+    th: &[f32],
+    l: &NetLayout,
+    p: &DqnParams,
+    feat: &[f32],
+    maze: u32,
+    cells: u32,
+) -> Vec<[f32; 4]> {
+    let mut acts = Acts::default();
+    (0..cells)
+        .map(|c| {
+            forward(th, l, input(p, feat, maze, c), &mut acts);
+            acts.q
+        })
+        .collect()
+}
+
+/// One network's measurements.
+#[derive(Clone, Copy, Debug)]
+pub struct Measured {
+    pub path_len: u32,
+    pub r2_targets: Option<f64>,
+    pub r2_vstar: Option<f64>,
+}
+
+/// The exact values of the batch's mazes, per discount, and what measuring needs.
+#[derive(Debug)]
+pub struct Oracle<'a> {
+    set: &'a MazeSet,
+    feat: &'a [f32],
+    p: DqnParams,
+    rewards: Rewards,
+    /// (maze, gamma bits) -> (cell, V*) over non-goal cells that reach a goal.
+    vstar: HashMap<(u32, u32), Vec<(u32, f64)>>,
+}
+
+impl<'a> Oracle<'a> {
+    pub fn new(
+        mazes: &[Maze],
+        configs: &[super::DqnConfig],
+        set: &'a MazeSet,
+        p: &DqnParams,
+        feat: &'a [f32],
+    ) -> Result<Self> {
+        let rewards = Rewards { goal: p.reward_goal, step: p.reward_step, wall: p.reward_wall };
+        let mut vstar = HashMap::new();
+        for c in configs {
+            let key = (c.maze, c.gamma.to_bits());
+            if c.maze_count != 1 || vstar.contains_key(&key) {
+                continue;
+            }
+            let maze = &mazes[c.maze as usize];
+            // gamma = 1 with non-negative rewards has no finite V*: no oracle then.
+            let Ok(sol) = maze.value_iteration(&rewards, c.gamma as f64, &SolveOptions::default()) else {
+                continue;
+            };
+            let cells = (0..maze.len())
+                .filter(|&i| {
+                    maze.cells()[i].is_passable() && maze.cells()[i] != Cell::Goal && sol.v[i].is_finite()
+                })
+                .map(|i| (i as u32, sol.v[i]))
+                .collect();
+            vstar.insert(key, cells);
+        }
+        Ok(Self { set, feat, p: *p, rewards, vstar })
+    }
+
+    /// Measures the network region `net` (online, then target, ...) of agent `ap`.
+    pub fn measure(
+        &self,
+        net: &[f32],
+        l: &NetLayout,
+        ap: &DqnAgentParams,
+        s: &DqnAgentState,
+        replay: &[u32],
+    ) -> Measured {
+        let p = &self.p;
+        let (online, target) = (&net[..l.len], &net[l.len..2 * l.len]);
+        let cx = DqnCtx { p, ap, set: self.set, feat: self.feat, l: *l };
+        let mut acts = Acts::default();
+        let path_len = greedy_walk(online, &cx, ap.maze, ap.max_steps, &mut acts);
+        let r2_vstar = self.vstar.get(&(ap.maze, ap.gamma.to_bits())).and_then(|cells| {
+            let (pred, want): (Vec<f64>, Vec<f64>) = cells
+                .iter()
+                .map(|&(c, v)| {
+                    forward(online, l, input(p, self.feat, ap.maze, c), &mut acts);
+                    (max4(acts.q) as f64, v)
+                })
+                .unzip();
+            r2(&pred, &want)
+        });
+        let held = s.held.min(ap.holdout) as usize;
+        let base = (ap.replay_offset + ap.capacity) as usize;
+        let mut pred = Vec::with_capacity(held);
+        let mut want = Vec::with_capacity(held);
+        for i in 0..held {
+            let rec = replay[2 * (base + i)];
+            let entry = replay[2 * (base + i) + 1];
+            let maze = ap.maze + (rec >> 26);
+            let r = reward_of(entry, self.rewards.goal, self.rewards.step, self.rewards.wall);
+            let y = if entry & ENTRY_GOAL != 0 {
+                r as f64
+            } else {
+                let x = input(p, self.feat, maze, entry & ENTRY_CELL);
+                forward(target, l, x, &mut acts);
+                let qt = acts.q;
+                let qn = if ap.double_q != 0 {
+                    forward(online, l, x, &mut acts);
+                    qt[argmax_first(acts.q) as usize]
+                } else {
+                    max4(qt)
+                };
+                r as f64 + ap.gamma as f64 * qn as f64
+            };
+            forward(online, l, input(p, self.feat, maze, rec & ENTRY_CELL), &mut acts);
+            pred.push(acts.q[((rec >> 24) & 3) as usize] as f64);
+            want.push(y);
+        }
+        Measured { path_len, r2_targets: r2(&pred, &want), r2_vstar }
+    }
+}
+
+/// Mazes a network is evaluated on after training, with their own feature table.
+#[derive(Debug)]
+pub struct EvalSet {
+    set: MazeSet,
+    feat: Vec<f32>,
+}
+
+impl EvalSet {
+    /// `None` when `mazes` is empty. Errors when the encoding cannot describe them (one-hot inputs
+    /// are cells of the training mazes: a larger maze has no input for its extra cells).
+    pub fn new(mazes: &[Maze], p: &DqnParams) -> Result<Option<Self>> {
+        if mazes.is_empty() {
+            return Ok(None);
+        }
+        let enc = Encoding::from_code(p.encoding);
+        if let Some(m) = mazes.iter().find(|m| m.len() as u32 > p.cells) {
+            if enc == Encoding::OneHot {
+                return Err(Error::setting(
+                    "--eval-mazes",
+                    format!(
+                        "an evaluation maze has {} cells, the one-hot networks only {} inputs; use --encoding sensors \
+                         (one-hot networks cannot carry to another maze anyway)",
+                        m.len(),
+                        p.cells
+                    ),
+                ));
+            }
+        }
+        let set = MazeSet::new(mazes)?;
+        // The training batch's stride (p.cells) keeps `input` valid for every maze up to it; the
+        // evaluation table uses its own largest maze.
+        let cells = set.descs.iter().map(|d| d.cells).max().unwrap_or(1).max(p.cells);
+        Ok(Some(Self { feat: super::feature_table(mazes, enc, cells), set }))
+    }
+
+    /// Fraction of the mazes whose greedy path from the start reaches a goal.
+    pub fn success(&self, net: &[f32], l: &NetLayout, p: &DqnParams) -> f64 {
+        let cells = self.set.descs.iter().map(|d| d.cells).max().unwrap_or(1).max(p.cells);
+        let p = DqnParams { cells, ..*p };
+        let ap = DqnAgentParams::default();
+        let cx = DqnCtx { p: &p, ap: &ap, set: &self.set, feat: &self.feat, l: *l };
+        let mut acts = Acts::default();
+        let reached = (0..self.set.len() as u32)
+            .filter(|&m| greedy_walk(&net[..l.len], &cx, m, u32::MAX, &mut acts) != NEVER)
+            .count();
+        reached as f64 / self.set.len() as f64
+    }
+}

@@ -1,0 +1,255 @@
+//! The DQN training loop: dispatch steps until every agent has spent its iteration budget (or the
+//! caller asks to stop), then measure every network on the host ([`super::metrics`]).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::metrics::{self, Oracle};
+use super::{DqnBackend, DqnBatchData, DqnConfig, NetLayout};
+use crate::error::Result;
+use crate::layout::DqnAgentState;
+use crate::maze::Maze;
+use crate::qlearn::rules::NEVER;
+use crate::qlearn::Progress;
+
+/// One point of a DQN learning curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct DqnCurvePoint {
+    /// 0-based iteration (episode).
+    pub episode: u32,
+    pub steps: u32,
+    #[serde(rename = "return")]
+    pub ret: f32,
+    /// Mean minibatch loss over the episode's gradient steps (`None`: no step yet).
+    pub loss: Option<f32>,
+}
+
+/// What one network did.
+#[derive(Clone, Debug, Serialize)]
+pub struct DqnAgentResult {
+    pub agent: usize,
+    pub seed: u32,
+    pub stream: u32,
+    pub hidden: u32,
+    pub gamma: f32,
+    pub lr: f32,
+    pub batch_size: u32,
+    pub episodes: u32,
+    pub goals: u32,
+    /// Environment steps taken.
+    pub steps: u32,
+    /// Gradient steps taken.
+    pub updates: u32,
+    pub steps_to_first_goal: Option<u32>,
+    /// The greedy path from the start equalled the BFS shortest path at a check.
+    pub converged: bool,
+    pub converged_episode: Option<u32>,
+    pub converged_steps: Option<u32>,
+    pub converged_seconds: Option<f64>,
+    /// Greedy path length from the start after training (`None`: it does not reach a goal).
+    pub final_path_len: Option<u32>,
+    /// The final greedy path reaches a goal.
+    pub success: bool,
+    /// The final greedy path is a shortest path.
+    pub optimal: bool,
+    pub final_epsilon: f32,
+    /// Mean loss over the last recorded episode with gradient steps.
+    pub final_loss: Option<f32>,
+    /// R^2 of Q(s, a) against the TD targets on the held-out transitions (the paper's "regression").
+    pub r2_targets: Option<f64>,
+    /// R^2 of max_a Q(s, .) against value iteration's V* over every cell that reaches a goal.
+    pub r2_vstar: Option<f64>,
+    /// Success rate of the greedy policy on the evaluation mazes (`None`: none given).
+    pub eval_success: Option<f64>,
+    /// Time this agent's own computation took (CPU backend; `None` on the GPU, where agents share
+    /// every dispatch).
+    pub agent_seconds: Option<f64>,
+    #[serde(skip)]
+    pub curve: Vec<DqnCurvePoint>,
+}
+
+/// The outcome of [`train`].
+#[derive(Clone, Debug, Serialize)]
+pub struct DqnTrainResult {
+    pub agents: usize,
+    pub backend: String,
+    pub adapter: String,
+    pub software_adapter: bool,
+    pub encoding: String,
+    pub total_steps: u64,
+    pub total_updates: u64,
+    pub wall_seconds: f64,
+    /// Wall time over the largest iteration budget.
+    pub seconds_per_iteration: f64,
+    pub agent_steps_per_second: f64,
+    /// Minibatch samples x gradient steps per second, over all agents.
+    pub sample_gradients_per_second: f64,
+    pub converged_fraction: f64,
+    pub success_fraction: f64,
+    pub optimal_fraction: f64,
+    pub mean_final_path_len: Option<f64>,
+    pub r2_targets_mean: Option<f64>,
+    pub r2_vstar_mean: Option<f64>,
+    pub eval_success_mean: Option<f64>,
+    pub interrupted: bool,
+    pub rows: Vec<DqnAgentResult>,
+}
+
+fn opt(v: u32) -> Option<u32> {
+    (v != NEVER).then_some(v)
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+/// Trains `batch` (built from `data`, whose host copy gives the layout) to the end of every
+/// agent's budget. `mazes` are the batch's mazes, `eval` the evaluation mazes (may be empty).
+/// `steps_per_dispatch` 0 chooses dispatches of about 0.2 s. `stop` ends training early, after the
+/// dispatch in flight; `progress` sees every dispatch.
+pub fn train(
+    batch: &mut dyn DqnBackend,
+    data: &DqnBatchData,
+    mazes: &[Maze],
+    configs: &[DqnConfig],
+    eval: &[Maze],
+    steps_per_dispatch: u32,
+    software_adapter: bool,
+    stop: &AtomicBool,
+    mut progress: impl FnMut(&Progress),
+) -> Result<DqnTrainResult> {
+    let n = configs.len();
+    let p = &data.params;
+    let episodes_total: u64 = configs.iter().map(|c| c.episodes as u64).sum();
+    let t0 = Instant::now();
+    let mut marks: Vec<(u64, f64)> = Vec::new();
+    let mut clock: u64 = 0;
+    let mut k = if steps_per_dispatch > 0 { steps_per_dispatch } else { 16 };
+    let mut states: Vec<DqnAgentState>;
+    let mut interrupted = false;
+    loop {
+        let t = Instant::now();
+        batch.run(k)?;
+        states = batch.states()?;
+        clock += k as u64;
+        let seconds = t0.elapsed().as_secs_f64();
+        marks.push((clock, seconds));
+        let agents_done = states.iter().filter(|s| s.done != 0).count();
+        progress(&Progress {
+            episodes_done: states.iter().map(|s| s.episodes as u64).sum(),
+            episodes_total,
+            agents_done,
+            agents: n,
+            steps: states.iter().map(|s| s.clock as u64).sum(),
+            seconds,
+        });
+        if agents_done == n {
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        if steps_per_dispatch == 0 {
+            let dt = t.elapsed().as_secs_f64().max(1e-4);
+            k = ((k as f64 * (0.2 / dt).clamp(0.5, 4.0)) as u64).clamp(16, 1 << 20) as u32;
+        }
+    }
+    let wall_seconds = t0.elapsed().as_secs_f64();
+    let nets = batch.nets()?;
+    let replay = batch.replay()?;
+    let curves = batch.curves()?;
+    let agent_seconds = batch.agent_seconds();
+    let oracle = Oracle::new(mazes, configs, &data.set, p, &data.feat)?;
+    let eval_set = metrics::EvalSet::new(eval, p)?;
+    let curve_len = p.curve_len as usize;
+    let rows: Vec<DqnAgentResult> = (0..n)
+        .map(|i| {
+            let (s, c, ap) = (&states[i], &configs[i], &data.agents[i]);
+            let l = NetLayout::new(p.in_dim, ap.hidden);
+            let region = &nets[ap.net_offset as usize..][..crate::dqn::net_region_len(p, ap)];
+            let m = oracle.measure(region, &l, ap, s, &replay);
+            let converged_steps = opt(s.conv_step);
+            let converged_seconds = converged_steps.and_then(|cs| {
+                marks.get(marks.partition_point(|(clk, _)| *clk < cs as u64)).map(|&(_, secs)| secs)
+            });
+            let recorded = s.episodes.min(p.curve_full) as usize
+                + (s.episodes.saturating_sub(p.curve_full) as usize).div_ceil(p.curve_stride.max(1) as usize);
+            let curve: Vec<DqnCurvePoint> = (0..recorded.min(curve_len))
+                .map(|slot| {
+                    let episode = if (slot as u32) < p.curve_full {
+                        slot as u32
+                    } else {
+                        p.curve_full + (slot as u32 - p.curve_full) * p.curve_stride
+                    };
+                    let [steps, ret, loss, updates] = curves[i * curve_len + slot];
+                    DqnCurvePoint {
+                        episode,
+                        steps,
+                        ret: f32::from_bits(ret),
+                        loss: (updates > 0).then(|| f32::from_bits(loss) / updates as f32),
+                    }
+                })
+                .collect();
+            let shortest = data.set.descs[c.maze as usize].shortest;
+            DqnAgentResult {
+                agent: i,
+                seed: c.seed,
+                stream: c.stream,
+                hidden: c.hidden,
+                gamma: c.gamma,
+                lr: c.lr,
+                batch_size: c.batch_size,
+                episodes: s.episodes,
+                goals: s.goals,
+                steps: s.clock,
+                updates: s.updates,
+                steps_to_first_goal: opt(s.first_goal_step),
+                converged: s.conv_episode != NEVER,
+                converged_episode: opt(s.conv_episode),
+                converged_steps,
+                converged_seconds,
+                final_path_len: opt(m.path_len),
+                success: m.path_len != NEVER,
+                optimal: m.path_len != NEVER && m.path_len == shortest,
+                final_epsilon: s.epsilon,
+                final_loss: curve.iter().rev().find_map(|pt| pt.loss),
+                r2_targets: m.r2_targets,
+                r2_vstar: m.r2_vstar,
+                eval_success: eval_set.as_ref().map(|e| e.success(region, &l, p)),
+                agent_seconds: agent_seconds.as_ref().map(|t| t[i]),
+                curve,
+            }
+        })
+        .collect();
+    let total_steps: u64 = states.iter().map(|s| s.clock as u64).sum();
+    let total_updates: u64 = states.iter().map(|s| s.updates as u64).sum();
+    let samples: u64 = states.iter().zip(configs).map(|(s, c)| s.updates as u64 * c.batch_size as u64).sum();
+    let max_episodes = states.iter().map(|s| s.episodes).max().unwrap_or(0).max(1);
+    let frac = |f: &dyn Fn(&DqnAgentResult) -> bool| rows.iter().filter(|r| f(r)).count() as f64 / n as f64;
+    Ok(DqnTrainResult {
+        agents: n,
+        backend: batch.backend().to_string(),
+        adapter: batch.device_name(),
+        software_adapter,
+        encoding: super::Encoding::from_code(p.encoding).name().to_string(),
+        total_steps,
+        total_updates,
+        wall_seconds,
+        seconds_per_iteration: wall_seconds / max_episodes as f64,
+        agent_steps_per_second: total_steps as f64 / wall_seconds.max(1e-9),
+        sample_gradients_per_second: samples as f64 / wall_seconds.max(1e-9),
+        converged_fraction: frac(&|r| r.converged),
+        success_fraction: frac(&|r| r.success),
+        optimal_fraction: frac(&|r| r.optimal),
+        mean_final_path_len: mean(rows.iter().filter_map(|r| r.final_path_len.map(|l| l as f64))),
+        r2_targets_mean: mean(rows.iter().filter_map(|r| r.r2_targets)),
+        r2_vstar_mean: mean(rows.iter().filter_map(|r| r.r2_vstar)),
+        eval_success_mean: mean(rows.iter().filter_map(|r| r.eval_success)),
+        interrupted,
+        rows,
+    })
+}
