@@ -13,5 +13,6 @@ pub mod mem;
 pub mod npy;
 pub mod qlearn;
 pub mod rng;
+pub mod sweep;
 
 pub use error::{Error, Result};

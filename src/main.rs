@@ -42,6 +42,9 @@ enum Command {
     Train(TrainCmd),
     /// Throughput table: env-steps/s and Q-learning agent-steps/s by backend and batch size.
     Bench(BenchArgs),
+    /// Sweeps from a TOML spec: run (with resume and shards), merge, summary.
+    #[command(subcommand)]
+    Sweep(mazerl::sweep::cli::SweepCmd),
     /// GPU adapters found, and what `--backend auto` would pick.
     Devices {
         /// One JSON object instead of text.
@@ -343,6 +346,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Env(EnvCmd::Run(args)) => env_run(args),
         Command::Train(TrainCmd::Q(args)) => train_q(*args),
         Command::Bench(args) => bench_cmd(args),
+        Command::Sweep(cmd) => mazerl::sweep::cli::run(cmd),
         Command::Devices { json } => devices(json),
     }
 }

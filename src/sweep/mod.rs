@@ -1,0 +1,21 @@
+//! Sweeps: a TOML spec of configurations x repeats, expanded into runs with stable ids and seeds,
+//! packed into batches, trained, and streamed to `runs.jsonl` so a crash loses at most the batch in
+//! flight; resume, shards for clusters, merge and per-configuration summaries. See
+//! `docs/sweeps.md` (format) and `docs/cluster.md` (Slurm, Kubernetes).
+//!
+//! Q-learning only for now; `algorithm = "dqn"` is refused with a clear error.
+
+pub mod cli;
+pub mod merge;
+pub mod runner;
+pub mod settings;
+pub mod shard;
+pub mod spec;
+pub mod store;
+pub mod summary;
+
+pub use runner::{run_sweep, RunOptions, RunReport};
+pub use settings::QSettings;
+pub use shard::Shard;
+pub use spec::{run_seed, Config, Run, Spec};
+pub use store::RunRecord;

@@ -1,0 +1,497 @@
+//! Sweep specs: the TOML file, its checks, and its expansion into configurations and runs with
+//! stable ids and seeds. The format is documented in `docs/sweeps.md`.
+//!
+//! Expansion order (it fixes the ids, so it never changes): cases outermost, then the grid as an
+//! odometer over its axes in alphabetical order (the last axis fastest), then repeats. Config `c`
+//! has runs `c * repeats .. (c + 1) * repeats`; run `id`'s seed is
+//! `rng::hash(sweep seed, id, 0, SEED_DRAW)` and its RNG stream is `id`, so a run's result depends
+//! on the spec alone, never on batching, backend or shard.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::settings::{show, unknown_key, QSettings, KEYS, PAPER_MAZE_PATH};
+use crate::env::MazeSet;
+use crate::error::{Error, Result};
+use crate::maze::{Maze, ParseOptions};
+
+/// The `draw` slot of run seeds: no kernel draws with it, so seeds share no bits with any other draw.
+pub const SEED_DRAW: u32 = 0x5357_4550;
+
+/// Most configurations one spec may expand to (the check runs before anything is built).
+pub const MAX_CONFIGS: u64 = 1_000_000;
+
+/// Most values one range may produce.
+const MAX_RANGE: u64 = 100_000;
+
+const PAPER_MAZE: &str = include_str!("../../mazes/paper-61x21.txt");
+
+/// One configuration: settings shared by its `repeats` runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// 1-based index into the spec's cases, when it has cases.
+    pub case: Option<u32>,
+    pub settings: QSettings,
+}
+
+/// One run: a configuration and a repeat, with its seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Run {
+    pub id: u32,
+    pub config: u32,
+    pub repeat: u32,
+    pub seed: u32,
+}
+
+/// A maze a spec uses, loaded once.
+#[derive(Clone, Debug)]
+pub struct SpecMaze {
+    pub maze: Maze,
+    pub set: MazeSet,
+}
+
+/// A parsed, checked and expanded spec.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    pub name: String,
+    pub seed: u32,
+    pub repeats: u32,
+    pub configs: Vec<Config>,
+    /// By the `maze` setting's value.
+    pub mazes: BTreeMap<String, SpecMaze>,
+    /// The file as written (copied into the output folder).
+    pub text: String,
+    /// A digest of everything that decides the results (settings, seeds, maze cells), so a resume
+    /// or merge can refuse results of another spec. Comments and formatting do not change it.
+    pub hash: String,
+}
+
+/// A run's seed from the sweep seed and the run id.
+pub fn run_seed(sweep_seed: u32, id: u32) -> u32 {
+    crate::rng::hash(sweep_seed, id, 0, SEED_DRAW)
+}
+
+fn one() -> u32 {
+    1
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    #[allow(dead_code)] // checked before this parse
+    algorithm: String,
+    name: Option<String>,
+    #[allow(dead_code)] // free text for people
+    description: Option<String>,
+    #[serde(default)]
+    seed: u32,
+    #[serde(default = "one")]
+    repeats: u32,
+    #[serde(default)]
+    fixed: toml::Table,
+    #[serde(default)]
+    grid: toml::Table,
+    cases: Option<toml::Value>,
+}
+
+/// One grid axis: each value is a table of settings (one setting for a plain axis, several for a
+/// named bundle).
+struct Axis {
+    name: String,
+    values: Vec<toml::Table>,
+}
+
+impl Spec {
+    /// Reads and expands the spec at `path`. Maze paths are relative to the current folder.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and expands spec `text`; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
+        match table.get("algorithm") {
+            None => {
+                return Err(Error::setting(
+                    "algorithm",
+                    format!("{origin} sets none; add `algorithm = \"q\"`"),
+                ))
+            }
+            Some(toml::Value::String(a)) if a == "q" => {}
+            Some(toml::Value::String(a)) if a == "dqn" => {
+                return Err(Error::setting(
+                    "algorithm",
+                    "dqn sweeps are not implemented yet (only algorithm = \"q\" runs for now)",
+                ))
+            }
+            Some(other) => {
+                return Err(Error::setting(
+                    "algorithm",
+                    format!("`{}` is not one of \"q\", \"dqn\"", show(other)),
+                ))
+            }
+        }
+        let raw: RawSpec = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
+        if raw.repeats == 0 {
+            return Err(Error::setting("repeats", "must be at least 1"));
+        }
+        check_keys("fixed", &raw.fixed)?;
+        let axes = raw.grid.iter().map(|(k, v)| axis(k, v)).collect::<Result<Vec<_>>>()?;
+        let cases = match &raw.cases {
+            None => vec![],
+            Some(v) => cases(v)?,
+        };
+        check_disjoint(&raw.fixed, &axes, &cases)?;
+        let mut n_configs = cases.len().max(1) as u64;
+        for a in &axes {
+            n_configs = n_configs.saturating_mul(a.values.len() as u64);
+        }
+        if n_configs > MAX_CONFIGS {
+            return Err(Error::setting(
+                "grid",
+                format!("expands to {n_configs} configurations, more than {MAX_CONFIGS}; split the sweep"),
+            ));
+        }
+        if n_configs * raw.repeats as u64 > u32::MAX as u64 {
+            return Err(Error::setting(
+                "repeats",
+                format!("{n_configs} configurations x {} repeats pass 2^32 runs", raw.repeats),
+            ));
+        }
+        let mut configs = Vec::with_capacity(n_configs as usize);
+        let case_list: Vec<Option<(u32, &toml::Table)>> = if cases.is_empty() {
+            vec![None]
+        } else {
+            cases.iter().enumerate().map(|(i, c)| Some((i as u32 + 1, c))).collect()
+        };
+        for case in &case_list {
+            let mut point = vec![0usize; axes.len()];
+            loop {
+                configs.push(config(&raw.fixed, &axes, &point, *case, configs.len())?);
+                if !advance(&mut point, &axes) {
+                    break;
+                }
+            }
+        }
+        let mazes = load_mazes(&configs)?;
+        let hash = digest(&raw, &configs, &mazes);
+        Ok(Self {
+            name: raw.name.unwrap_or_else(|| origin.to_string()),
+            seed: raw.seed,
+            repeats: raw.repeats,
+            configs,
+            mazes,
+            text: text.to_string(),
+            hash,
+        })
+    }
+
+    /// Runs in the whole sweep.
+    pub fn total_runs(&self) -> u32 {
+        self.configs.len() as u32 * self.repeats
+    }
+
+    /// Run `id` (below [`Self::total_runs`]).
+    pub fn run(&self, id: u32) -> Run {
+        Run { id, config: id / self.repeats, repeat: id % self.repeats, seed: run_seed(self.seed, id) }
+    }
+
+    /// The settings of run `id`.
+    pub fn settings(&self, id: u32) -> &QSettings {
+        &self.configs[(id / self.repeats) as usize].settings
+    }
+}
+
+fn check_keys(section: &str, table: &toml::Table) -> Result<()> {
+    match table.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        Some(k) => Err(unknown_key(&format!("{section}.{k}"))),
+        None => Ok(()),
+    }
+}
+
+/// The odometer step over the grid (last axis fastest); false after the last point.
+fn advance(point: &mut [usize], axes: &[Axis]) -> bool {
+    for i in (0..axes.len()).rev() {
+        point[i] += 1;
+        if point[i] < axes[i].values.len() {
+            return true;
+        }
+        point[i] = 0;
+    }
+    false
+}
+
+fn config(
+    fixed: &toml::Table,
+    axes: &[Axis],
+    point: &[usize],
+    case: Option<(u32, &toml::Table)>,
+    index: usize,
+) -> Result<Config> {
+    let mut s = QSettings::default();
+    let mut label = Vec::new();
+    for (k, v) in fixed {
+        s.set(k, v)?;
+    }
+    for (axis, &i) in axes.iter().zip(point) {
+        for (k, v) in &axis.values[i] {
+            s.set(k, v)?;
+        }
+        label.push(match axis.values[i].get(&axis.name) {
+            Some(v) => format!("{} = {}", axis.name, show(v)),
+            None => format!("{} #{}", axis.name, i + 1),
+        });
+    }
+    if let Some((n, c)) = case {
+        for (k, v) in c {
+            s.set(k, v)?;
+        }
+        label.insert(0, format!("case {n}"));
+    }
+    s.agent_config(0, 0).map_err(|e| match e {
+        Error::InvalidSetting { name, message } => {
+            let at = if label.is_empty() { String::new() } else { format!(": {}", label.join(", ")) };
+            Error::setting(name, format!("{message} (configuration {index}{at})"))
+        }
+        other => other,
+    })?;
+    Ok(Config { case: case.map(|(n, _)| n), settings: s })
+}
+
+/// A `[grid]` entry: a setting with a list or a range of values, or a named bundle whose values are
+/// tables of settings that change together.
+fn axis(name: &str, v: &toml::Value) -> Result<Axis> {
+    let at = format!("grid.{name}");
+    let is_setting = KEYS.contains(&name);
+    let values: Vec<toml::Table> = match v {
+        toml::Value::Array(items) if items.is_empty() => {
+            return Err(Error::setting(at, "is an empty list: an axis with no values makes no runs"))
+        }
+        toml::Value::Array(items) if is_setting => {
+            items.iter().map(|x| toml::Table::from_iter([(name.to_string(), x.clone())])).collect()
+        }
+        toml::Value::Table(t) if is_setting => {
+            range(&at, t)?.into_iter().map(|x| toml::Table::from_iter([(name.to_string(), x)])).collect()
+        }
+        toml::Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .map(|(i, x)| match x {
+                toml::Value::Table(t) => check_keys(&format!("{at}[{i}]"), t).map(|_| t.clone()),
+                _ => Err(unknown_key(&at)),
+            })
+            .collect::<Result<_>>()?,
+        _ if is_setting => {
+            return Err(Error::setting(
+                at,
+                format!(
+                    "`{}` is one value; give a list like [a, b] or a range, or move it to [fixed]",
+                    show(v)
+                ),
+            ))
+        }
+        _ => return Err(unknown_key(&at)),
+    };
+    Ok(Axis { name: name.to_string(), values })
+}
+
+/// `{ start, stop, step }` (stop included when reached) or `{ start, stop, count }` (evenly spaced,
+/// both ends included). All-integer bounds and step give integers.
+fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
+    if let Some(k) = t.keys().find(|k| !["start", "stop", "step", "count"].contains(&k.as_str())) {
+        return Err(Error::setting(
+            format!("{at}.{k}"),
+            "is not a range key; a range has start, stop and step or count",
+        ));
+    }
+    let num = |k: &str| -> Result<f64> {
+        match t.get(k) {
+            Some(toml::Value::Integer(i)) => Ok(*i as f64),
+            Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
+            Some(other) => {
+                Err(Error::setting(format!("{at}.{k}"), format!("`{}` is not a finite number", show(other))))
+            }
+            None => Err(Error::setting(
+                format!("{at}.{k}"),
+                "is missing; a range has start, stop and step or count",
+            )),
+        }
+    };
+    let (start, stop) = (num("start")?, num("stop")?);
+    let ints = ["start", "stop", "step"].iter().all(|k| !matches!(t.get(*k), Some(toml::Value::Float(_))));
+    let values: Vec<f64> = match (t.get("step"), t.get("count")) {
+        (Some(_), Some(_)) | (None, None) => {
+            return Err(Error::setting(at, "a range takes exactly one of step and count"));
+        }
+        (Some(_), None) => {
+            let step = num("step")?;
+            if step == 0.0 || (stop - start) * step < 0.0 {
+                return Err(Error::setting(
+                    format!("{at}.step"),
+                    format!("{step} never goes from {start} to {stop}"),
+                ));
+            }
+            // A hair of slack so 0.1..0.5 by 0.1 includes 0.5 despite binary rounding.
+            let n = ((stop - start) / step + 1e-9).floor() as u64 + 1;
+            if n > MAX_RANGE {
+                return Err(Error::setting(at, format!("makes {n} values, more than {MAX_RANGE}")));
+            }
+            (0..n).map(|i| start + i as f64 * step).collect()
+        }
+        (None, Some(c)) => {
+            let count = match c {
+                toml::Value::Integer(n) if (1..=MAX_RANGE as i64).contains(n) => *n as u64,
+                other => {
+                    return Err(Error::setting(
+                        format!("{at}.count"),
+                        format!("`{}` must be a whole number in 1..={MAX_RANGE}", show(other)),
+                    ))
+                }
+            };
+            let span = if count > 1 { (stop - start) / (count - 1) as f64 } else { 0.0 };
+            (0..count).map(|i| if i + 1 == count { stop } else { start + i as f64 * span }).collect()
+        }
+    };
+    // Integer bounds give integers (for episodes, max_steps, ...) when every value is whole.
+    let whole = ints && values.iter().all(|x| x.fract() == 0.0 && x.abs() < 9e15);
+    Ok(values
+        .into_iter()
+        .map(|x| if whole { toml::Value::Integer(x as i64) } else { toml::Value::Float(x) })
+        .collect())
+}
+
+/// `[cases]` as a table of equal-length lists (zipped: case i takes element i of each), or
+/// `[[cases]]` as a list of tables.
+fn cases(v: &toml::Value) -> Result<Vec<toml::Table>> {
+    let list: Vec<toml::Table> = match v {
+        toml::Value::Table(t) => {
+            check_keys("cases", t)?;
+            let mut len = None;
+            for (k, v) in t {
+                let n = v
+                    .as_array()
+                    .ok_or_else(|| {
+                        Error::setting(format!("cases.{k}"), format!("`{}` is not a list", show(v)))
+                    })?
+                    .len();
+                match len {
+                    None => len = Some((k, n)),
+                    Some((k0, n0)) if n0 != n => {
+                        return Err(Error::setting(
+                            format!("cases.{k}"),
+                            format!("has {n} values but cases.{k0} has {n0}; every case list needs one value per case"),
+                        ))
+                    }
+                    _ => {}
+                }
+            }
+            let n = len.map_or(0, |(_, n)| n);
+            (0..n)
+                .map(|i| {
+                    t.iter().map(|(k, v)| (k.clone(), v.as_array().expect("checked")[i].clone())).collect()
+                })
+                .collect()
+        }
+        toml::Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .map(|(i, x)| match x {
+                toml::Value::Table(t) => check_keys(&format!("cases[{i}]"), t).map(|_| t.clone()),
+                other => Err(Error::setting(
+                    format!("cases[{i}]"),
+                    format!("`{}` is not a table of settings", show(other)),
+                )),
+            })
+            .collect::<Result<_>>()?,
+        other => {
+            return Err(Error::setting(
+                "cases",
+                format!("`{}` is neither a table of lists nor a list of tables", show(other)),
+            ))
+        }
+    };
+    if list.is_empty() {
+        return Err(Error::setting("cases", "holds no case: remove it or give at least one"));
+    }
+    Ok(list)
+}
+
+/// A setting may come from one place only: [fixed], one grid axis, or the cases.
+fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> Result<()> {
+    let mut owner: BTreeMap<&str, String> = BTreeMap::new();
+    let mut claim = |key: &str, by: String| -> Result<()> {
+        match owner.get(key) {
+            Some(first) if *first != by => Err(Error::setting(
+                key,
+                format!("is set by both {first} and {by}; set each setting in one place"),
+            )),
+            _ => {
+                owner.insert(KEYS.iter().find(|k| **k == key).expect("checked key"), by);
+                Ok(())
+            }
+        }
+    };
+    for k in fixed.keys() {
+        claim(k, "[fixed]".into())?;
+    }
+    for a in axes {
+        for k in a.values.iter().flat_map(|t| t.keys()) {
+            claim(k, format!("grid.{}", a.name))?;
+        }
+    }
+    for k in cases.iter().flat_map(|t| t.keys()) {
+        claim(k, "[cases]".into())?;
+    }
+    Ok(())
+}
+
+fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
+    let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze.as_str()).collect();
+    let mut mazes = BTreeMap::new();
+    for name in names {
+        let path = Path::new(name);
+        // The paper maze ships inside the binary, so a spec naming it runs from any folder.
+        let maze = if !path.exists() && name == PAPER_MAZE_PATH {
+            Maze::parse(PAPER_MAZE, &ParseOptions { allow_unreachable: false, file: Some(name.into()) })?
+        } else {
+            Maze::load(path, &ParseOptions::default())?
+        };
+        let set = MazeSet::single(&maze)?;
+        if set.descs[0].n_open == 0
+            && configs.iter().any(|c| c.settings.maze == name && c.settings.random_start)
+        {
+            return Err(Error::setting(
+                "random_start",
+                format!("maze {name} has no open non-goal cell to start on"),
+            ));
+        }
+        mazes.insert(name.to_string(), SpecMaze { maze, set });
+    }
+    Ok(mazes)
+}
+
+/// 64-bit FNV-1a, as 16 hex digits.
+pub fn fnv1a(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+fn digest(raw: &RawSpec, configs: &[Config], mazes: &BTreeMap<String, SpecMaze>) -> String {
+    let settings: Vec<(Option<u32>, &QSettings)> = configs.iter().map(|c| (c.case, &c.settings)).collect();
+    let cells: Vec<(&String, String)> = mazes.iter().map(|(k, m)| (k, m.maze.to_digits())).collect();
+    let identity = serde_json::json!({
+        "algorithm": "q",
+        "seed": raw.seed,
+        "repeats": raw.repeats,
+        "configs": settings,
+        "mazes": cells,
+    });
+    fnv1a(identity.to_string().as_bytes())
+}

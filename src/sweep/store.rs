@@ -1,0 +1,245 @@
+//! A sweep's output folder: `spec.toml` (the spec as given), `manifest.json` (which spec and shard
+//! the results belong to) and `runs.jsonl` (one JSON line per finished run, appended a batch at a
+//! time and fsynced, so a crash loses at most the batch in flight).
+//!
+//! A line's fields are deterministic (a pure function of the spec) except `timing`, which holds
+//! wall times and the device: compare results without it.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::settings::QSettings;
+use super::shard::Shard;
+use super::spec::Spec;
+use crate::error::{Error, Result};
+
+pub const SPEC_FILE: &str = "spec.toml";
+pub const MANIFEST_FILE: &str = "manifest.json";
+pub const RUNS_FILE: &str = "runs.jsonl";
+/// The manifest's `format`, bumped when the layout changes.
+pub const FORMAT: &str = "mazerl-sweep/1";
+
+/// What the results in a folder belong to.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format: String,
+    pub name: String,
+    pub algorithm: String,
+    /// [`Spec::hash`]: results of two folders can be joined only when these agree.
+    pub spec_hash: String,
+    pub total_runs: u32,
+    pub configs: u32,
+    pub repeats: u32,
+    pub seed: u32,
+    /// `None`: the whole sweep.
+    pub shard: Option<Shard>,
+    pub mazerl_version: String,
+}
+
+impl Manifest {
+    pub fn new(spec: &Spec, shard: Option<Shard>) -> Self {
+        Self {
+            format: FORMAT.into(),
+            name: spec.name.clone(),
+            algorithm: "q".into(),
+            spec_hash: spec.hash.clone(),
+            total_runs: spec.total_runs(),
+            configs: spec.configs.len() as u32,
+            repeats: spec.repeats,
+            seed: spec.seed,
+            shard,
+            mazerl_version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+
+    /// Runs this folder is meant to hold.
+    pub fn expected(&self, id: u32) -> bool {
+        id < self.total_runs && self.shard.is_none_or(|s| s.contains(id))
+    }
+
+    pub fn expected_count(&self) -> u32 {
+        (0..self.total_runs).filter(|&id| self.expected(id)).count() as u32
+    }
+}
+
+/// What a Q-learning run measured (from [`crate::qlearn::AgentResult`]); deterministic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QMetrics {
+    pub episodes: u32,
+    pub goals: u32,
+    pub steps: u32,
+    pub steps_to_first_goal: Option<u32>,
+    pub converged: bool,
+    pub converged_episode: Option<u32>,
+    pub converged_steps: Option<u32>,
+    /// Greedy path length from the start after training; `None` when it does not reach a goal.
+    pub final_path_len: Option<u32>,
+    /// The maze's BFS shortest path, what convergence is measured against.
+    pub shortest_path: Option<u32>,
+    pub final_alpha: f32,
+    pub final_gamma: f32,
+    pub final_epsilon: f32,
+}
+
+/// Machine-dependent facts of a run: they differ between two runs of the same spec.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub backend: String,
+    pub adapter: String,
+    pub software_adapter: bool,
+    /// Runs trained together with this one.
+    pub batch_runs: u32,
+    pub batch_seconds: f64,
+    /// Wall time from the start of the batch to the end of the dispatch in which the run converged.
+    pub converged_seconds: Option<f64>,
+}
+
+/// One line of runs.jsonl.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub id: u32,
+    pub config: u32,
+    pub case: Option<u32>,
+    pub repeat: u32,
+    pub seed: u32,
+    pub settings: QSettings,
+    pub metrics: QMetrics,
+    pub timing: Timing,
+}
+
+fn json_err(path: &Path, what: &str) -> impl Fn(serde_json::Error) -> Error {
+    let (path, what) = (path.display().to_string(), what.to_string());
+    move |e| Error::setting(path.clone(), format!("{what}: {e}"))
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename, fsynced, so a crash leaves the
+/// old file or the new one, never half of one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    let mut f = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+    sync_dir(path)
+}
+
+fn sync_dir(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        // Makes the rename or the new file itself durable; not every platform can open a folder.
+        if let Ok(d) = File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+/// The manifest of `dir`, `None` when it has none.
+pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
+    let path = dir.join(MANIFEST_FILE);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let m: Manifest = serde_json::from_str(&text).map_err(json_err(&path, "not a sweep manifest"))?;
+            if m.format != FORMAT {
+                return Err(Error::setting(
+                    path.display().to_string(),
+                    format!("format {} is not {FORMAT}, the one this mazerl reads", m.format),
+                ));
+            }
+            Ok(Some(m))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(Error::io(&path, e)),
+    }
+}
+
+/// Writes the spec copy and the manifest of a new (or merged) folder.
+pub fn write_header(dir: &Path, manifest: &Manifest, spec_text: &str) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join(SPEC_FILE), spec_text.as_bytes())?;
+    let json = serde_json::to_string_pretty(manifest).map_err(json_err(dir, "manifest"))? + "\n";
+    write_atomic(&dir.join(MANIFEST_FILE), json.as_bytes())
+}
+
+/// The lines of a runs file. `repair`: a torn last line (a crash mid-write: no final newline, or
+/// not valid JSON) is cut off the file; otherwise it is skipped. Returns the records and whether a
+/// torn line was found. A bad line before the last is corruption, not a crash, and an error.
+pub fn read_runs(dir: &Path, repair: bool) -> Result<(Vec<RunRecord>, bool)> {
+    let path = dir.join(RUNS_FILE);
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((vec![], false)),
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    let mut records = Vec::new();
+    let mut good_end = 0;
+    let mut torn = false;
+    let mut start = 0;
+    let mut line_no = 0;
+    while start < bytes.len() {
+        line_no += 1;
+        let end = bytes[start..].iter().position(|&b| b == b'\n').map(|p| start + p);
+        let line = &bytes[start..end.unwrap_or(bytes.len())];
+        let parsed = std::str::from_utf8(line).ok().and_then(|s| serde_json::from_str::<RunRecord>(s).ok());
+        match (parsed, end) {
+            (Some(r), Some(e)) => {
+                records.push(r);
+                good_end = e + 1;
+                start = e + 1;
+            }
+            (_, None) => {
+                torn = true;
+                break;
+            }
+            (None, Some(e)) if e + 1 == bytes.len() => {
+                torn = true;
+                break;
+            }
+            (None, Some(_)) => {
+                let err =
+                    serde_json::from_slice::<RunRecord>(line).err().map_or(String::new(), |e| e.to_string());
+                return Err(Error::setting(
+                    format!("{}:{line_no}", path.display()),
+                    format!("is not a run record ({err}); the file is damaged before its last line"),
+                ));
+            }
+        }
+    }
+    if torn && repair {
+        let f = OpenOptions::new().write(true).open(&path).map_err(|e| Error::io(&path, e))?;
+        f.set_len(good_end as u64).and_then(|_| f.sync_all()).map_err(|e| Error::io(&path, e))?;
+    }
+    Ok((records, torn))
+}
+
+/// runs.jsonl opened for appending.
+#[derive(Debug)]
+pub struct RunsWriter {
+    file: File,
+    path: PathBuf,
+}
+
+impl RunsWriter {
+    pub fn open(dir: &Path) -> Result<Self> {
+        let path = dir.join(RUNS_FILE);
+        let file =
+            OpenOptions::new().create(true).append(true).open(&path).map_err(|e| Error::io(&path, e))?;
+        sync_dir(&path)?;
+        Ok(Self { file, path })
+    }
+
+    /// Appends `records`, one line each, in one write, then waits until they are on disk.
+    pub fn append(&mut self, records: &[RunRecord]) -> Result<()> {
+        let mut text = String::new();
+        for r in records {
+            text.push_str(&serde_json::to_string(r).map_err(json_err(&self.path, "run record"))?);
+            text.push('\n');
+        }
+        self.file
+            .write_all(text.as_bytes())
+            .and_then(|_| self.file.flush())
+            .and_then(|_| self.file.sync_all())
+            .map_err(|e| Error::io(&self.path, e))
+    }
+}

@@ -1,0 +1,291 @@
+//! `sweep summary`: per configuration, statistics over its repeats (seeds) into `summary.csv`
+//! (RFC 4180: CRLF line ends, a header row, fields quoted when they hold a comma, quote or line
+//! break) and `summary.md`.
+//!
+//! Rates are over all runs of a configuration; a metric that a run may lack (the episode of
+//! convergence of a run that never converged) is summarised over the runs that have it, and its
+//! `_n` column says how many those are. The 95% confidence interval is the mean's, from Student's t
+//! with n - 1 degrees of freedom.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::settings::KEYS;
+use super::store::{self, RunRecord};
+use crate::error::{Error, Result};
+
+/// Mean, spread and centre of one metric over a configuration's runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    pub n: usize,
+    pub mean: f64,
+    /// Sample standard deviation (n - 1); `None` for a single value.
+    pub std: Option<f64>,
+    pub median: f64,
+    /// 95% confidence interval of the mean; `None` for a single value.
+    pub ci95: Option<(f64, f64)>,
+}
+
+/// Two-sided 95% quantiles of Student's t for 1..=30 degrees of freedom.
+const T95: [f64; 30] = [
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+    2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+];
+
+/// t_{0.975, df}: the table up to 30, then the Cornish-Fisher expansion around the normal
+/// quantile (error below 1e-4 there).
+pub fn t95(df: usize) -> f64 {
+    if (1..=30).contains(&df) {
+        return T95[df - 1];
+    }
+    let z: f64 = 1.959_963_985;
+    let d = df.max(1) as f64;
+    z + (z.powi(3) + z) / (4.0 * d) + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * d * d)
+}
+
+/// The statistics of `xs`; `None` when it is empty.
+pub fn stats(xs: &[f64]) -> Option<Stats> {
+    let n = xs.len();
+    if n == 0 {
+        return None;
+    }
+    let mean = xs.iter().sum::<f64>() / n as f64;
+    let mut sorted = xs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
+    let std = (n > 1).then(|| (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
+    let ci95 = std.map(|s| {
+        let h = t95(n - 1) * s / (n as f64).sqrt();
+        (mean - h, mean + h)
+    });
+    Some(Stats { n, mean, std, median, ci95 })
+}
+
+/// The metrics summarised per configuration: name and how to read it from a run.
+type Metric = (&'static str, fn(&RunRecord) -> Option<f64>);
+
+const METRICS: &[Metric] = &[
+    ("converged_episode", |r| r.metrics.converged_episode.map(f64::from)),
+    ("converged_steps", |r| r.metrics.converged_steps.map(f64::from)),
+    ("steps_to_first_goal", |r| r.metrics.steps_to_first_goal.map(f64::from)),
+    ("final_path_len", |r| r.metrics.final_path_len.map(f64::from)),
+    ("converged_seconds", |r| r.timing.converged_seconds),
+];
+
+/// One configuration's row.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub config: u32,
+    pub case: Option<u32>,
+    /// The values of the settings that vary between configurations, as JSON text.
+    pub settings: Vec<String>,
+    pub runs: usize,
+    /// Runs whose greedy path equalled the BFS shortest path at a check.
+    pub converged_rate: f64,
+    /// Runs whose final greedy path reaches a goal.
+    pub success_rate: f64,
+    pub metrics: Vec<Option<Stats>>,
+}
+
+/// The summary of a sweep folder.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub name: String,
+    pub expected: u32,
+    pub found: usize,
+    pub has_cases: bool,
+    /// Names of the settings columns.
+    pub varying: Vec<String>,
+    pub rows: Vec<Row>,
+}
+
+/// Summarises the runs in `dir`.
+pub fn summarize(dir: &Path) -> Result<Summary> {
+    let manifest = store::read_manifest(dir)?.ok_or_else(|| {
+        Error::setting(
+            dir.display().to_string(),
+            format!("has no {}: not a sweep output folder", store::MANIFEST_FILE),
+        )
+    })?;
+    let (records, _) = store::read_runs(dir, false)?;
+    let mut by_config: BTreeMap<u32, Vec<&RunRecord>> = BTreeMap::new();
+    for r in &records {
+        by_config.entry(r.config).or_default().push(r);
+    }
+    // Through text, so an f32 setting reads as written (0.3, not 0.30000001192092896).
+    let settings_of = |r: &RunRecord| {
+        serde_json::to_string(&r.settings)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
+    };
+    let values: Vec<serde_json::Value> = by_config.values().map(|rs| settings_of(rs[0])).collect();
+    let varying: Vec<String> = KEYS
+        .iter()
+        .filter(|k| values.iter().any(|v| v.get(**k) != values[0].get(**k)))
+        .map(|k| k.to_string())
+        .collect();
+    let rows = by_config
+        .iter()
+        .zip(&values)
+        .map(|((&config, rs), v)| {
+            let n = rs.len();
+            let rate = |f: fn(&RunRecord) -> bool| rs.iter().filter(|r| f(r)).count() as f64 / n as f64;
+            Row {
+                config,
+                case: rs[0].case,
+                settings: varying.iter().map(|k| v.get(k).map_or(String::new(), |x| x.to_string())).collect(),
+                runs: n,
+                converged_rate: rate(|r| r.metrics.converged),
+                success_rate: rate(|r| r.metrics.final_path_len.is_some()),
+                metrics: METRICS
+                    .iter()
+                    .map(|(_, get)| stats(&rs.iter().filter_map(|r| get(r)).collect::<Vec<_>>()))
+                    .collect(),
+            }
+        })
+        .collect();
+    Ok(Summary {
+        name: manifest.name.clone(),
+        expected: manifest.expected_count(),
+        found: records.len(),
+        has_cases: records.iter().any(|r| r.case.is_some()),
+        varying,
+        rows,
+    })
+}
+
+/// One CSV field, quoted when RFC 4180 needs it.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\r', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
+impl Summary {
+    /// summary.csv's text.
+    pub fn csv(&self) -> String {
+        let mut header = vec!["config".to_string()];
+        if self.has_cases {
+            header.push("case".into());
+        }
+        header.extend(self.varying.iter().cloned());
+        header.extend(["runs", "converged_rate", "success_rate"].map(String::from));
+        for (m, _) in METRICS {
+            for s in ["n", "mean", "std", "median", "ci95_low", "ci95_high"] {
+                header.push(format!("{m}_{s}"));
+            }
+        }
+        let mut lines = vec![header];
+        for r in &self.rows {
+            let mut f = vec![r.config.to_string()];
+            if self.has_cases {
+                f.push(r.case.map_or(String::new(), |c| c.to_string()));
+            }
+            // Strings (maze paths) without their JSON quotes; numbers, booleans and null as written.
+            f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
+            f.extend([r.runs.to_string(), num(r.converged_rate), num(r.success_rate)]);
+            for s in &r.metrics {
+                match s {
+                    Some(s) => f.extend([
+                        s.n.to_string(),
+                        num(s.mean),
+                        s.std.map_or(String::new(), num),
+                        num(s.median),
+                        s.ci95.map_or(String::new(), |c| num(c.0)),
+                        s.ci95.map_or(String::new(), |c| num(c.1)),
+                    ]),
+                    None => f.extend([
+                        "0".to_string(),
+                        String::new(),
+                        String::new(),
+                        String::new(),
+                        String::new(),
+                        String::new(),
+                    ]),
+                }
+            }
+            lines.push(f);
+        }
+        lines.iter().map(|l| l.iter().map(|x| csv_field(x)).collect::<Vec<_>>().join(",") + "\r\n").collect()
+    }
+
+    /// summary.md's text.
+    pub fn markdown(&self) -> String {
+        let mut md = format!("# Sweep summary: {}\n\n", self.name);
+        if self.found as u32 == self.expected {
+            md.push_str(&format!("All {} runs of this folder are in.\n\n", self.expected));
+        } else {
+            md.push_str(&format!(
+                "**Incomplete: {} of {} runs** (resume with `mazerl sweep run SPEC --out DIR --resume`).\n\n",
+                self.found, self.expected
+            ));
+        }
+        md.push_str(
+            "Per configuration over its repeats: converged = greedy path equal to the BFS shortest path \
+             at a check; success = final greedy path reaches a goal. Metrics over the runs that have \
+             them: mean ± 95% CI half-width (median). Wall time depends on the machine.\n\n",
+        );
+        let mut head = vec!["config".to_string()];
+        if self.has_cases {
+            head.push("case".into());
+        }
+        head.extend(self.varying.iter().cloned());
+        head.extend(
+            [
+                "runs",
+                "converged",
+                "success",
+                "episodes to converge",
+                "steps to converge",
+                "steps to first goal",
+                "final path",
+                "seconds to converge",
+            ]
+            .map(String::from),
+        );
+        md.push_str(&format!("| {} |\n", head.join(" | ")));
+        md.push_str(&format!("|{}\n", "---:|".repeat(head.len())));
+        for r in &self.rows {
+            let mut f = vec![r.config.to_string()];
+            if self.has_cases {
+                f.push(r.case.map_or(String::new(), |c| c.to_string()));
+            }
+            f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
+            f.extend([r.runs.to_string(), pct(r.converged_rate), pct(r.success_rate)]);
+            for (i, s) in r.metrics.iter().enumerate() {
+                let digits = if METRICS[i].0 == "converged_seconds" { 3 } else { 1 };
+                f.push(s.map_or("–".into(), |s| md_stat(&s, digits)));
+            }
+            md.push_str(&format!("| {} |\n", f.join(" | ")));
+        }
+        md
+    }
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.0}%", 100.0 * x)
+}
+
+fn md_stat(s: &Stats, digits: usize) -> String {
+    let half = s.ci95.map_or(String::new(), |(lo, hi)| format!(" ± {:.digits$}", (hi - lo) / 2.0));
+    format!("{:.digits$}{half} ({:.digits$})", s.mean, s.median)
+}
+
+/// Writes `summary.csv` and `summary.md` into `dir`.
+pub fn write(dir: &Path) -> Result<Summary> {
+    let s = summarize(dir)?;
+    store::write_atomic(&dir.join("summary.csv"), s.csv().as_bytes())?;
+    store::write_atomic(&dir.join("summary.md"), s.markdown().as_bytes())?;
+    Ok(s)
+}
