@@ -27,15 +27,6 @@ pub struct MergeReport {
     pub torn: Vec<PathBuf>,
 }
 
-fn manifest_of(dir: &Path) -> Result<Manifest> {
-    store::read_manifest(dir)?.ok_or_else(|| {
-        Error::setting(
-            dir.display().to_string(),
-            format!("has no {}: not a sweep output folder", store::MANIFEST_FILE),
-        )
-    })
-}
-
 /// Merges `dirs` into the new folder `out`.
 pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
     let Some(first_dir) = dirs.first() else {
@@ -47,7 +38,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
             format!("{} already holds a sweep; merge into a new folder", out.display()),
         ));
     }
-    let first = manifest_of(first_dir)?;
+    let first = store::require_manifest(first_dir)?;
     let spec_path = first_dir.join(store::SPEC_FILE);
     let spec_text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
     let mut runs: BTreeMap<u32, (RunRecord, &Path)> = BTreeMap::new();
@@ -60,7 +51,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
         torn: vec![],
     };
     for dir in dirs {
-        let m = manifest_of(dir)?;
+        let m = store::require_manifest(dir)?;
         if m.spec_hash != first.spec_hash {
             return Err(Error::setting(
                 dir.display().to_string(),

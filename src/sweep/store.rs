@@ -154,6 +154,16 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
     }
 }
 
+/// The manifest of `dir`, which must be a sweep output folder.
+pub fn require_manifest(dir: &Path) -> Result<Manifest> {
+    read_manifest(dir)?.ok_or_else(|| {
+        Error::setting(
+            dir.display().to_string(),
+            format!("has no {MANIFEST_FILE}: not a sweep output folder"),
+        )
+    })
+}
+
 /// Writes the spec copy and the manifest of a new (or merged) folder.
 pub fn write_header(dir: &Path, manifest: &Manifest, spec_text: &str) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use super::settings::KEYS;
 use super::store::{self, RunRecord};
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Mean, spread and centre of one metric over a configuration's runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,12 +101,7 @@ pub struct Summary {
 
 /// Summarises the runs in `dir`.
 pub fn summarize(dir: &Path) -> Result<Summary> {
-    let manifest = store::read_manifest(dir)?.ok_or_else(|| {
-        Error::setting(
-            dir.display().to_string(),
-            format!("has no {}: not a sweep output folder", store::MANIFEST_FILE),
-        )
-    })?;
+    let manifest = store::require_manifest(dir)?;
     let (records, _) = store::read_runs(dir, false)?;
     let mut by_config: BTreeMap<u32, Vec<&RunRecord>> = BTreeMap::new();
     for r in &records {
