@@ -26,11 +26,23 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn mazerl(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mazerl"))
-        .args(args)
-        .env("MAZERL_BACKEND", "cpu")
-        .output()
-        .expect("run mazerl");
+    mazerl_env(args, &[])
+}
+
+fn mazerl_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_mazerl"));
+    // Only the variables a test sets: a test run inside a Slurm or Kubernetes job must not see its own.
+    for var in [
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_MIN",
+        "SLURM_ARRAY_TASK_COUNT",
+        "JOB_COMPLETION_INDEX",
+        "MAZERL_SHARD_COUNT",
+    ] {
+        cmd.env_remove(var);
+    }
+    let out =
+        cmd.args(args).env("MAZERL_BACKEND", "cpu").envs(env.iter().copied()).output().expect("run mazerl");
     let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     (out.status.code().unwrap_or(-1), text)
 }
@@ -380,8 +392,24 @@ fn merged_shards_equal_the_unsharded_run_bit_for_bit() {
     lib_run(&spec, &full, 100, Shard::ALL, false);
     let shards: Vec<PathBuf> = (0..3).map(|k| dir.join(format!("shard{k}"))).collect();
     for (k, s) in shards.iter().enumerate() {
-        let (code, text) = mazerl(&["sweep", "run", p(&spec), "--out", p(s), "--shard", &format!("{k}/3")]);
+        let (code, text) = match k {
+            // As a Slurm array task and as a Kubernetes Indexed Job pod would run them.
+            0 => mazerl_env(
+                &["sweep", "run", p(&spec), "--out", p(s), "--shard", "auto", "--resume"],
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "1"),
+                    ("SLURM_ARRAY_TASK_MIN", "1"),
+                    ("SLURM_ARRAY_TASK_COUNT", "3"),
+                ],
+            ),
+            1 => mazerl_env(
+                &["sweep", "run", p(&spec), "--out", p(s), "--shard", "auto", "--shards", "3"],
+                &[("JOB_COMPLETION_INDEX", "1")],
+            ),
+            _ => mazerl(&["sweep", "run", p(&spec), "--out", p(s), "--shard", "2/3"]),
+        };
         assert_eq!(code, 0, "{text}");
+        assert!(text.contains(&format!("shard {k}/3")), "{text}");
         assert_eq!(line_count(s), 4);
     }
     let merged = dir.join("merged");
