@@ -421,7 +421,7 @@ fn cases(v: &toml::Value) -> Result<Vec<toml::Table>> {
 
 /// A setting may come from one place only: [fixed], one grid axis, or the cases.
 fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> Result<()> {
-    let mut owner: BTreeMap<&str, String> = BTreeMap::new();
+    let mut owner: BTreeMap<String, String> = BTreeMap::new();
     let mut claim = |key: &str, by: String| -> Result<()> {
         match owner.get(key) {
             Some(first) if *first != by => Err(Error::setting(
@@ -429,7 +429,7 @@ fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> 
                 format!("is set by both {first} and {by}; set each setting in one place"),
             )),
             _ => {
-                owner.insert(KEYS.iter().find(|k| **k == key).expect("checked key"), by);
+                owner.insert(key.to_string(), by);
                 Ok(())
             }
         }

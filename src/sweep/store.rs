@@ -61,7 +61,13 @@ impl Manifest {
     }
 
     pub fn expected_count(&self) -> u32 {
-        (0..self.total_runs).filter(|&id| self.expected(id)).count() as u32
+        match self.shard {
+            None => self.total_runs,
+            // Ids k, k + n, k + 2n, ... below the total.
+            Some(s) => {
+                ((self.total_runs as u64 + s.count as u64 - 1 - s.index as u64) / s.count as u64) as u32
+            }
+        }
     }
 }
 
