@@ -43,6 +43,9 @@ enum Command {
     Train(TrainCmd),
     /// Throughput table: env-steps/s and Q-learning agent-steps/s by backend and batch size.
     Bench(BenchArgs),
+    /// Sweeps from a TOML spec: run (with resume and shards), merge, summary.
+    #[command(subcommand)]
+    Sweep(mazerl::sweep::cli::SweepCmd),
     /// GPU adapters found, and what `--backend auto` would pick.
     Devices {
         /// One JSON object instead of text.
@@ -474,6 +477,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(TrainCmd::Q(args)) => train_q(*args),
         Command::Train(TrainCmd::Dqn(args)) => train_dqn(*args),
         Command::Bench(args) => bench_cmd(args),
+        Command::Sweep(cmd) => mazerl::sweep::cli::run(cmd),
         Command::Devices { json } => devices(json),
     }
 }
