@@ -68,17 +68,46 @@ fn relu(z: f32) -> f32 {
     }
 }
 
-/// `z[j] = b[j] + sum_k w[k][j] * x[k]` in order of `k`, for `out` outputs.
+/// `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (in order of `k`, the kernel thread's order)
+/// for the `z.len()` outputs, `w[k][j]` at `k * stride + j`. Outputs go in blocks of 16 and 8 held in
+/// registers across the whole `k` loop; each output still sees its sum in the same order.
 #[inline(always)]
-fn dense_layer(w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
-    let out = z.len();
-    z.copy_from_slice(&b[..out]);
+fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
+    let n = z.len();
+    let mut j = 0;
+    while j + 16 <= n {
+        block::<16>(w, stride, x, b, z, j);
+        j += 16;
+    }
+    if j + 8 <= n {
+        block::<8>(w, stride, x, b, z, j);
+        j += 8;
+    }
+    if j < n {
+        let r = n - j;
+        let mut acc = [0.0f32; 8];
+        acc[..r].copy_from_slice(&b[j..n]);
+        for (k, &xk) in x.iter().enumerate() {
+            let row = &w[k * stride + j..k * stride + n];
+            for (a, &wk) in acc[..r].iter_mut().zip(row) {
+                *a += mulb(wk, xk);
+            }
+        }
+        z[j..n].copy_from_slice(&acc[..r]);
+    }
+}
+
+#[inline(always)]
+fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32], j: usize) {
+    let mut acc = [0.0f32; N];
+    acc.copy_from_slice(&b[j..j + N]);
     for (k, &xk) in x.iter().enumerate() {
-        let row = &w[k * out..(k + 1) * out];
-        for (zj, &wj) in z.iter_mut().zip(row) {
-            *zj += mulb(wj, xk);
+        let row = &w[k * stride + j..k * stride + j + N];
+        for l in 0..N {
+            acc[l] += mulb(row[l], xk);
         }
     }
+    z[j..j + N].copy_from_slice(&acc);
 }
 
 /// One forward pass of the network `th` (laid out by `l`) on input `x`.
@@ -94,16 +123,16 @@ pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
                 *z = b + w;
             }
         }
-        Input::Dense(x) => dense_layer(&th[l.w1..l.b1], &th[l.b1..], x, z1),
+        Input::Dense(x) => affine(&th[l.w1..l.b1], h, x, &th[l.b1..], z1),
     }
     for j in 0..h {
         acts.a1[j] = relu(acts.z1[j]);
     }
-    dense_layer(&th[l.w2..l.b2], &th[l.b2..], &acts.a1[..h], &mut acts.z2[..h]);
+    affine(&th[l.w2..l.b2], h, &acts.a1[..h], &th[l.b2..], &mut acts.z2[..h]);
     for j in 0..h {
         acts.a2[j] = relu(acts.z2[j]);
     }
-    dense_layer(&th[l.w3..l.b3], &th[l.b3..], &acts.a2[..h], &mut acts.q);
+    affine(&th[l.w3..l.b3], 4, &acts.a2[..h], &th[l.b3..], &mut acts.q);
 }
 
 /// Everything an agent's step reads besides its own state and buffers.
@@ -116,7 +145,9 @@ pub struct DqnCtx<'a> {
     pub l: NetLayout,
 }
 
-/// Per-agent scratch memory (the GPU's workgroup memory).
+/// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations so that the
+/// gradient is accumulated over the minibatch in one pass per weight; each gradient entry still
+/// receives its contributions in sample order, as the kernel adds them).
 #[derive(Clone, Debug)]
 pub struct Scratch {
     acts: Acts,
@@ -125,19 +156,32 @@ pub struct Scratch {
     pub cells: Vec<u32>,
     /// `W2` transposed, for a vectorised backward pass.
     w2t: Vec<f32>,
-    dz2: [f32; HMAX],
-    dz1: [f32; HMAX],
+    /// Per sample: a1, a2, dz2, dz1 (`HMAX` each), the TD gradient on Q(s, a), the action, the input.
+    a1: Vec<[f32; HMAX]>,
+    a2: Vec<[f32; HMAX]>,
+    dz2: Vec<[f32; HMAX]>,
+    dz1: Vec<[f32; HMAX]>,
+    g: Vec<f32>,
+    act: Vec<usize>,
+    /// One-hot: the input cell; dense: the feature row's offset.
+    at: Vec<usize>,
 }
 
 impl Default for Scratch {
     fn default() -> Self {
+        let b = crate::dqn::MAX_BATCH as usize;
         Self {
             acts: Acts::default(),
             next: Acts::default(),
-            cells: Vec::with_capacity(crate::dqn::MAX_BATCH as usize),
+            cells: Vec::with_capacity(b),
             w2t: Vec::new(),
-            dz2: [0.0; HMAX],
-            dz1: [0.0; HMAX],
+            a1: vec![[0.0; HMAX]; b],
+            a2: vec![[0.0; HMAX]; b],
+            dz2: vec![[0.0; HMAX]; b],
+            dz1: vec![[0.0; HMAX]; b],
+            g: vec![0.0; b],
+            act: vec![0; b],
+            at: vec![0; b],
         }
     }
 }
@@ -162,27 +206,39 @@ pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mu
     NEVER
 }
 
-/// The optimiser on one parameter (gradient `g` at `i` of the gradient region): clip, weight decay,
-/// then SGD or Adam (`lr_t` is Adam's bias-corrected step size).
+/// The optimiser on the parameters `from..to` of the agent's region `net` (online, target,
+/// gradient, m, v; `pn` each): clip, weight decay, then SGD or Adam (`lr_t` is Adam's
+/// bias-corrected step size). Element-wise, so the order of elements does not matter.
 // SYNC: shaders/dqn_train.wgsl (opt_update)
 #[inline(always)]
-fn opt_update(net: &mut [f32], i: usize, pn: usize, ap: &DqnAgentParams, lr_t: f32) {
-    let th = net[i];
-    let mut g = net[2 * pn + i];
-    if ap.grad_clip > 0.0 {
-        g = g.max(-ap.grad_clip).min(ap.grad_clip);
-    }
-    if ap.weight_decay > 0.0 {
-        g += mulb(ap.weight_decay, th);
-    }
+fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentParams, lr_t: f32) {
+    let (th, rest) = net.split_at_mut(pn);
+    let (_, rest) = rest.split_at_mut(pn);
+    let (grad, rest) = rest.split_at_mut(pn);
+    let (th, grad) = (&mut th[from..to], &grad[from..to]);
+    let (clip, wd) = (ap.grad_clip, ap.weight_decay);
+    let prep = |g: f32, t: f32| {
+        let g = if clip > 0.0 { g.max(-clip).min(clip) } else { g };
+        if wd > 0.0 {
+            g + mulb(wd, t)
+        } else {
+            g
+        }
+    };
     if ap.optimizer == OPT_ADAM {
-        let m = mulb(ap.beta1, net[3 * pn + i]) + mulb(1.0 - ap.beta1, g);
-        let v = mulb(ap.beta2, net[4 * pn + i]) + mulb(1.0 - ap.beta2, g * g);
-        net[3 * pn + i] = m;
-        net[4 * pn + i] = v;
-        net[i] = th - lr_t * m / (v.sqrt() + ap.adam_eps);
+        let (m, v) = rest.split_at_mut(pn);
+        let (b1, b2, c1, c2, eps) = (ap.beta1, ap.beta2, 1.0 - ap.beta1, 1.0 - ap.beta2, ap.adam_eps);
+        for (((t, &g), m), v) in th.iter_mut().zip(grad).zip(&mut m[from..to]).zip(&mut v[from..to]) {
+            let g = prep(g, *t);
+            *m = mulb(b1, *m) + mulb(c1, g);
+            *v = mulb(b2, *v) + mulb(c2, g * g);
+            *t -= lr_t * *m / (v.sqrt() + eps);
+        }
     } else {
-        net[i] = th - mulb(ap.lr, g);
+        for (t, &g) in th.iter_mut().zip(grad) {
+            let g = prep(g, *t);
+            *t -= mulb(ap.lr, g);
+        }
     }
 }
 
@@ -195,14 +251,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     let (h, pn) = (l.h, l.len);
     let onehot = p.encoding == ENC_ONEHOT;
     let b = sc.cells.len();
-    let dense_from = if onehot { l.b1 } else { 0 };
-    net[2 * pn + dense_from..3 * pn].fill(0.0);
-    if onehot {
-        for i in 0..b {
-            let c = (replay[2 * sc.cells[i] as usize] & ENTRY_CELL) as usize;
-            net[2 * pn + l.w1 + c * h..2 * pn + l.w1 + (c + 1) * h].fill(0.0);
-        }
-    }
+    let d_in = p.in_dim as usize;
     // W2 transposed: da1[k] = sum_j W2[k][j] dz2[j] then runs over contiguous memory.
     sc.w2t.resize(h * h, 0.0);
     for k in 0..h {
@@ -210,7 +259,9 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             sc.w2t[j * h + k] = net[l.w2 + k * h + j];
         }
     }
+    let zeros = [0.0f32; HMAX];
     let mut batch_loss = 0.0f32;
+    // Forward and backward of each sample, keeping what the gradients need.
     for i in 0..b {
         let idx = sc.cells[i] as usize;
         let rec = replay[2 * idx];
@@ -235,8 +286,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             };
             mulb(ap.gamma, qn) + r
         };
-        let x = input(p, cx.feat, maze, cell);
-        forward(&net[..pn], &l, x, &mut sc.acts);
+        forward(&net[..pn], &l, input(p, cx.feat, maze, cell), &mut sc.acts);
         let e = sc.acts.q[a] - y;
         let g = if ap.loss == LOSS_HUBER {
             let ae = e.abs();
@@ -250,56 +300,63 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             batch_loss += mulb(e, e);
             (e + e) * ap.inv_batch
         };
-        // Backward. Output layer: only action a has a gradient.
-        let gr = 2 * pn;
-        net[gr + l.b3 + a] += g;
+        let acts = &sc.acts;
+        let dz2 = &mut sc.dz2[i];
         for k in 0..h {
-            net[gr + l.w3 + k * 4 + a] += mulb(sc.acts.a2[k], g);
+            dz2[k] = if acts.z2[k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
         }
+        let mut da1 = [0.0f32; HMAX];
+        affine(&sc.w2t, h, &dz2[..h], &zeros, &mut da1[..h]);
         for k in 0..h {
-            sc.dz2[k] = if sc.acts.z2[k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
+            sc.dz1[i][k] = if acts.z1[k] > 0.0 { da1[k] } else { 0.0 };
+        }
+        sc.a1[i][..h].copy_from_slice(&acts.a1[..h]);
+        sc.a2[i][..h].copy_from_slice(&acts.a2[..h]);
+        sc.g[i] = g;
+        sc.act[i] = a;
+        sc.at[i] = if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
+    }
+    // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
+    let grad = &mut net[2 * pn..3 * pn];
+    let dense_from = if onehot { l.b1 } else { 0 };
+    grad[dense_from..].fill(0.0);
+    if onehot {
+        for i in 0..b {
+            grad[sc.at[i] * h..(sc.at[i] + 1) * h].fill(0.0);
+        }
+    }
+    for i in 0..b {
+        let (a, g) = (sc.act[i], sc.g[i]);
+        grad[l.b3 + a] += g;
+        for k in 0..h {
+            grad[l.w3 + k * 4 + a] += mulb(sc.a2[i][k], g);
         }
         for j in 0..h {
-            net[gr + l.b2 + j] += sc.dz2[j];
+            grad[l.b2 + j] += sc.dz2[i][j];
+            grad[l.b1 + j] += sc.dz1[i][j];
         }
-        for k in 0..h {
-            let ak = sc.acts.a1[k];
-            let row = &mut net[gr + l.w2 + k * h..gr + l.w2 + (k + 1) * h];
-            for (gw, &d) in row.iter_mut().zip(&sc.dz2[..h]) {
+    }
+    for k in 0..h {
+        let row = &mut grad[l.w2 + k * h..l.w2 + (k + 1) * h];
+        for i in 0..b {
+            let ak = sc.a1[i][k];
+            for (gw, &d) in row.iter_mut().zip(&sc.dz2[i][..h]) {
                 *gw += mulb(ak, d);
             }
         }
-        let mut da1 = [0.0f32; HMAX];
-        for j in 0..h {
-            let d = sc.dz2[j];
-            let col = &sc.w2t[j * h..(j + 1) * h];
-            for (acc, &w) in da1[..h].iter_mut().zip(col) {
-                *acc += mulb(w, d);
+    }
+    for i in 0..b {
+        if onehot {
+            let row = &mut grad[sc.at[i] * h..(sc.at[i] + 1) * h];
+            for (gw, &d) in row.iter_mut().zip(&sc.dz1[i][..h]) {
+                *gw += d;
             }
-        }
-        for k in 0..h {
-            sc.dz1[k] = if sc.acts.z1[k] > 0.0 { da1[k] } else { 0.0 };
-        }
-        for k in 0..h {
-            net[gr + l.b1 + k] += sc.dz1[k];
-        }
-        match x {
-            Input::OneHot(c) => {
-                let row = &mut net[gr + l.w1 + c * h..gr + l.w1 + (c + 1) * h];
-                for (gw, &d) in row.iter_mut().zip(&sc.dz1[..h]) {
-                    *gw += d;
-                }
-            }
-            Input::Dense(_) => {
-                // The feature row again (the borrow of `x` ends before `net` is written).
-                let d_in = p.in_dim as usize;
-                let at = (maze as usize * p.cells as usize + cell as usize) * d_in;
-                for d in 0..d_in {
-                    let xd = cx.feat[at + d];
-                    let row = &mut net[gr + l.w1 + d * h..gr + l.w1 + (d + 1) * h];
-                    for (gw, &dz) in row.iter_mut().zip(&sc.dz1[..h]) {
-                        *gw += mulb(xd, dz);
-                    }
+        } else {
+            for d in 0..d_in {
+                let xd = cx.feat[sc.at[i] + d];
+                let row = &mut grad[l.w1 + d * h..l.w1 + (d + 1) * h];
+                for (gw, &dz) in row.iter_mut().zip(&sc.dz1[i][..h]) {
+                    *gw += mulb(xd, dz);
                 }
             }
         }
@@ -329,18 +386,15 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
         s.beta2_t *= ap.beta2;
         lr_t = ap.lr * (1.0 - s.beta2_t).sqrt() / (1.0 - s.beta1_t);
     }
-    for i in dense_from..pn {
-        opt_update(net, i, pn, ap, lr_t);
-    }
+    opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {
         for i in 0..b {
             let c = replay[2 * sc.cells[i] as usize] & ENTRY_CELL;
             // Each sampled row once: at its first occurrence in the minibatch.
             let first = (0..i).all(|i2| replay[2 * sc.cells[i2] as usize] & ENTRY_CELL != c);
             if first {
-                for j in 0..h {
-                    opt_update(net, l.w1 + c as usize * h + j, pn, ap, lr_t);
-                }
+                let row = l.w1 + c as usize * h;
+                opt_range(net, pn, row, row + h, ap, lr_t);
             }
         }
     }

@@ -423,13 +423,17 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
     feat
 }
 
-/// A network's initial parameters: Glorot-uniform weights from the counter RNG
+/// A network's initial parameters: Glorot-uniform hidden weights from the counter RNG
 /// (`hash(seed, stream, index, draw::INIT)`; for one-hot inputs the fan-in is 1, since one input is
-/// active), zero biases, `q_init` on the output biases.
+/// active), zero hidden biases, and a zero output layer with `q_init` biases: the network starts at
+/// `Q = q_init` everywhere, as a Q-table does. (With random output weights, the first thousands
+/// of near-zero targets of a sparse-reward maze push every hidden unit below zero before any goal
+/// is seen — measured: all ReLUs dead, one Q-vector for all 743 cells — and a dead network never
+/// recovers.)
 pub fn init_params(l: &NetLayout, encoding: Encoding, cfg: &DqnConfig) -> Vec<f32> {
     let mut th = vec![0.0f32; l.len];
     let fan_in1 = if encoding == Encoding::OneHot { 1 } else { l.d };
-    let layers = [(l.w1, l.b1, fan_in1, l.h), (l.w2, l.b2, l.h, l.h), (l.w3, l.b3, l.h, 4)];
+    let layers = [(l.w1, l.b1, fan_in1, l.h), (l.w2, l.b2, l.h, l.h)];
     for (start, end, fan_in, fan_out) in layers {
         let limit = (6.0 / (fan_in + fan_out) as f64).sqrt();
         for (i, w) in th[start..end].iter_mut().enumerate() {
