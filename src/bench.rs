@@ -28,7 +28,10 @@ pub struct BenchRow {
     /// Steps timed in total (n x steps per environment).
     pub steps: u64,
     pub seconds: f64,
+    /// Units timed per second: env-steps (env_step), agent-steps (q_learn) or sample-gradients
+    /// (dqn: minibatch samples x gradient steps), as `unit` says.
     pub steps_per_second: f64,
+    pub unit: String,
 }
 
 impl BenchRow {
@@ -50,14 +53,29 @@ impl BenchRow {
             steps,
             seconds,
             steps_per_second: steps as f64 / seconds,
+            unit: match workload {
+                "env_step" => "env-steps/s",
+                w if w.starts_with("dqn") => "sample-gradients/s",
+                _ => "agent-steps/s",
+            }
+            .into(),
         }
     }
 }
 
 /// Times `run(k)` (k steps for each of `n` environments or agents, through completion), growing
 /// `k` until one run lasts `opts.min_time`. Returns (steps timed, seconds).
-fn measure(n: usize, opts: &BenchOptions, mut run: impl FnMut(u32) -> Result<()>) -> Result<(u64, f64)> {
-    let mut k: u32 = ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32;
+fn measure(n: usize, opts: &BenchOptions, run: impl FnMut(u32) -> Result<()>) -> Result<(u64, f64)> {
+    measure_from(n, ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32, opts, run)
+}
+
+/// [`measure`] starting from `k` steps.
+fn measure_from(
+    n: usize,
+    mut k: u32,
+    opts: &BenchOptions,
+    mut run: impl FnMut(u32) -> Result<()>,
+) -> Result<(u64, f64)> {
     loop {
         let t0 = Instant::now();
         run(k)?;
@@ -166,14 +184,68 @@ pub fn q_learn_rows(
 
 /// The rows as an aligned text table.
 pub fn table(rows: &[BenchRow]) -> String {
-    let mut out =
-        format!("{:<10} {:<8} {:<34} {:>8} {:>14}\n", "workload", "backend", "adapter", "n", "steps/s");
+    let mut out = format!(
+        "{:<10} {:<8} {:<34} {:>8} {:>12}  {}\n",
+        "workload", "backend", "adapter", "n", "per second", "unit"
+    );
     for r in rows {
         let adapter = if r.software { format!("{} (software)", r.adapter) } else { r.adapter.clone() };
         out.push_str(&format!(
-            "{:<10} {:<8} {:<34} {:>8} {:>14.3e}\n",
-            r.workload, r.backend, adapter, r.n, r.steps_per_second
+            "{:<10} {:<8} {:<34} {:>8} {:>12.3e}  {}\n",
+            r.workload, r.backend, adapter, r.n, r.steps_per_second, r.unit
         ));
     }
     out
+}
+
+/// The DQN benchmark workload: `n` networks of width `hidden` with the default settings, except a
+/// replay of 4096 that trains from the 64th transition on, so every timed step is a gradient step.
+pub fn dqn_workload(n: usize, hidden: u32) -> Vec<crate::dqn::DqnConfig> {
+    (0..n)
+        .map(|i| crate::dqn::DqnConfig {
+            hidden,
+            buffer: 4096,
+            holdout: 0,
+            learn_start: 64,
+            episodes: u32::MAX / 1024,
+            max_steps: 1000,
+            stream: i as u32,
+            ..crate::dqn::DqnConfig::default()
+        })
+        .collect()
+}
+
+/// DQN training throughput in sample-gradients/s (minibatch samples x gradient steps per second)
+/// for each `n` in `sizes` and each width in `widths`.
+pub fn dqn_rows(
+    maze: &Maze,
+    gpu: Option<&std::sync::Arc<GpuContext>>,
+    sizes: &[usize],
+    widths: &[u32],
+    opts: &BenchOptions,
+    mut progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    use crate::dqn::{new_dqn_batch, DqnBatchConfig, DqnBatchData};
+    let mut rows = Vec::new();
+    for &hidden in widths {
+        for &n in sizes {
+            let cfgs = dqn_workload(n, hidden);
+            let data = DqnBatchData::new(std::slice::from_ref(maze), &cfgs, &DqnBatchConfig::default())?;
+            let mut batch = new_dqn_batch(gpu, data)?;
+            batch.run(80)?;
+            batch.states()?;
+            let k0 = (4096 / n as u64).clamp(4, 256) as u32;
+            let (steps, seconds) = measure_from(n, k0, opts, |k| {
+                batch.run(k)?;
+                batch.states().map(|_| ())
+            })?;
+            let samples = steps * cfgs[0].batch_size as u64;
+            let workload = format!("dqn_h{hidden}");
+            let row =
+                BenchRow::new(&workload, batch.backend(), batch.device_name(), gpu, n, samples, seconds);
+            progress(&row);
+            rows.push(row);
+        }
+    }
+    Ok(rows)
 }

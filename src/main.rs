@@ -275,7 +275,7 @@ struct TrainDqnArgs {
     #[arg(long, default_value_t = 0.05)]
     epsilon_min: f32,
     /// Learning rate.
-    #[arg(long, default_value_t = DqnConfig::default().lr)]
+    #[arg(long, default_value_t = DqnConfig::default().lr, allow_negative_numbers = true)]
     lr: f32,
     /// sgd or adam.
     #[arg(long, default_value = "adam")]
@@ -293,7 +293,7 @@ struct TrainDqnArgs {
     #[arg(long)]
     grad_clip: Option<f32>,
     /// L2 weight decay (added to the gradient).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     weight_decay: f32,
     /// Minibatch size (1..=64).
     #[arg(long, default_value_t = DqnConfig::default().batch_size)]
@@ -444,6 +444,12 @@ struct BenchArgs {
     /// Batch sizes, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096,65536")]
     sizes: Vec<usize>,
+    /// DQN batch sizes (networks), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,64,1024")]
+    dqn_sizes: Vec<usize>,
+    /// DQN hidden widths, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "10,30")]
+    dqn_hidden: Vec<u32>,
     /// cpu, gpu or all (default: all: the CPU path and every GPU adapter found, software labelled).
     #[arg(long, default_value = "all")]
     backend: String,
@@ -1172,6 +1178,9 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.sizes.is_empty() || a.sizes.contains(&0) {
         return Err(Error::setting("--sizes", "give one or more batch sizes, each at least 1"));
     }
+    if a.dqn_sizes.contains(&0) {
+        return Err(Error::setting("--dqn-sizes", "each batch size must be at least 1"));
+    }
     let (cpu, gpu) = match a.backend.as_str() {
         "all" => (true, true),
         "cpu" => (true, false),
@@ -1184,12 +1193,13 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         BenchOptions::default()
     };
     let progress = |r: &bench::BenchRow| {
-        eprintln!("  {} {} n={}: {:.3e} steps/s", r.workload, r.backend, r.n, r.steps_per_second);
+        eprintln!("  {} {} n={}: {:.3e} {}", r.workload, r.backend, r.n, r.steps_per_second, r.unit);
     };
     let mut rows = Vec::new();
     if cpu {
         rows.extend(bench::env_step_rows(&maze, None, &a.sizes, &opts, progress)?);
         rows.extend(bench::q_learn_rows(&maze, None, &a.sizes, &opts, progress)?);
+        rows.extend(bench::dqn_rows(&maze, None, &a.dqn_sizes, &a.dqn_hidden, &opts, progress)?);
     }
     if gpu {
         match mazerl::gpu::GpuContext::new(true) {
@@ -1203,6 +1213,14 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
                 let ctx = std::sync::Arc::new(ctx);
                 rows.extend(bench::env_step_rows(&maze, Some(&ctx), &a.sizes, &opts, progress)?);
                 rows.extend(bench::q_learn_rows(&maze, Some(&ctx), &a.sizes, &opts, progress)?);
+                rows.extend(bench::dqn_rows(
+                    &maze,
+                    Some(&ctx),
+                    &a.dqn_sizes,
+                    &a.dqn_hidden,
+                    &opts,
+                    progress,
+                )?);
             }
             Err(e) if cpu => eprintln!("skipping GPU rows: {e}"),
             Err(e) => return Err(e),

@@ -267,3 +267,86 @@ fn train_q_rejects_nonsense() {
         assert!(err.contains(name), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn train_dqn_writes_what_train_q_writes_plus_its_own_keys() {
+    let dir = std::env::temp_dir().join(format!("mazerl-cli-{}/dqn-out", std::process::id()));
+    let q = temp_file("dqn-q.npy", b"");
+    let w = temp_file("dqn.safetensors", b"");
+    let (code, stdout, err) = mazerl(&[
+        "train",
+        "dqn",
+        "--maze",
+        &manifest("mazes/tiny-5x5.txt"),
+        "--agents",
+        "3",
+        "--hidden",
+        "4,9",
+        "--iterations",
+        "60",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+        "--save-q",
+        &q,
+        "--save-weights",
+        &w,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("json summary");
+    for key in [
+        "agents",
+        "backend",
+        "adapter",
+        "software_adapter",
+        "total_steps",
+        "wall_seconds",
+        "agent_steps_per_second",
+        "converged_fraction",
+        "mean_final_path_len",
+        "interrupted",
+        "rows",
+        "r2_targets_mean",
+        "r2_vstar_mean",
+        "sample_gradients_per_second",
+    ] {
+        assert!(v.get(key).is_some(), "summary lacks {key}");
+    }
+    let widths: Vec<u64> =
+        v["rows"].as_array().unwrap().iter().map(|r| r["hidden"].as_u64().unwrap()).collect();
+    assert_eq!(widths, [4, 9, 4], "agents take the widths in turn");
+    let bytes = std::fs::read(&q).unwrap();
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'<f4'") && header.contains("(3, 5, 5, 4)"), "{header}");
+    let st = std::fs::read(&w).unwrap();
+    let n = u64::from_le_bytes(st[..8].try_into().unwrap()) as usize;
+    let h: serde_json::Value = serde_json::from_slice(&st[8..8 + n]).unwrap();
+    assert_eq!(h["agent1.w2"]["shape"], serde_json::json!([9, 9]));
+    assert_eq!(std::fs::read_to_string(dir.join("agents.csv")).unwrap().lines().count(), 4);
+    let curves = std::fs::read_to_string(dir.join("curves.csv")).unwrap();
+    assert!(curves.starts_with("agent,episode,steps,return,loss\n") && curves.lines().count() > 3);
+    assert!(std::fs::read_to_string(dir.join("summary.json")).unwrap().contains("r2_vstar_mean"));
+}
+
+#[test]
+fn train_dqn_rejects_nonsense() {
+    for (args, name) in [
+        (&["--hidden", "0"][..], "--hidden"),
+        (&["--hidden", "65"], "--hidden"),
+        (&["--encoding", "pixels"], "--encoding"),
+        (&["--optimizer", "rmsprop"], "--optimizer"),
+        (&["--batch-size", "100"], "--batch-size"),
+        (&["--lr", "-1"], "--lr"),
+        (&["--agents", "0"], "--agents"),
+        (&["--tau", "2"], "--tau"),
+        (&["--eval-mazes", "/nonexistent/maze.txt"], "/nonexistent/maze.txt"),
+    ] {
+        let mut all = vec!["train", "dqn", "--iterations", "1"];
+        all.extend_from_slice(args);
+        let (code, _, err) = mazerl(&all);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.contains(name), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

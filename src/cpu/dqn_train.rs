@@ -70,44 +70,60 @@ fn relu(z: f32) -> f32 {
 
 /// `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (in order of `k`, the kernel thread's order)
 /// for the `z.len()` outputs, `w[k][j]` at `k * stride + j`. Outputs go in blocks of 16 and 8 held in
-/// registers across the whole `k` loop; each output still sees its sum in the same order.
+/// registers across the whole `k` loop; each output still sees its sum in the same order. The last
+/// block reads 8 lanes and keeps the first few, so `w` must run at least 8 floats past the start of
+/// its last row's last block (callers pass the network region to its end, or padded scratch).
 #[inline(always)]
 fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
     let n = z.len();
     let mut j = 0;
     while j + 16 <= n {
-        block::<16>(w, stride, x, b, z, j);
+        let acc = block::<16>(w, stride, x, &b[j..j + 16], j);
+        z[j..j + 16].copy_from_slice(&acc);
         j += 16;
     }
-    if j + 8 <= n {
-        block::<8>(w, stride, x, b, z, j);
-        j += 8;
-    }
     if j < n {
-        let r = n - j;
-        let mut acc = [0.0f32; 8];
-        acc[..r].copy_from_slice(&b[j..n]);
-        for (k, &xk) in x.iter().enumerate() {
-            let row = &w[k * stride + j..k * stride + n];
-            for (a, &wk) in acc[..r].iter_mut().zip(row) {
-                *a += mulb(wk, xk);
-            }
-        }
-        z[j..n].copy_from_slice(&acc[..r]);
+        let r = (n - j).min(8);
+        let mut init = [0.0f32; 8];
+        init[..r].copy_from_slice(&b[j..j + r]);
+        let acc = block::<8>(w, stride, x, &init, j);
+        z[j..j + r].copy_from_slice(&acc[..r]);
     }
 }
 
 #[inline(always)]
-fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32], j: usize) {
+fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], init: &[f32], j: usize) -> [f32; N] {
     let mut acc = [0.0f32; N];
-    acc.copy_from_slice(&b[j..j + N]);
+    acc.copy_from_slice(&init[..N]);
     for (k, &xk) in x.iter().enumerate() {
         let row = &w[k * stride + j..k * stride + j + N];
         for l in 0..N {
             acc[l] += mulb(row[l], xk);
         }
     }
-    z[j..j + N].copy_from_slice(&acc);
+    acc
+}
+
+/// `row[j] += coef[0] v[0][j] + coef[1] v[1][j] + ...` (one add per term, in order), in register
+/// blocks like [`affine`]; `v` rows are `HMAX` wide, so the last block's extra lanes stay inside.
+#[inline(always)]
+fn accumulate(row: &mut [f32], coef: impl Fn(usize) -> f32, v: &[[f32; HMAX]]) {
+    let n = row.len();
+    let mut j = 0;
+    while j < n {
+        let r = (n - j).min(8);
+        let mut acc = [0.0f32; 8];
+        acc[..r].copy_from_slice(&row[j..j + r]);
+        for (i, vi) in v.iter().enumerate() {
+            let c = coef(i);
+            let lanes = &vi[j..j + 8];
+            for l in 0..8 {
+                acc[l] += mulb(c, lanes[l]);
+            }
+        }
+        row[j..j + r].copy_from_slice(&acc[..r]);
+        j += 8;
+    }
 }
 
 /// One forward pass of the network `th` (laid out by `l`) on input `x`.
@@ -123,16 +139,16 @@ pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
                 *z = b + w;
             }
         }
-        Input::Dense(x) => affine(&th[l.w1..l.b1], h, x, &th[l.b1..], z1),
+        Input::Dense(x) => affine(&th[l.w1..], h, x, &th[l.b1..], z1),
     }
     for j in 0..h {
         acts.a1[j] = relu(acts.z1[j]);
     }
-    affine(&th[l.w2..l.b2], h, &acts.a1[..h], &th[l.b2..], &mut acts.z2[..h]);
+    affine(&th[l.w2..], h, &acts.a1[..h], &th[l.b2..], &mut acts.z2[..h]);
     for j in 0..h {
         acts.a2[j] = relu(acts.z2[j]);
     }
-    affine(&th[l.w3..l.b3], 4, &acts.a2[..h], &th[l.b3..], &mut acts.q);
+    affine(&th[l.w3..], 4, &acts.a2[..h], &th[l.b3..], &mut acts.q);
 }
 
 /// Everything an agent's step reads besides its own state and buffers.
@@ -253,7 +269,8 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     let b = sc.cells.len();
     let d_in = p.in_dim as usize;
     // W2 transposed: da1[k] = sum_j W2[k][j] dz2[j] then runs over contiguous memory.
-    sc.w2t.resize(h * h, 0.0);
+    // (8 floats of slack for affine's last block.)
+    sc.w2t.resize(h * h + 8, 0.0);
     for k in 0..h {
         for j in 0..h {
             sc.w2t[j * h + k] = net[l.w2 + k * h + j];
@@ -314,7 +331,8 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.a2[i][..h].copy_from_slice(&acts.a2[..h]);
         sc.g[i] = g;
         sc.act[i] = a;
-        sc.at[i] = if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
+        sc.at[i] =
+            if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
     }
     // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
     let grad = &mut net[2 * pn..3 * pn];
@@ -337,13 +355,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         }
     }
     for k in 0..h {
-        let row = &mut grad[l.w2 + k * h..l.w2 + (k + 1) * h];
-        for i in 0..b {
-            let ak = sc.a1[i][k];
-            for (gw, &d) in row.iter_mut().zip(&sc.dz2[i][..h]) {
-                *gw += mulb(ak, d);
-            }
-        }
+        accumulate(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], |i| sc.a1[i][k], &sc.dz2[..b]);
     }
     for i in 0..b {
         if onehot {

@@ -1,0 +1,244 @@
+//! DQN learning on the CPU path: a small maze is learned in well under a second, the measurements
+//! agree with their definitions, the schedules and settings behave as documented, and nonsense is
+//! refused by name.
+
+use std::sync::atomic::AtomicBool;
+
+use mazerl::cpu::dqn_train::{forward, input, Acts};
+use mazerl::dqn::{
+    self, metrics, CpuDqnBatch, DqnBackend, DqnBatchConfig, DqnBatchData, DqnConfig, DqnTrainResult,
+    Encoding, NetLayout,
+};
+use mazerl::maze::{GenOptions, Maze, SolveOptions};
+use mazerl::qlearn::rules::max4;
+
+/// 21 x 11, shortest path 26 (generated; the same bytes every run).
+fn small_maze(seed: u32) -> Maze {
+    Maze::generate(&GenOptions { wall_density: Some(0.42), ..GenOptions::new(21, 11, seed) }).unwrap()
+}
+
+fn train(
+    mazes: &[Maze],
+    cfgs: &[DqnConfig],
+    batch: &DqnBatchConfig,
+    eval: &[Maze],
+) -> (DqnTrainResult, DqnBatchData, Vec<f32>) {
+    let data = DqnBatchData::new(mazes, cfgs, batch).unwrap();
+    let mut b = CpuDqnBatch::new(data.clone());
+    let r = dqn::train(&mut b, &data, mazes, cfgs, eval, 0, false, &AtomicBool::new(false), |_| {}).unwrap();
+    let nets = b.nets().unwrap();
+    (r, data, nets)
+}
+
+#[test]
+fn learns_a_small_maze_in_seconds() {
+    let maze = small_maze(3);
+    assert_eq!(maze.metrics().shortest_path, Some(26));
+    let cfgs: Vec<DqnConfig> =
+        (0..4).map(|i| DqnConfig { hidden: 16, episodes: 300, stream: i, ..DqnConfig::default() }).collect();
+    let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &DqnBatchConfig::default(), &[]);
+    assert_eq!(r.rows.len(), 4);
+    assert!(r.optimal_fraction >= 0.75, "{:?}", r.rows.iter().map(|r| r.final_path_len).collect::<Vec<_>>());
+    assert!(r.r2_vstar_mean.unwrap() > 0.7, "R^2 vs V* {:?}", r.r2_vstar_mean);
+    assert!(r.r2_targets_mean.unwrap() > 0.9, "R^2 vs targets {:?}", r.r2_targets_mean);
+    for row in &r.rows {
+        assert_eq!(row.episodes, 300);
+        assert_eq!(row.success, row.final_path_len.is_some());
+        assert_eq!(row.optimal, row.final_path_len == Some(26));
+        if row.converged {
+            assert!(row.converged_episode.unwrap() <= 300 && row.converged_episode.unwrap() % 10 == 0);
+        }
+        assert!(row.updates > 0 && row.updates <= row.steps);
+        assert!(row.curve.len() > 100 && row.curve.iter().skip(50).all(|p| p.loss.is_some()));
+        assert!(row.agent_seconds.unwrap() > 0.0);
+    }
+    // R^2 against V* recomputed here from the read-back weights, by its definition.
+    let sol =
+        maze.value_iteration(&Default::default(), cfgs[0].gamma as f64, &SolveOptions::default()).unwrap();
+    let ap = data.agents[0];
+    let l = NetLayout::new(data.params.in_dim, ap.hidden);
+    let th = &nets[ap.net_offset as usize..][..l.len];
+    let mut acts = Acts::default();
+    let (mut pred, mut want) = (Vec::new(), Vec::new());
+    for c in 0..maze.len() {
+        if maze.cells()[c].is_passable() && maze.cells()[c] != mazerl::maze::Cell::Goal {
+            forward(th, &l, input(&data.params, &data.feat, 0, c as u32), &mut acts);
+            pred.push(max4(acts.q) as f64);
+            want.push(sol.v[c]);
+        }
+    }
+    let mine = metrics::r2(&pred, &want).unwrap();
+    assert!((mine - r.rows[0].r2_vstar.unwrap()).abs() < 1e-9, "{mine} vs {:?}", r.rows[0].r2_vstar);
+}
+
+#[test]
+fn r2_is_one_minus_the_residual_share() {
+    assert_eq!(metrics::r2(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]), Some(1.0));
+    assert_eq!(metrics::r2(&[2.0, 2.0, 2.0], &[1.0, 2.0, 3.0]), Some(0.0));
+    assert!(metrics::r2(&[0.0, 0.0], &[1.0, 1.0]).is_none(), "constant targets have no R^2");
+    assert!(metrics::r2(&[1.0], &[1.0]).is_none());
+}
+
+#[test]
+fn widths_sweep_in_one_batch_and_results_do_not_depend_on_the_batch() {
+    let maze = small_maze(3);
+    let cfgs: Vec<DqnConfig> = [5u32, 30, 12]
+        .iter()
+        .enumerate()
+        .map(|(i, &h)| DqnConfig { hidden: h, episodes: 40, stream: i as u32, ..DqnConfig::default() })
+        .collect();
+    let (all, _, _) = train(std::slice::from_ref(&maze), &cfgs, &DqnBatchConfig::default(), &[]);
+    let (alone, _, _) = train(std::slice::from_ref(&maze), &cfgs[1..2], &DqnBatchConfig::default(), &[]);
+    assert_eq!(all.rows.iter().map(|r| r.hidden).collect::<Vec<_>>(), [5, 30, 12]);
+    let (a, b) = (&all.rows[1], &alone.rows[0]);
+    assert_eq!(
+        (a.steps, a.updates, a.goals, a.final_path_len),
+        (b.steps, b.updates, b.goals, b.final_path_len)
+    );
+    assert_eq!(a.r2_vstar, b.r2_vstar);
+}
+
+#[test]
+fn unseen_mazes_are_scored_and_training_mazes_score_as_themselves() {
+    let train_set: Vec<Maze> = (10..14).map(small_maze).collect();
+    let cfg = DqnConfig { hidden: 24, episodes: 80, maze_count: 4, ..DqnConfig::default() };
+    let batch = DqnBatchConfig { encoding: Encoding::Sensors, ..DqnBatchConfig::default() };
+    let unseen: Vec<Maze> = (20..26).map(small_maze).collect();
+    let (r, _, _) = train(&train_set, &[cfg], &batch, &unseen);
+    let e = r.rows[0].eval_success.expect("evaluated");
+    assert!((0.0..=1.0).contains(&e) && (e * 6.0).fract() == 0.0, "a share of 6 mazes: {e}");
+    // Scored on the first training maze alone, the evaluation equals the training-maze result.
+    let (r1, _, _) = train(&train_set[..1], &[DqnConfig { maze_count: 1, ..cfg }], &batch, &train_set[..1]);
+    assert_eq!(r1.rows[0].eval_success, Some(if r1.rows[0].success { 1.0 } else { 0.0 }));
+}
+
+#[test]
+fn one_hot_networks_refuse_larger_unseen_mazes() {
+    let maze = small_maze(3);
+    let data =
+        DqnBatchData::new(std::slice::from_ref(&maze), &[DqnConfig::default()], &DqnBatchConfig::default())
+            .unwrap();
+    let big = Maze::generate(&GenOptions::new(31, 21, 1)).unwrap();
+    let err = metrics::EvalSet::new(&[big], &data.params).unwrap_err().to_string();
+    assert!(err.contains("--eval-mazes") && err.contains("sensors"), "{err}");
+}
+
+#[test]
+fn epsilon_schedules_end_where_documented() {
+    use mazerl::qlearn::EpsilonSchedule;
+    let maze = small_maze(3);
+    let base =
+        DqnConfig { hidden: 4, episodes: 5, max_steps: 100, learn_start: 1 << 20, ..DqnConfig::default() };
+    let cfgs = [
+        DqnConfig { epsilon: 0.4, epsilon_schedule: EpsilonSchedule::Fixed, ..base },
+        DqnConfig {
+            epsilon: 1.0,
+            epsilon_schedule: EpsilonSchedule::Decay { decay: 0.5, min: 0.05 },
+            ..base
+        },
+        DqnConfig { epsilon: 1.0, epsilon_schedule: EpsilonSchedule::Linear { steps: 10, min: 0.2 }, ..base },
+    ];
+    let (r, _, _) = train(std::slice::from_ref(&maze), &cfgs, &DqnBatchConfig::default(), &[]);
+    assert_eq!(r.rows[0].final_epsilon, 0.4);
+    assert_eq!(r.rows[1].final_epsilon, 0.05);
+    assert!((r.rows[2].final_epsilon - 0.2).abs() < 1e-6);
+    assert!(r.rows.iter().all(|row| row.updates == 0), "learn_start above the run: no gradient step");
+}
+
+#[test]
+fn nonsense_settings_are_errors_naming_the_option() {
+    let maze = small_maze(3);
+    let bad = [
+        (DqnConfig { hidden: 0, ..DqnConfig::default() }, "--hidden"),
+        (DqnConfig { hidden: 65, ..DqnConfig::default() }, "--hidden"),
+        (DqnConfig { batch_size: 0, ..DqnConfig::default() }, "--batch-size"),
+        (DqnConfig { batch_size: 65, ..DqnConfig::default() }, "--batch-size"),
+        (DqnConfig { lr: 0.0, ..DqnConfig::default() }, "--lr"),
+        (DqnConfig { lr: f32::NAN, ..DqnConfig::default() }, "--lr"),
+        (DqnConfig { gamma: 1.5, ..DqnConfig::default() }, "--gamma"),
+        (DqnConfig { buffer: 0, ..DqnConfig::default() }, "--buffer"),
+        (DqnConfig { learn_start: 0, ..DqnConfig::default() }, "--learn-start"),
+        (DqnConfig { train_every: 0, ..DqnConfig::default() }, "--train-every"),
+        (DqnConfig { target: dqn::TargetUpdate::Soft { tau: 1.5 }, ..DqnConfig::default() }, "--tau"),
+        (
+            DqnConfig { target: dqn::TargetUpdate::Hard { every: 0 }, ..DqnConfig::default() },
+            "--target-update",
+        ),
+        (DqnConfig { loss: dqn::Loss::Huber { delta: -1.0 }, ..DqnConfig::default() }, "--huber"),
+        (DqnConfig { grad_clip: Some(0.0), ..DqnConfig::default() }, "--grad-clip"),
+        (DqnConfig { weight_decay: -1.0, ..DqnConfig::default() }, "--weight-decay"),
+        (DqnConfig { episodes: 0, ..DqnConfig::default() }, "--iterations"),
+        (DqnConfig { maze_count: 2, ..DqnConfig::default() }, "--maze"),
+        (
+            DqnConfig {
+                optimizer: dqn::Optimizer::Adam { beta1: 1.0, beta2: 0.9, eps: 1e-8 },
+                ..DqnConfig::default()
+            },
+            "--adam-betas",
+        ),
+    ];
+    for (cfg, name) in bad {
+        let err = DqnBatchData::new(std::slice::from_ref(&maze), &[cfg], &DqnBatchConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(name), "{name}: {err}");
+    }
+}
+
+#[test]
+fn weights_export_as_safetensors_the_network_computes() {
+    let maze = small_maze(3);
+    let cfgs = [
+        DqnConfig { hidden: 6, episodes: 20, ..DqnConfig::default() },
+        DqnConfig { hidden: 3, episodes: 20, stream: 1, ..DqnConfig::default() },
+    ];
+    let (_, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &DqnBatchConfig::default(), &[]);
+    let bytes = dqn::weights::safetensors(&nets, &data).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    assert_eq!((8 + n) % 8, 0, "data 8-byte aligned");
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let body = &bytes[8 + n..];
+    let tensor = |name: &str| -> (Vec<usize>, Vec<f32>) {
+        let t = &header[name];
+        assert_eq!(t["dtype"], "F32", "{name}");
+        let shape = t["shape"].as_array().unwrap().iter().map(|d| d.as_u64().unwrap() as usize).collect();
+        let (a, b) = (
+            t["data_offsets"][0].as_u64().unwrap() as usize,
+            t["data_offsets"][1].as_u64().unwrap() as usize,
+        );
+        (shape, body[a..b].chunks(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
+    };
+    assert_eq!(header["__metadata__"]["agent1.hidden"], "3");
+    // Layer by layer in numpy's convention (x @ w + b) on the start cell, against the engine.
+    let (s1, w1) = tensor("agent1.w1");
+    assert_eq!(s1, vec![maze.len(), 3]);
+    let (_, b1) = tensor("agent1.b1");
+    let (_, w2) = tensor("agent1.w2");
+    let (_, b2) = tensor("agent1.b2");
+    let (s3, w3) = tensor("agent1.w3");
+    assert_eq!(s3, vec![3, 4]);
+    let (_, b3) = tensor("agent1.b3");
+    let c = maze.start();
+    let a1: Vec<f32> = (0..3).map(|j| (w1[c * 3 + j] + b1[j]).max(0.0)).collect();
+    let a2: Vec<f32> =
+        (0..3).map(|j| ((0..3).map(|k| a1[k] * w2[k * 3 + j]).sum::<f32>() + b2[j]).max(0.0)).collect();
+    let q: Vec<f32> = (0..4).map(|a| (0..3).map(|k| a2[k] * w3[k * 4 + a]).sum::<f32>() + b3[a]).collect();
+    let ap = data.agents[1];
+    let l = NetLayout::new(data.params.in_dim, ap.hidden);
+    let mine = metrics::q_values(
+        &nets[ap.net_offset as usize..][..l.len],
+        &l,
+        &data.params,
+        &data.feat,
+        0,
+        maze.len() as u32,
+    );
+    for a in 0..4 {
+        assert!(
+            (q[a] - mine[c][a]).abs() <= 1e-5 * (1.0 + q[a].abs()),
+            "action {a}: {} vs {}",
+            q[a],
+            mine[c][a]
+        );
+    }
+}
