@@ -28,6 +28,8 @@ const ENC_ONEHOT: u32 = 0u;
 const OPT_ADAM: u32 = 1u;
 const LOSS_HUBER: u32 = 1u;
 const HMAX: u32 = 64u;
+const REPLAY_WORDS: u32 = 3u;
+const ENTRY_LAST: u32 = 0x20000000u;
 
 // Activations of the last forward pass, and the backward pass's dz2.
 var<workgroup> z1: array<f32, 64>;
@@ -154,6 +156,45 @@ fn opt_update(on: u32, i: u32, pn: u32, ap: DqnAgentParams, lr_t: f32) {
     }
 }
 
+// The n-step TD target of stored transition idx (see the CPU mirror). Ends with the target network's
+// forward pass unless a goal ended the chain.
+fn td_target(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, idx: u32, lid: u32) -> f32 {
+    let pn = l.len;
+    var cur = idx;
+    var y = 0.0;
+    var disc = 1.0;
+    for (var k = 1u; k <= ap.n_step; k = k + 1u) {
+        let entry = replay[REPLAY_WORDS * (ro + cur) + 1u];
+        let r = select(select(params.reward_step, params.reward_wall, (entry & ENTRY_BUMP) != 0u),
+                       params.reward_goal, (entry & ENTRY_GOAL) != 0u);
+        y = y + mulb(disc, r);
+        if ((entry & ENTRY_GOAL) != 0u) {
+            return y;
+        }
+        disc = disc * ap.gamma;
+        let nxt = select(cur + 1u, 0u, cur + 1u == ap.capacity);
+        let chained = k < ap.n_step && (entry & ENTRY_LAST) == 0u
+            && replay[REPLAY_WORDS * (ro + nxt) + 2u] == replay[REPLAY_WORDS * (ro + cur) + 2u] + 1u;
+        if (!chained) {
+            let maze = ap.maze + (replay[REPLAY_WORDS * (ro + cur)] >> 26u);
+            let next = entry & ENTRY_CELL;
+            var qn: f32;
+            if (ap.double_q != 0u) {
+                forward(on, l, maze, next, lid);
+                let best = argmax_first(q_out());
+                forward(on + pn, l, maze, next, lid);
+                qn = qv[best];
+            } else {
+                forward(on + pn, l, maze, next, lid);
+                qn = max4(q_out());
+            }
+            return y + mulb(disc, qn);
+        }
+        cur = nxt;
+    }
+    return y;
+}
+
 // The gradient of the minibatch in samp into the gradient region; returns the summed loss.
 fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> f32 {
     let h = l.h;
@@ -174,29 +215,11 @@ fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> 
     var batch_loss = 0.0;
     for (var i = 0u; i < b; i = i + 1u) {
         let idx = samp[i];
-        let rec = replay[2u * (ro + idx)];
-        let entry = replay[2u * (ro + idx) + 1u];
+        let rec = replay[REPLAY_WORDS * (ro + idx)];
         let cell = rec & ENTRY_CELL;
         let a = (rec >> 24u) & 3u;
         let maze = ap.maze + (rec >> 26u);
-        let goal = (entry & ENTRY_GOAL) != 0u;
-        let r = select(select(params.reward_step, params.reward_wall, (entry & ENTRY_BUMP) != 0u),
-                       params.reward_goal, goal);
-        var y = r;
-        if (!goal) {
-            let next = entry & ENTRY_CELL;
-            var qn: f32;
-            if (ap.double_q != 0u) {
-                forward(on, l, maze, next, lid);
-                let best = argmax_first(q_out());
-                forward(on + pn, l, maze, next, lid);
-                qn = qv[best];
-            } else {
-                forward(on + pn, l, maze, next, lid);
-                qn = max4(q_out());
-            }
-            y = mulb(ap.gamma, qn) + r;
-        }
+        let y = td_target(on, l, ap, ro, idx, lid);
         forward(on, l, maze, cell, lid);
         let e = qv[a] - y;
         var g: f32;
@@ -260,7 +283,7 @@ fn train_step(s: ptr<function, DqnAgentState>, on: u32, l: Layout, ap: DqnAgentP
     if (lid < b) {
         let idx = rng_below(rng_hash(ap.seed, ap.stream, (*s).updates, DRAW_SAMPLE + lid), n);
         samp[lid] = idx;
-        samp_cell[lid] = replay[2u * (ro + idx)] & ENTRY_CELL;
+        samp_cell[lid] = replay[REPLAY_WORDS * (ro + idx)] & ENTRY_CELL;
     }
     sync();
     let batch_loss = minibatch_grad(on, l, ap, ro, lid);
@@ -371,8 +394,9 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
         slot = ((*s).stored - 1u) % ap.capacity;
     }
     if (lid == 0u) {
-        replay[2u * (ro + slot)] = rec;
-        replay[2u * (ro + slot) + 1u] = entry;
+        replay[REPLAY_WORDS * (ro + slot)] = rec;
+        replay[REPLAY_WORDS * (ro + slot) + 1u] = entry | select(0u, ENTRY_LAST, truncated);
+        replay[REPLAY_WORDS * (ro + slot) + 2u] = (*s).clock;
     }
     (*s).ret = (*s).ret + r;
     (*s).t = t1;

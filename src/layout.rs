@@ -243,10 +243,16 @@ pub struct DqnAgentParams {
     pub maze_count: u32,
     /// Offset (in f32s) of the agent's network region: online, target, gradient, then Adam's m and v.
     pub net_offset: u32,
-    /// Offset (in u32 pairs) of the agent's replay region: `capacity` then `holdout` transitions.
+    /// Offset (in transitions of [`crate::dqn::REPLAY_WORDS`] words) of the agent's replay region:
+    /// `capacity` then `holdout` transitions.
     pub replay_offset: u32,
+    /// Steps of reward summed before bootstrapping (n-step targets; 1 = the classic DQN target).
+    pub n_step: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
-const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 128);
+const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 144);
 
 /// One DQN agent's running state and results.
 // SYNC: shaders/common/layout.wgsl (struct DqnAgentState)

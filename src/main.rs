@@ -319,6 +319,9 @@ struct TrainDqnArgs {
     /// Double DQN targets.
     #[arg(long)]
     double: bool,
+    /// n-step targets: sum this many rewards before bootstrapping (1 = classic DQN).
+    #[arg(long, default_value_t = DqnConfig::default().n_step)]
+    n_step: u32,
     /// Initial bias of the Q outputs.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     q_init: f32,
@@ -1000,6 +1003,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         train_every: a.train_every,
         target: a.tau.map_or(TargetUpdate::Hard { every: a.target_update }, |tau| TargetUpdate::Soft { tau }),
         double_q: a.double,
+        n_step: a.n_step,
         q_init: a.q_init,
         max_steps: a.max_steps,
         episodes: a.iterations,

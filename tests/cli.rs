@@ -160,18 +160,32 @@ fn env_run_and_bench_json() {
     assert_eq!(v["backend"].as_str(), Some("cpu"));
     assert!(err.contains("backend cpu"), "the choice is announced: {err}");
 
-    let (code, out, err) = mazerl(&["bench", "--json", "--quick", "--backend", "cpu", "--sizes", "1,64"]);
+    let (code, out, err) = mazerl(&[
+        "bench",
+        "--json",
+        "--quick",
+        "--backend",
+        "cpu",
+        "--sizes",
+        "1,64",
+        "--dqn-sizes",
+        "2",
+        "--dqn-hidden",
+        "10",
+    ]);
     assert_eq!(code, 0, "{err}");
     let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
-    assert_eq!(rows.len(), 4, "env_step and q_learn at n = 1 and 64");
+    assert_eq!(rows.len(), 5, "env_step and q_learn at n = 1 and 64, dqn_h10 at 2");
     for r in &rows {
-        for key in ["workload", "backend", "adapter", "n", "steps_per_second"] {
+        for key in ["workload", "backend", "adapter", "n", "steps_per_second", "unit"] {
             assert!(r.get(key).is_some(), "bench row lacks {key}: {r}");
         }
         assert!(r["steps_per_second"].as_f64().unwrap() > 0.0);
     }
     let workloads: Vec<&str> = rows.iter().map(|r| r["workload"].as_str().unwrap()).collect();
-    assert_eq!(workloads, ["env_step", "env_step", "q_learn", "q_learn"]);
+    assert_eq!(workloads, ["env_step", "env_step", "q_learn", "q_learn", "dqn_h10"]);
+    let units: Vec<&str> = rows.iter().map(|r| r["unit"].as_str().unwrap()).collect();
+    assert_eq!(units, ["env-steps/s", "env-steps/s", "agent-steps/s", "agent-steps/s", "sample-gradients/s"]);
 }
 
 #[test]

@@ -18,27 +18,31 @@ fn setup(enc: Encoding, cfg: DqnConfig, seed: u32) -> (DqnBatchData, Vec<u32>, V
     let mut rng = Stream::new(seed, 7);
     let n = 64u32;
     let desc = data.set.descs[0];
-    let mut replay = vec![0u32; 2 * (cfg.buffer + cfg.holdout) as usize];
+    let w = mazerl::dqn::REPLAY_WORDS;
+    let mut replay = vec![0u32; w * (cfg.buffer + cfg.holdout) as usize];
     let mut goals = 0;
     for i in 0..n as usize {
         let cell = data.set.open[rng.below(desc.n_open) as usize];
         let a = rng.below(4);
         let entry = data.set.trans[(desc.trans_offset + cell * 4 + a) as usize];
         goals += (entry & ENTRY_GOAL != 0) as u32;
-        replay[2 * i] = cell | a << 24;
-        replay[2 * i + 1] = entry;
+        replay[w * i] = cell | a << 24;
+        replay[w * i + 1] = entry;
+        // Consecutive clocks: n-step targets chain through them (the gradient does not care
+        // that the cells do not connect).
+        replay[w * i + 2] = i as u32;
     }
-    assert!(entry_cells_valid(&replay[..2 * n as usize]));
+    assert!(entry_cells_valid(&replay[..w * n as usize], w));
     let _ = goals;
     let samples = (0..cfg.batch_size).map(|_| rng.below(n)).collect();
     (data, replay, samples)
 }
 
-fn entry_cells_valid(r: &[u32]) -> bool {
-    r.chunks(2).all(|t| (t[1] & ENTRY_CELL) < 35)
+fn entry_cells_valid(r: &[u32], w: usize) -> bool {
+    r.chunks(w).all(|t| (t[1] & ENTRY_CELL) < 35)
 }
 
-fn check(enc: Encoding, loss: Loss, double_q: bool) {
+fn check(enc: Encoding, loss: Loss, double_q: bool, n_step: u32) {
     let cfg = DqnConfig {
         hidden: 7,
         batch_size: 12,
@@ -46,6 +50,7 @@ fn check(enc: Encoding, loss: Loss, double_q: bool) {
         holdout: 0,
         loss,
         double_q,
+        n_step,
         gamma: 0.9,
         q_init: 0.3,
         seed: 11,
@@ -80,8 +85,10 @@ fn check(enc: Encoding, loss: Loss, double_q: bool) {
     assert!(base > 0.0, "a zero loss checks nothing");
     let grad: Vec<f32> = net[2 * pn..3 * pn].to_vec();
     // Parameters with a gradient: all but the W1 rows of unsampled cells (one-hot).
-    let sampled: Vec<usize> =
-        samples.iter().map(|&i| (replay[2 * i as usize] & ENTRY_CELL) as usize).collect();
+    let sampled: Vec<usize> = samples
+        .iter()
+        .map(|&i| (replay[mazerl::dqn::REPLAY_WORDS * i as usize] & ENTRY_CELL) as usize)
+        .collect();
     let params: Vec<usize> =
         (0..pn).filter(|&i| enc != Encoding::OneHot || i >= l.b1 || sampled.contains(&(i / l.h))).collect();
     let eps = 2e-4f32;
@@ -117,20 +124,20 @@ fn check(enc: Encoding, loss: Loss, double_q: bool) {
 
 #[test]
 fn onehot_mse() {
-    check(Encoding::OneHot, Loss::Mse, false);
+    check(Encoding::OneHot, Loss::Mse, false, 1);
 }
 
 #[test]
 fn onehot_huber_double() {
-    check(Encoding::OneHot, Loss::Huber { delta: 0.2 }, true);
+    check(Encoding::OneHot, Loss::Huber { delta: 0.2 }, true, 4);
 }
 
 #[test]
 fn sensors_mse_double() {
-    check(Encoding::Sensors, Loss::Mse, true);
+    check(Encoding::Sensors, Loss::Mse, true, 1);
 }
 
 #[test]
 fn coords_huber() {
-    check(Encoding::Coords, Loss::Huber { delta: 0.5 }, false);
+    check(Encoding::Coords, Loss::Huber { delta: 0.5 }, false, 3);
 }

@@ -148,7 +148,7 @@ fn dqn_structs_match_rust_layout() {
         fields!(DqnAgentParams: hidden, batch, capacity, holdout, learn_start, train_every, target_every,
             tau, gamma, epsilon, eps_mode, eps_param, eps_min, lr, optimizer, beta1, beta2, adam_eps, loss,
             huber_delta, grad_clip, weight_decay, double_q, inv_batch, max_steps, episodes, seed, stream,
-            maze, maze_count, net_offset, replay_offset)
+            maze, maze_count, net_offset, replay_offset, n_step, _pad0, _pad1, _pad2)
     );
     let (members, span) = struct_offsets(&m, "DqnAgentState");
     assert_eq!(span as usize, std::mem::size_of::<DqnAgentState>());
@@ -233,6 +233,8 @@ fn wgsl_constants_match_rust() {
     assert_eq!(dget("OPT_ADAM"), mazerl::dqn::OPT_ADAM);
     assert_eq!(dget("LOSS_HUBER"), mazerl::dqn::LOSS_HUBER);
     assert_eq!(dget("HMAX") as usize, mazerl::dqn::HMAX);
+    assert_eq!(dget("REPLAY_WORDS") as usize, mazerl::dqn::REPLAY_WORDS);
+    assert_eq!(dget("ENTRY_LAST"), mazerl::dqn::ENTRY_LAST);
     assert!(mazerl::dqn::MAX_BATCH as usize <= mazerl::dqn::HMAX, "one sampling thread per minibatch entry");
     assert_eq!(mazerl::gpu::WORKGROUP, 64);
     for kernel in KERNELS {

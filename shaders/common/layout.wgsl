@@ -149,6 +149,10 @@ struct DqnAgentParams {
     maze_count: u32,
     net_offset: u32,
     replay_offset: u32,
+    n_step: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct DqnAgentState {

@@ -16,7 +16,7 @@
 
 use rayon::prelude::*;
 
-use crate::dqn::{NetLayout, ENC_ONEHOT, HMAX, LOSS_HUBER, OPT_ADAM, SAMPLE_DRAW};
+use crate::dqn::{NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, REPLAY_WORDS, SAMPLE_DRAW};
 use crate::env::{episode_start, reward_of, MazeSet, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
 use crate::qlearn::rules::{
@@ -258,6 +258,51 @@ fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentPa
     }
 }
 
+/// The TD target of the stored transition `idx` (see the module docs of [`crate::dqn`]): up to
+/// `n_step` rewards along the agent's own later transitions, then the target network's value.
+// SYNC: shaders/dqn_train.wgsl (td_target)
+#[inline(always)]
+fn td_target(net: &[f32], replay: &[u32], cx: &DqnCtx<'_>, idx: usize, next: &mut Acts) -> f32 {
+    let (p, ap, l) = (cx.p, cx.ap, cx.l);
+    let pn = l.len;
+    let cap = ap.capacity as usize;
+    let mut cur = idx;
+    let mut y = 0.0f32;
+    let mut disc = 1.0f32;
+    let mut k = 0;
+    loop {
+        let entry = replay[REPLAY_WORDS * cur + 1];
+        let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
+        y += mulb(disc, r);
+        if entry & ENTRY_GOAL != 0 {
+            return y;
+        }
+        disc *= ap.gamma;
+        k += 1;
+        // Follow into the transition stored at the next clock, if it continues this episode.
+        let nxt = if cur + 1 == cap { 0 } else { cur + 1 };
+        let chained = k < ap.n_step
+            && entry & ENTRY_LAST == 0
+            && cur < cap
+            && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
+        if !chained {
+            let maze = ap.maze + (replay[REPLAY_WORDS * cur] >> 26);
+            let x_next = input(p, cx.feat, maze, entry & ENTRY_CELL);
+            let qn = if ap.double_q != 0 {
+                forward(&net[..pn], &l, x_next, next);
+                let best = argmax_first(next.q) as usize;
+                forward(&net[pn..2 * pn], &l, x_next, next);
+                next.q[best]
+            } else {
+                forward(&net[pn..2 * pn], &l, x_next, next);
+                max4(next.q)
+            };
+            return y + mulb(disc, qn);
+        }
+        cur = nxt;
+    }
+}
+
 /// The gradient of the minibatch `sc.cells` (replay indices) into the gradient region of `net`
 /// (zeroed first: the dense part whole, `W1` only on sampled rows when one-hot); returns the
 /// minibatch's summed loss (`inv_batch` times it is the mean).
@@ -281,28 +326,11 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     // Forward and backward of each sample, keeping what the gradients need.
     for i in 0..b {
         let idx = sc.cells[i] as usize;
-        let rec = replay[2 * idx];
-        let entry = replay[2 * idx + 1];
+        let rec = replay[REPLAY_WORDS * idx];
         let cell = rec & ENTRY_CELL;
         let a = ((rec >> 24) & 3) as usize;
         let maze = ap.maze + (rec >> 26);
-        let goal = entry & ENTRY_GOAL != 0;
-        let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
-        let y = if goal {
-            r
-        } else {
-            let x_next = input(p, cx.feat, maze, entry & ENTRY_CELL);
-            let qn = if ap.double_q != 0 {
-                forward(&net[..pn], &l, x_next, &mut sc.next);
-                let best = argmax_first(sc.next.q) as usize;
-                forward(&net[pn..2 * pn], &l, x_next, &mut sc.next);
-                sc.next.q[best]
-            } else {
-                forward(&net[pn..2 * pn], &l, x_next, &mut sc.next);
-                max4(sc.next.q)
-            };
-            mulb(ap.gamma, qn) + r
-        };
+        let y = td_target(net, replay, cx, idx, &mut sc.next);
         forward(&net[..pn], &l, input(p, cx.feat, maze, cell), &mut sc.acts);
         let e = sc.acts.q[a] - y;
         let g = if ap.loss == LOSS_HUBER {
@@ -401,9 +429,9 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {
         for i in 0..b {
-            let c = replay[2 * sc.cells[i] as usize] & ENTRY_CELL;
+            let c = replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL;
             // Each sampled row once: at its first occurrence in the minibatch.
-            let first = (0..i).all(|i2| replay[2 * sc.cells[i2] as usize] & ENTRY_CELL != c);
+            let first = (0..i).all(|i2| replay[REPLAY_WORDS * sc.cells[i2] as usize] & ENTRY_CELL != c);
             if first {
                 let row = l.w1 + c as usize * h;
                 opt_range(net, pn, row, row + h, ap, lr_t);
@@ -511,8 +539,10 @@ pub fn dqn_step(
         s.stored += 1;
         (s.stored - 1) % ap.capacity
     };
-    replay[2 * slot as usize] = rec;
-    replay[2 * slot as usize + 1] = entry;
+    let at = REPLAY_WORDS * slot as usize;
+    replay[at] = rec;
+    replay[at + 1] = entry | if truncated { ENTRY_LAST } else { 0 };
+    replay[at + 2] = s.clock;
     s.ret += r;
     s.t = t1;
     s.clock = s.clock.wrapping_add(1);
@@ -550,7 +580,8 @@ pub fn dqn_train(
 ) {
     let curve_len = params.curve_len as usize;
     let nets = split_regions(net, agents.iter().map(|ap| crate::dqn::net_region_len(params, ap)));
-    let replays = split_regions(replay, agents.iter().map(|ap| 2 * (ap.capacity + ap.holdout) as usize));
+    let replays =
+        split_regions(replay, agents.iter().map(|ap| REPLAY_WORDS * (ap.capacity + ap.holdout) as usize));
     state
         .par_iter_mut()
         .zip(nets)

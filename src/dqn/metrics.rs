@@ -2,8 +2,8 @@
 //! numbers for both backends):
 //!
 //! - **R^2 against the TD targets** on the held-out transitions (never trained on):
-//!   `1 - sum (Q(s,a) - y)^2 / sum (y - mean y)^2`, `y` computed as in training (target network,
-//!   double DQN if on). This is our reading of the paper's "regression" (MATLAB's regression plot
+//!   `1 - sum (Q(s,a) - y)^2 / sum (y - mean y)^2`, `y` the one-step target of the final networks
+//!   (target network, double DQN if on; held-out transitions are single steps, so no n-step sum). This is our reading of the paper's "regression" (MATLAB's regression plot
 //!   of network outputs against targets).
 //! - **R^2 against V\***: `max_a Q(s, .)` against value iteration's exact V* over every
 //!   non-goal cell that reaches a goal — an oracle no sample can flatter.
@@ -130,8 +130,8 @@ impl<'a> Oracle<'a> {
         let mut pred = Vec::with_capacity(held);
         let mut want = Vec::with_capacity(held);
         for i in 0..held {
-            let rec = replay[2 * (base + i)];
-            let entry = replay[2 * (base + i) + 1];
+            let rec = replay[super::REPLAY_WORDS * (base + i)];
+            let entry = replay[super::REPLAY_WORDS * (base + i) + 1];
             let maze = ap.maze + (rec >> 26);
             let r = reward_of(entry, self.rewards.goal, self.rewards.step, self.rewards.wall);
             let y = if entry & ENTRY_GOAL != 0 {

@@ -9,8 +9,11 @@
 //!
 //! 1. draw `batch` transitions uniformly (with replacement) from the agent's replay memory
 //!    (capacity `buffer`), key `hash(seed, stream, updates, draw::SAMPLE + i)`;
-//! 2. target `y = r` on reaching a goal, else `r + gamma * max_a Q_target(s', a)` (double DQN:
-//!    `Q_target(s', argmax_a Q_online(s', a))`); a truncated episode still bootstraps;
+//! 2. target: the n-step return `r_t + gamma r_{t+1} + ... + gamma^(k-1) r_{t+k-1}`, plus
+//!    `gamma^k max_a Q_target(s_{t+k}, a)` unless a goal ended the episode (double DQN:
+//!    `Q_target(s', argmax_a Q_online(s', a))`), `k = n_step` or fewer where the episode was truncated,
+//!    a transition was held out, or the replay has nothing newer; a truncated episode still
+//!    bootstraps. `n_step = 1` is the classic DQN target;
 //! 3. loss: mean over the minibatch of `(Q(s, a) - y)^2` (MSE) or Huber with `delta`;
 //! 4. gradient: clipped element-wise to `[-clip, clip]`, plus `weight_decay * theta` (L2);
 //!    SGD `theta -= lr g` or Adam (bias-corrected, `eps` outside the square root);
@@ -46,6 +49,15 @@ pub const MAX_BATCH: u32 = 64;
 pub const SAMPLE_DRAW: u32 = rng::draw::SAMPLE;
 /// Most mazes one agent trains on (the maze slot of a stored transition has 6 bits).
 pub const MAX_TRAIN_MAZES: usize = 64;
+/// Longest n-step return.
+pub const MAX_N_STEP: u32 = 64;
+/// Words per stored transition: `cell | action << 24 | maze slot << 26`, the transition-table
+/// entry of the move (with [`ENTRY_LAST`] when the episode was truncated there), and the agent's
+/// step clock (n-step returns follow a transition only into the one stored at the next clock).
+pub const REPLAY_WORDS: usize = 3;
+/// In a stored entry: the episode ended here by truncation (the next stored transition starts a
+/// new episode). Bit 29 is free in transition-table entries.
+pub const ENTRY_LAST: u32 = 1 << 29;
 
 /// State encodings ([`DqnParams::encoding`]).
 pub const ENC_ONEHOT: u32 = 0;
@@ -193,6 +205,8 @@ pub struct DqnConfig {
     pub train_every: u32,
     pub target: TargetUpdate,
     pub double_q: bool,
+    /// Steps of reward before bootstrapping (1 = the classic one-step target).
+    pub n_step: u32,
     /// Initial bias of the Q outputs.
     pub q_init: f32,
     pub max_steps: u32,
@@ -225,6 +239,7 @@ impl Default for DqnConfig {
             train_every: 1,
             target: TargetUpdate::Hard { every: 200 },
             double_q: false,
+            n_step: 1,
             q_init: 0.0,
             max_steps: 500,
             episodes: 2000,
@@ -285,6 +300,9 @@ impl DqnConfig {
                 check(positive(tau) && tau <= 1.0, w, "--tau", || format!("{tau} must be in (0, 1]"))?
             }
         }
+        check((1..=MAX_N_STEP).contains(&self.n_step), w, "--n-step", || {
+            format!("{} must be between 1 and {MAX_N_STEP}", self.n_step)
+        })?;
         check(self.q_init.is_finite(), w, "--q-init", || format!("{} is not a finite number", self.q_init))?;
         check(self.max_steps >= 1, w, "--max-steps", || "must be at least 1".into())?;
         check(self.episodes >= 1, w, "--iterations", || "must be at least 1".into())?;
@@ -348,6 +366,10 @@ impl DqnConfig {
             maze_count: self.maze_count,
             net_offset: 0,
             replay_offset: 0,
+            n_step: self.n_step,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
         }
     }
 }
@@ -450,9 +472,9 @@ pub fn init_params(l: &NetLayout, encoding: Encoding, cfg: &DqnConfig) -> Vec<f3
 pub fn bytes_per_agent(in_dim: u32, cfg: &DqnConfig, curve_len: u32) -> u64 {
     let copies = if matches!(cfg.optimizer, Optimizer::Adam { .. }) { 5 } else { 3 };
     NetLayout::new(in_dim, cfg.hidden).len as u64 * 4 * copies
-        + (cfg.buffer as u64 + cfg.holdout as u64) * 8
+        + (cfg.buffer as u64 + cfg.holdout as u64) * 4 * REPLAY_WORDS as u64
         + curve_len as u64 * 16
-        + 224
+        + 240
 }
 
 /// A batch of DQN agents being trained, on either backend.
@@ -462,7 +484,7 @@ pub trait DqnBackend {
     fn states(&mut self) -> Result<Vec<DqnAgentState>>;
     /// The whole network buffer (regions at each agent's `net_offset`).
     fn nets(&mut self) -> Result<Vec<f32>>;
-    /// The whole replay buffer (regions at each agent's `replay_offset`, in pairs).
+    /// The whole replay buffer (regions at each agent's `replay_offset`, in transitions).
     fn replay(&mut self) -> Result<Vec<u32>>;
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits, loss-sum bits, updates]`.
     fn curves(&mut self) -> Result<Vec<[u32; 4]>>;
@@ -533,7 +555,8 @@ impl DqnBatchData {
                     * if matches!(c.optimizer, Optimizer::Adam { .. }) { 5 } else { 3 }
             })
             .sum();
-        let replay_len: u64 = configs.iter().map(|c| 2 * (c.buffer as u64 + c.holdout as u64)).sum();
+        let replay_len: u64 =
+            configs.iter().map(|c| REPLAY_WORDS as u64 * (c.buffer as u64 + c.holdout as u64)).sum();
         if net_len > u32::MAX as u64 || replay_len > u32::MAX as u64 {
             return Err(Error::TooLarge(format!(
                 "the batch's networks ({net_len} floats) or replay ({replay_len} words) pass 2^32 entries; use fewer agents, \

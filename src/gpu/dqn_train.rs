@@ -49,12 +49,12 @@ impl std::fmt::Debug for GpuDqnBatch {
 
 /// Loop iterations one agent's environment step may cost a kernel thread, at most (llvmpipe
 /// silently ends a shader's loops after about 65535 iterations in all; see `gpu::q_learn`).
-fn loop_cost(p: &DqnParams, hidden: u32, batch: u32, walk: u32) -> u64 {
+fn loop_cost(p: &DqnParams, hidden: u32, batch: u32, n_step: u32, walk: u32) -> u64 {
     let l = NetLayout::new(p.in_dim, hidden);
     let h = hidden as u64;
     let dense = if p.encoding == ENC_ONEHOT { 0 } else { p.in_dim as u64 };
     let forward = 2 * h + dense;
-    let per_sample = 3 * forward + 2 * h + dense;
+    let per_sample = 3 * forward + 2 * h + dense + n_step as u64;
     let b = batch as u64;
     let net_loops = 4 * (l.len as u64).div_ceil(WORKGROUP as u64);
     forward + b * per_sample + b * b + b + net_loops + walk as u64 * forward
@@ -85,7 +85,7 @@ impl GpuDqnBatch {
             while end < n && end - start < max_chunk.max(1) {
                 let ap = &data.agents[end];
                 let nl = net_region_len(&p, ap) as u64;
-                let rl = 2 * (ap.capacity + ap.holdout) as u64;
+                let rl = crate::dqn::REPLAY_WORDS as u64 * (ap.capacity + ap.holdout) as u64;
                 let fits = (net_len + nl) * 4 <= limit
                     && (replay_len + rl) * 4 <= limit
                     && (end - start + 1) as u64 * curve_bytes <= limit;
@@ -160,7 +160,12 @@ impl GpuDqnBatch {
         } else {
             0
         };
-        let worst = data.agents.iter().map(|ap| loop_cost(&p, ap.hidden, ap.batch, walk)).max().unwrap_or(1);
+        let worst = data
+            .agents
+            .iter()
+            .map(|ap| loop_cost(&p, ap.hidden, ap.batch, ap.n_step, walk))
+            .max()
+            .unwrap_or(1);
         let steps_cap = if ctx.is_software() {
             (60_000 / worst.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32
         } else {
