@@ -409,7 +409,9 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
     // The transition just stored may be sampled at once.
     sync();
     if ((*s).stored >= ap.learn_start && (*s).clock % ap.train_every == 0u) {
-        train_step(s, on, l, ap, ro, lid);
+        for (var u = 0u; u < ap.updates_per_step; u = u + 1u) {
+            train_step(s, on, l, ap, ro, lid);
+        }
     }
     if (goal && (*s).first_goal_step == NEVER) {
         (*s).first_goal_step = (*s).clock;

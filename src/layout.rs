@@ -248,7 +248,8 @@ pub struct DqnAgentParams {
     pub replay_offset: u32,
     /// Steps of reward summed before bootstrapping (n-step targets; 1 = the classic DQN target).
     pub n_step: u32,
-    pub _pad0: u32,
+    /// Gradient steps at each training step.
+    pub updates_per_step: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }

@@ -310,6 +310,9 @@ struct TrainDqnArgs {
     /// A gradient step every this many environment steps.
     #[arg(long, default_value_t = DqnConfig::default().train_every)]
     train_every: u32,
+    /// Gradient steps (each on its own minibatch) at every training step.
+    #[arg(long, default_value_t = DqnConfig::default().updates_per_step)]
+    updates_per_step: u32,
     /// Copy the online network to the target network every this many gradient steps.
     #[arg(long, default_value_t = 200, conflicts_with = "tau")]
     target_update: u32,
@@ -1001,6 +1004,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         holdout: a.holdout,
         learn_start: a.learn_start,
         train_every: a.train_every,
+        updates_per_step: a.updates_per_step,
         target: a.tau.map_or(TargetUpdate::Hard { every: a.target_update }, |tau| TargetUpdate::Soft { tau }),
         double_q: a.double,
         n_step: a.n_step,

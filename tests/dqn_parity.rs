@@ -43,6 +43,7 @@ fn configs(n: usize, sgd: bool, maze_count: u32) -> Vec<DqnConfig> {
                 },
                 double_q: i % 2 == 1,
                 n_step: [1, 3, 8][i % 3],
+                updates_per_step: [1, 1, 2, 1][i % 4],
                 loss: if i % 3 == 2 { Loss::Huber { delta: 0.3 } } else { Loss::Mse },
                 grad_clip: (i % 5 == 3).then_some(0.05),
                 weight_decay: if i % 5 == 4 { 1e-3 } else { 0.0 },

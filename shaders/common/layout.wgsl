@@ -150,7 +150,7 @@ struct DqnAgentParams {
     net_offset: u32,
     replay_offset: u32,
     n_step: u32,
-    _pad0: u32,
+    updates_per_step: u32,
     _pad1: u32,
     _pad2: u32,
 }

@@ -161,26 +161,57 @@ pub struct DqnCtx<'a> {
     pub l: NetLayout,
 }
 
-/// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations so that the
-/// gradient is accumulated over the minibatch in one pass per weight; each gradient entry still
-/// receives its contributions in sample order, as the kernel adds them).
+/// Rows of per-sample vectors, `HMAX` wide.
+type Rows = Vec<[f32; HMAX]>;
+
+/// Activations of a batch of forward passes, one row per sample.
+#[derive(Clone, Debug)]
+struct BatchActs {
+    x: Rows,
+    z1: Rows,
+    a1: Rows,
+    z2: Rows,
+    a2: Rows,
+    q: Rows,
+}
+
+impl BatchActs {
+    fn new(b: usize) -> Self {
+        let rows = || vec![[0.0f32; HMAX]; b];
+        Self { x: rows(), z1: rows(), a1: rows(), z2: rows(), a2: rows(), q: rows() }
+    }
+}
+
+/// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations: the CPU
+/// runs a minibatch's forward and backward passes as small matrix products, and accumulates each
+/// gradient entry over the samples in one pass; every entry still sees its sums in the kernel's
+/// order).
 #[derive(Clone, Debug)]
 pub struct Scratch {
     acts: Acts,
-    next: Acts,
     /// Replay indices of the minibatch in flight.
     pub cells: Vec<u32>,
-    /// `W2` transposed, for a vectorised backward pass.
+    /// `W2` transposed, for the backward pass (padded for [`gemm`]'s last block).
     w2t: Vec<f32>,
-    /// Per sample: a1, a2, dz2, dz1 (`HMAX` each), the TD gradient on Q(s, a), the action, the input.
-    a1: Vec<[f32; HMAX]>,
-    a2: Vec<[f32; HMAX]>,
-    dz2: Vec<[f32; HMAX]>,
-    dz1: Vec<[f32; HMAX]>,
+    /// The samples' own forward passes, and the bootstrap states' (target net, online for double).
+    on: BatchActs,
+    boot: BatchActs,
+    boot_on: BatchActs,
+    dz2: Rows,
+    da1: Rows,
+    dz1: Rows,
+    /// Per sample: the TD gradient on Q(s, a), the action, the input (one-hot cell, or the
+    /// feature row's offset), the partial n-step return and its discount, and which bootstrap
+    /// row (if any) completes it.
     g: Vec<f32>,
     act: Vec<usize>,
-    /// One-hot: the input cell; dense: the feature row's offset.
     at: Vec<usize>,
+    ret: Vec<f32>,
+    disc: Vec<f32>,
+    boot_of: Vec<Option<usize>>,
+    /// (maze, cell) of the sample inputs and of the bootstrap states.
+    inputs: Vec<(u32, u32)>,
+    boot_inputs: Vec<(u32, u32)>,
 }
 
 impl Default for Scratch {
@@ -188,18 +219,114 @@ impl Default for Scratch {
         let b = crate::dqn::MAX_BATCH as usize;
         Self {
             acts: Acts::default(),
-            next: Acts::default(),
             cells: Vec::with_capacity(b),
             w2t: Vec::new(),
-            a1: vec![[0.0; HMAX]; b],
-            a2: vec![[0.0; HMAX]; b],
+            on: BatchActs::new(b),
+            boot: BatchActs::new(b),
+            boot_on: BatchActs::new(b),
             dz2: vec![[0.0; HMAX]; b],
+            da1: vec![[0.0; HMAX]; b],
             dz1: vec![[0.0; HMAX]; b],
             g: vec![0.0; b],
             act: vec![0; b],
             at: vec![0; b],
+            ret: vec![0.0; b],
+            disc: vec![0.0; b],
+            boot_of: vec![None; b],
+            inputs: Vec::with_capacity(b),
+            boot_inputs: Vec::with_capacity(b),
         }
     }
+}
+
+/// `out[s][j] = b[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ...` (in order of `k`, as [`affine`])
+/// for the `x.len()` samples and `n_out` outputs: blocks of 4 samples x 8 outputs in registers, each
+/// row of `w` loaded once per block. The last output block reads 8 lanes of `w` (so `w` needs the
+/// slack [`affine`] needs) and writes 8 lanes of `out` (rows are `HMAX` wide).
+#[inline(always)]
+fn gemm(
+    w: &[f32],
+    stride: usize,
+    x: &[[f32; HMAX]],
+    n_in: usize,
+    b: &[f32],
+    n_out: usize,
+    out: &mut [[f32; HMAX]],
+) {
+    let ns = x.len();
+    let mut s0 = 0;
+    while s0 < ns {
+        let m = (ns - s0).min(4);
+        // Missing samples of a short block repeat the last one; their results are dropped.
+        let rows = [&x[s0], &x[s0 + 1.min(m - 1)], &x[s0 + 2.min(m - 1)], &x[s0 + 3.min(m - 1)]];
+        let mut j = 0;
+        while j < n_out {
+            let r = (n_out - j).min(8);
+            let mut init = [0.0f32; 8];
+            init[..r].copy_from_slice(&b[j..j + r]);
+            let mut acc = [init; 4];
+            for k in 0..n_in {
+                let wr = &w[k * stride + j..k * stride + j + 8];
+                for t in 0..4 {
+                    let xv = rows[t][k];
+                    for l in 0..8 {
+                        acc[t][l] += mulb(wr[l], xv);
+                    }
+                }
+            }
+            for t in 0..m {
+                out[s0 + t][j..j + 8].copy_from_slice(&acc[t]);
+            }
+            j += 8;
+        }
+        s0 += 4;
+    }
+}
+
+/// [`forward`] for a batch of inputs `(maze, cell)`, into `ba` (rows `0..inputs.len()`).
+fn forward_batch(
+    th: &[f32],
+    l: &NetLayout,
+    p: &DqnParams,
+    feat: &[f32],
+    inputs: &[(u32, u32)],
+    ba: &mut BatchActs,
+) {
+    let (h, n) = (l.h, inputs.len());
+    if n == 0 {
+        return;
+    }
+    if p.encoding == ENC_ONEHOT {
+        for (s, &(_, cell)) in inputs.iter().enumerate() {
+            let row = &th[l.w1 + cell as usize * h..l.w1 + (cell as usize + 1) * h];
+            for ((z, &b), &w) in ba.z1[s][..h].iter_mut().zip(&th[l.b1..l.b1 + h]).zip(row) {
+                *z = b + w;
+            }
+        }
+    } else {
+        let d = p.in_dim as usize;
+        for (s, &(maze, cell)) in inputs.iter().enumerate() {
+            let at = (maze as usize * p.cells as usize + cell as usize) * d;
+            ba.x[s][..d].copy_from_slice(&feat[at..at + d]);
+        }
+        gemm(&th[l.w1..], h, &ba.x[..n], d, &th[l.b1..], h, &mut ba.z1);
+    }
+    for s in 0..n {
+        for j in 0..h {
+            ba.a1[s][j] = relu(ba.z1[s][j]);
+        }
+    }
+    gemm(&th[l.w2..], h, &ba.a1[..n], h, &th[l.b2..], h, &mut ba.z2);
+    for s in 0..n {
+        for j in 0..h {
+            ba.a2[s][j] = relu(ba.z2[s][j]);
+        }
+    }
+    gemm(&th[l.w3..], 4, &ba.a2[..n], h, &th[l.b3..], 4, &mut ba.q);
+}
+
+fn q4(row: &[f32; HMAX]) -> [f32; 4] {
+    [row[0], row[1], row[2], row[3]]
 }
 
 /// Greedy (first-max) path length from `desc`'s start under network `th`, or [`NEVER`] when it
@@ -258,13 +385,14 @@ fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentPa
     }
 }
 
-/// The TD target of the stored transition `idx` (see the module docs of [`crate::dqn`]): up to
-/// `n_step` rewards along the agent's own later transitions, then the target network's value.
+/// The n-step part of the TD target of stored transition `idx` (see the module docs of
+/// [`crate::dqn`]): up to `n_step` rewards along the agent's own later transitions. Returns the
+/// discounted reward sum, the discount of the bootstrap term, and the `(maze, cell)` to bootstrap
+/// from (`None` when a goal ended the chain).
 // SYNC: shaders/dqn_train.wgsl (td_target)
 #[inline(always)]
-fn td_target(net: &[f32], replay: &[u32], cx: &DqnCtx<'_>, idx: usize, next: &mut Acts) -> f32 {
-    let (p, ap, l) = (cx.p, cx.ap, cx.l);
-    let pn = l.len;
+fn td_chain(replay: &[u32], cx: &DqnCtx<'_>, idx: usize) -> (f32, f32, Option<(u32, u32)>) {
+    let (p, ap) = (cx.p, cx.ap);
     let cap = ap.capacity as usize;
     let mut cur = idx;
     let mut y = 0.0f32;
@@ -275,7 +403,7 @@ fn td_target(net: &[f32], replay: &[u32], cx: &DqnCtx<'_>, idx: usize, next: &mu
         let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
         y += mulb(disc, r);
         if entry & ENTRY_GOAL != 0 {
-            return y;
+            return (y, disc, None);
         }
         disc *= ap.gamma;
         k += 1;
@@ -283,21 +411,10 @@ fn td_target(net: &[f32], replay: &[u32], cx: &DqnCtx<'_>, idx: usize, next: &mu
         let nxt = if cur + 1 == cap { 0 } else { cur + 1 };
         let chained = k < ap.n_step
             && entry & ENTRY_LAST == 0
-            && cur < cap
             && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
         if !chained {
             let maze = ap.maze + (replay[REPLAY_WORDS * cur] >> 26);
-            let x_next = input(p, cx.feat, maze, entry & ENTRY_CELL);
-            let qn = if ap.double_q != 0 {
-                forward(&net[..pn], &l, x_next, next);
-                let best = argmax_first(next.q) as usize;
-                forward(&net[pn..2 * pn], &l, x_next, next);
-                next.q[best]
-            } else {
-                forward(&net[pn..2 * pn], &l, x_next, next);
-                max4(next.q)
-            };
-            return y + mulb(disc, qn);
+            return (y, disc, Some((maze, entry & ENTRY_CELL)));
         }
         cur = nxt;
     }
@@ -313,26 +430,44 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     let onehot = p.encoding == ENC_ONEHOT;
     let b = sc.cells.len();
     let d_in = p.in_dim as usize;
-    // W2 transposed: da1[k] = sum_j W2[k][j] dz2[j] then runs over contiguous memory.
-    // (8 floats of slack for affine's last block.)
-    sc.w2t.resize(h * h + 8, 0.0);
-    for k in 0..h {
-        for j in 0..h {
-            sc.w2t[j * h + k] = net[l.w2 + k * h + j];
-        }
-    }
-    let zeros = [0.0f32; HMAX];
-    let mut batch_loss = 0.0f32;
-    // Forward and backward of each sample, keeping what the gradients need.
+    // The targets: n-step reward sums, then one batched bootstrap pass (target network; the
+    // online network picks the action for double DQN).
+    sc.inputs.clear();
+    sc.boot_inputs.clear();
     for i in 0..b {
         let idx = sc.cells[i] as usize;
         let rec = replay[REPLAY_WORDS * idx];
-        let cell = rec & ENTRY_CELL;
-        let a = ((rec >> 24) & 3) as usize;
-        let maze = ap.maze + (rec >> 26);
-        let y = td_target(net, replay, cx, idx, &mut sc.next);
-        forward(&net[..pn], &l, input(p, cx.feat, maze, cell), &mut sc.acts);
-        let e = sc.acts.q[a] - y;
+        let (ret, disc, boot) = td_chain(replay, cx, idx);
+        sc.ret[i] = ret;
+        sc.disc[i] = disc;
+        sc.boot_of[i] = boot.map(|bi| {
+            sc.boot_inputs.push(bi);
+            sc.boot_inputs.len() - 1
+        });
+        sc.inputs.push((ap.maze + (rec >> 26), rec & ENTRY_CELL));
+        sc.act[i] = ((rec >> 24) & 3) as usize;
+    }
+    forward_batch(&net[pn..2 * pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot);
+    if ap.double_q != 0 {
+        forward_batch(&net[..pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot_on);
+    }
+    forward_batch(&net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
+    let mut batch_loss = 0.0f32;
+    for i in 0..b {
+        let y = match sc.boot_of[i] {
+            None => sc.ret[i],
+            Some(bi) => {
+                let qt = q4(&sc.boot.q[bi]);
+                let qn = if ap.double_q != 0 {
+                    qt[argmax_first(q4(&sc.boot_on.q[bi])) as usize]
+                } else {
+                    max4(qt)
+                };
+                sc.ret[i] + mulb(sc.disc[i], qn)
+            }
+        };
+        let a = sc.act[i];
+        let e = sc.on.q[i][a] - y;
         let g = if ap.loss == LOSS_HUBER {
             let ae = e.abs();
             batch_loss += if ae <= ap.huber_delta {
@@ -345,22 +480,27 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             batch_loss += mulb(e, e);
             (e + e) * ap.inv_batch
         };
-        let acts = &sc.acts;
-        let dz2 = &mut sc.dz2[i];
         for k in 0..h {
-            dz2[k] = if acts.z2[k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
+            sc.dz2[i][k] = if sc.on.z2[i][k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
         }
-        let mut da1 = [0.0f32; HMAX];
-        affine(&sc.w2t, h, &dz2[..h], &zeros, &mut da1[..h]);
-        for k in 0..h {
-            sc.dz1[i][k] = if acts.z1[k] > 0.0 { da1[k] } else { 0.0 };
-        }
-        sc.a1[i][..h].copy_from_slice(&acts.a1[..h]);
-        sc.a2[i][..h].copy_from_slice(&acts.a2[..h]);
         sc.g[i] = g;
-        sc.act[i] = a;
+        let (maze, cell) = sc.inputs[i];
         sc.at[i] =
             if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
+    }
+    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed (8 floats of slack for gemm).
+    sc.w2t.resize(h * h + 8, 0.0);
+    for k in 0..h {
+        for j in 0..h {
+            sc.w2t[j * h + k] = net[l.w2 + k * h + j];
+        }
+    }
+    let zeros = [0.0f32; HMAX];
+    gemm(&sc.w2t, h, &sc.dz2[..b], h, &zeros, h, &mut sc.da1);
+    for i in 0..b {
+        for k in 0..h {
+            sc.dz1[i][k] = if sc.on.z1[i][k] > 0.0 { sc.da1[i][k] } else { 0.0 };
+        }
     }
     // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
     let grad = &mut net[2 * pn..3 * pn];
@@ -375,7 +515,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         let (a, g) = (sc.act[i], sc.g[i]);
         grad[l.b3 + a] += g;
         for k in 0..h {
-            grad[l.w3 + k * 4 + a] += mulb(sc.a2[i][k], g);
+            grad[l.w3 + k * 4 + a] += mulb(sc.on.a2[i][k], g);
         }
         for j in 0..h {
             grad[l.b2 + j] += sc.dz2[i][j];
@@ -383,7 +523,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         }
     }
     for k in 0..h {
-        accumulate(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], |i| sc.a1[i][k], &sc.dz2[..b]);
+        accumulate(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], |i| sc.on.a1[i][k], &sc.dz2[..b]);
     }
     for i in 0..b {
         if onehot {
@@ -552,7 +692,9 @@ pub fn dqn_step(
         s.epsilon = (ap.epsilon - mulb(ap.eps_param, s.clock as f32)).max(ap.eps_min);
     }
     if s.stored >= ap.learn_start && s.clock % ap.train_every == 0 {
-        train_step(s, net, replay, cx, sc);
+        for _ in 0..ap.updates_per_step {
+            train_step(s, net, replay, cx, sc);
+        }
     }
     if goal && s.first_goal_step == NEVER {
         s.first_goal_step = s.clock;

@@ -5,7 +5,8 @@
 //! The network is the paper's (section 3.2): input -> `h` ReLU -> `h` ReLU -> 4 linear Q-values,
 //! with `h` per agent (1..=[`HMAX`]). One **iteration** is one training episode, as MATLAB counts
 //! them; within it the agent acts epsilon-greedily on the online network and, once `learn_start`
-//! transitions are stored, takes one gradient step every `train_every` environment steps:
+//! transitions are stored, takes `updates_per_step` gradient steps every `train_every` environment
+//! steps, each:
 //!
 //! 1. draw `batch` transitions uniformly (with replacement) from the agent's replay memory
 //!    (capacity `buffer`), key `hash(seed, stream, updates, draw::SAMPLE + i)`;
@@ -203,6 +204,8 @@ pub struct DqnConfig {
     pub holdout: u32,
     pub learn_start: u32,
     pub train_every: u32,
+    /// Gradient steps (each on its own minibatch) at every training step.
+    pub updates_per_step: u32,
     pub target: TargetUpdate,
     pub double_q: bool,
     /// Steps of reward before bootstrapping (1 = the classic one-step target).
@@ -237,6 +240,7 @@ impl Default for DqnConfig {
             holdout: 512,
             learn_start: 256,
             train_every: 1,
+            updates_per_step: 1,
             target: TargetUpdate::Hard { every: 200 },
             double_q: false,
             n_step: 1,
@@ -292,6 +296,9 @@ impl DqnConfig {
         check(self.holdout <= 1 << 20, w, "--holdout", || format!("{} must be at most 2^20", self.holdout))?;
         check(self.learn_start >= 1, w, "--learn-start", || "must be at least 1 transition".into())?;
         check(self.train_every >= 1, w, "--train-every", || "must be at least 1 step".into())?;
+        check((1..=16).contains(&self.updates_per_step), w, "--updates-per-step", || {
+            format!("{} must be between 1 and 16", self.updates_per_step)
+        })?;
         match self.target {
             TargetUpdate::Hard { every } => {
                 check(every >= 1, w, "--target-update", || "must be at least 1 gradient step".into())?
@@ -367,7 +374,7 @@ impl DqnConfig {
             net_offset: 0,
             replay_offset: 0,
             n_step: self.n_step,
-            _pad0: 0,
+            updates_per_step: self.updates_per_step,
             _pad1: 0,
             _pad2: 0,
         }

@@ -163,7 +163,7 @@ impl GpuDqnBatch {
         let worst = data
             .agents
             .iter()
-            .map(|ap| loop_cost(&p, ap.hidden, ap.batch, ap.n_step, walk))
+            .map(|ap| loop_cost(&p, ap.hidden, ap.batch * ap.updates_per_step, ap.n_step, walk))
             .max()
             .unwrap_or(1);
         let steps_cap = if ctx.is_software() {
