@@ -338,13 +338,8 @@ fn end_episode(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, 
         curve[agent * params.curve_len + slot] =
             vec4<u32>((*s).t, bitcast<u32>((*s).ret), bitcast<u32>((*s).loss_sum), (*s).ep_updates);
     }
-    if (ap.eps_mode == EPS_ADAPTIVE) {
-        if ((*s).ret > (*s).prev_ret) {
-            (*s).epsilon = max((*s).epsilon * (1.0 - ap.eps_param), ap.eps_min);
-        } else {
-            (*s).epsilon = min((*s).epsilon + mulb(ap.eps_param, ap.epsilon - (*s).epsilon), ap.epsilon);
-        }
-    }
+    let rose = (*s).ret > (*s).prev_ret;
+    (*s).epsilon = epsilon_after_episode((*s).epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, rose);
     (*s).prev_ret = (*s).ret;
     (*s).episodes = (*s).episodes + 1u;
     (*s).goals = (*s).goals + select(0u, 1u, goal);
@@ -401,11 +396,7 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
     (*s).ret = (*s).ret + r;
     (*s).t = t1;
     (*s).clock = (*s).clock + 1u;
-    if (ap.eps_mode == EPS_DECAY) {
-        (*s).epsilon = max((*s).epsilon * ap.eps_param, ap.eps_min);
-    } else if (ap.eps_mode == EPS_LINEAR) {
-        (*s).epsilon = max(ap.epsilon - mulb(ap.eps_param, f32((*s).clock)), ap.eps_min);
-    }
+    (*s).epsilon = epsilon_after_step((*s).epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, (*s).clock);
     // The transition just stored may be sampled at once.
     sync();
     if ((*s).stored >= ap.learn_start && (*s).clock % ap.train_every == 0u) {

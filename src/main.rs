@@ -272,7 +272,7 @@ struct TrainDqnArgs {
     /// Adapt epsilon per episode with this rate.
     #[arg(long)]
     adaptive_epsilon: Option<f32>,
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.1)]
     epsilon_min: f32,
     /// Learning rate.
     #[arg(long, default_value_t = DqnConfig::default().lr, allow_negative_numbers = true)]
@@ -286,9 +286,12 @@ struct TrainDqnArgs {
     beta2: f32,
     #[arg(long, default_value_t = 1e-8)]
     adam_eps: f32,
-    /// Huber loss with this delta instead of MSE.
+    /// Huber loss with this delta (default 1; --mse for the paper's mean squared error).
+    #[arg(long, default_value_t = 1.0, conflicts_with = "mse")]
+    huber: f32,
+    /// Mean squared error loss instead of Huber.
     #[arg(long)]
-    huber: Option<f32>,
+    mse: bool,
     /// Clip every gradient element to [-C, C].
     #[arg(long)]
     grad_clip: Option<f32>,
@@ -314,14 +317,14 @@ struct TrainDqnArgs {
     #[arg(long, default_value_t = DqnConfig::default().updates_per_step)]
     updates_per_step: u32,
     /// Copy the online network to the target network every this many gradient steps.
-    #[arg(long, default_value_t = 200, conflicts_with = "tau")]
+    #[arg(long, default_value_t = 500, conflicts_with = "tau")]
     target_update: u32,
     /// Soft target updates: target += TAU (online - target) every gradient step.
     #[arg(long)]
     tau: Option<f32>,
-    /// Double DQN targets.
+    /// Plain DQN targets (default: double DQN, the online network picks the bootstrap action).
     #[arg(long)]
-    double: bool,
+    no_double: bool,
     /// n-step targets: sum this many rewards before bootstrapping (1 = classic DQN).
     #[arg(long, default_value_t = DqnConfig::default().n_step)]
     n_step: u32,
@@ -330,9 +333,10 @@ struct TrainDqnArgs {
     q_init: f32,
     #[arg(long, default_value_t = 0)]
     seed: u32,
-    /// Start episodes on random open cells (exploring starts).
+    /// Start every episode on the maze's start cell (default: exploring starts, a random open
+    /// cell per episode; the greedy path is always measured from the start cell).
     #[arg(long)]
-    random_start: bool,
+    fixed_start: bool,
     /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
     #[arg(long, default_value_t = DqnBatchConfig::default().check_every)]
     check_every: u32,
@@ -996,7 +1000,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         epsilon_schedule: schedule,
         lr: a.lr,
         optimizer,
-        loss: a.huber.map_or(Loss::Mse, |delta| Loss::Huber { delta }),
+        loss: if a.mse { Loss::Mse } else { Loss::Huber { delta: a.huber } },
         grad_clip: a.grad_clip,
         weight_decay: a.weight_decay,
         batch_size: a.batch_size,
@@ -1006,7 +1010,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         train_every: a.train_every,
         updates_per_step: a.updates_per_step,
         target: a.tau.map_or(TargetUpdate::Hard { every: a.target_update }, |tau| TargetUpdate::Soft { tau }),
-        double_q: a.double,
+        double_q: !a.no_double,
         n_step: a.n_step,
         q_init: a.q_init,
         max_steps: a.max_steps,
@@ -1021,7 +1025,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     }
     let batch = DqnBatchConfig {
         rewards: a.rewards.rewards(),
-        start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
+        start: if a.fixed_start { StartMode::Fixed } else { StartMode::RandomOpen },
         encoding,
         check_every: a.check_every,
         ..DqnBatchConfig::default()

@@ -11,6 +11,7 @@ use mazerl::dqn::{
 };
 use mazerl::maze::{GenOptions, Maze, SolveOptions};
 use mazerl::qlearn::rules::max4;
+use mazerl::qlearn::EpsilonSchedule;
 
 /// 21 x 11, shortest path 26 (generated; the same bytes every run).
 fn small_maze(seed: u32) -> Maze {
@@ -34,9 +35,25 @@ fn train(
 fn learns_a_small_maze_in_seconds() {
     let maze = small_maze(3);
     assert_eq!(maze.metrics().shortest_path, Some(26));
-    let cfgs: Vec<DqnConfig> =
-        (0..4).map(|i| DqnConfig { hidden: 16, episodes: 300, stream: i, ..DqnConfig::default() }).collect();
-    let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &DqnBatchConfig::default(), &[]);
+    // The defaults are sized for the 61x21 paper maze (epsilon decays over ~500k steps); a maze of
+    // 134 open cells wants faster decay, a smaller minibatch, and fixed starts.
+    let small = DqnConfig {
+        hidden: 16,
+        episodes: 300,
+        gamma: 0.95,
+        epsilon_schedule: EpsilonSchedule::Decay { decay: 1e-4, min: 0.05 },
+        lr: 1e-3,
+        loss: mazerl::dqn::Loss::Mse,
+        batch_size: 16,
+        buffer: 10_000,
+        target: mazerl::dqn::TargetUpdate::Hard { every: 200 },
+        double_q: false,
+        max_steps: 500,
+        ..DqnConfig::default()
+    };
+    let cfgs: Vec<DqnConfig> = (0..4).map(|i| DqnConfig { stream: i, ..small }).collect();
+    let fixed = DqnBatchConfig { start: mazerl::env::StartMode::Fixed, ..DqnBatchConfig::default() };
+    let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &fixed, &[]);
     assert_eq!(r.rows.len(), 4);
     assert!(r.optimal_fraction >= 0.75, "{:?}", r.rows.iter().map(|r| r.final_path_len).collect::<Vec<_>>());
     assert!(r.r2_vstar_mean.unwrap() > 0.7, "R^2 vs V* {:?}", r.r2_vstar_mean);
@@ -125,7 +142,6 @@ fn one_hot_networks_refuse_larger_unseen_mazes() {
 
 #[test]
 fn epsilon_schedules_end_where_documented() {
-    use mazerl::qlearn::EpsilonSchedule;
     let maze = small_maze(3);
     let base =
         DqnConfig { hidden: 4, episodes: 5, max_steps: 100, learn_start: 1 << 20, ..DqnConfig::default() };

@@ -17,6 +17,26 @@ fn mulb(a: f32, b: f32) -> f32 {
     return bitcast<f32>(bitcast<u32>(a * b) ^ params.zero);
 }
 
+// Epsilon after one step (the per-step schedules); clock is the step count after the step.
+fn epsilon_after_step(eps: f32, eps0: f32, mode: u32, param: f32, eps_min: f32, clock: u32) -> f32 {
+    if (mode == EPS_DECAY) {
+        return max(eps * param, eps_min);
+    } else if (mode == EPS_LINEAR) {
+        return max(eps0 - mulb(param, f32(clock)), eps_min);
+    }
+    return eps;
+}
+
+// Epsilon after an episode (the adaptive rule; rose: the return rose).
+fn epsilon_after_episode(eps: f32, eps0: f32, mode: u32, param: f32, eps_min: f32, rose: bool) -> f32 {
+    if (mode != EPS_ADAPTIVE) {
+        return eps;
+    } else if (rose) {
+        return max(eps * (1.0 - param), eps_min);
+    }
+    return min(eps + mulb(param, eps0 - eps), eps0);
+}
+
 fn max4(q: vec4<f32>) -> f32 {
     return max(max(q.x, q.y), max(q.z, q.w));
 }

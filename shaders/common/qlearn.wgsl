@@ -65,13 +65,7 @@ fn end_episode(s: ptr<function, AgentState>, q_base: u32, curve_base: u32, p: QP
         let g = select((*s).gamma - ap.gamma_eta, (*s).gamma + ap.gamma_eta, rose);
         (*s).gamma = min(max(g, ap.gamma_min), ap.gamma_max);
     }
-    if (ap.eps_mode == EPS_ADAPTIVE) {
-        if (rose) {
-            (*s).epsilon = max((*s).epsilon * (1.0 - ap.eps_param), ap.eps_min);
-        } else {
-            (*s).epsilon = min((*s).epsilon + mulb(ap.eps_param, ap.epsilon - (*s).epsilon), ap.epsilon);
-        }
-    }
+    (*s).epsilon = epsilon_after_episode((*s).epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, rose);
     (*s).prev_ret = (*s).ret;
     (*s).episodes = (*s).episodes + 1u;
     (*s).goals = (*s).goals + select(0u, 1u, goal);
@@ -125,11 +119,7 @@ fn q_step(s: ptr<function, AgentState>, q_base: u32, curve_base: u32, p: QParams
     (*s).ret = (*s).ret + r;
     (*s).t = t1;
     (*s).clock = (*s).clock + 1u;
-    if (ap.eps_mode == EPS_DECAY) {
-        (*s).epsilon = max((*s).epsilon * ap.eps_param, ap.eps_min);
-    } else if (ap.eps_mode == EPS_LINEAR) {
-        (*s).epsilon = max(ap.epsilon - mulb(ap.eps_param, f32((*s).clock)), ap.eps_min);
-    }
+    (*s).epsilon = epsilon_after_step((*s).epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, (*s).clock);
     if (goal && (*s).first_goal_step == NEVER) {
         (*s).first_goal_step = (*s).clock;
     }

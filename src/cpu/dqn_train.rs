@@ -20,7 +20,8 @@ use crate::dqn::{NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, 
 use crate::env::{episode_start, reward_of, MazeSet, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
 use crate::qlearn::rules::{
-    argmax_first, argmax_tie, curve_slot_of, max4, mulb, EPS_ADAPTIVE, EPS_DECAY, EPS_LINEAR, EPS_NONE, NEVER,
+    argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, EPS_NONE,
+    NEVER,
 };
 use crate::rng::{self, draw};
 
@@ -610,13 +611,8 @@ fn end_episode(
     if let Some(slot) = curve_slot_of(s.episodes, p.curve_full, p.curve_stride, p.curve_len) {
         curve[slot as usize] = [s.t, s.ret.to_bits(), s.loss_sum.to_bits(), s.ep_updates];
     }
-    if ap.eps_mode == EPS_ADAPTIVE {
-        s.epsilon = if s.ret > s.prev_ret {
-            (s.epsilon * (1.0 - ap.eps_param)).max(ap.eps_min)
-        } else {
-            (s.epsilon + mulb(ap.eps_param, ap.epsilon - s.epsilon)).min(ap.epsilon)
-        };
-    }
+    let rose = s.ret > s.prev_ret;
+    s.epsilon = epsilon_after_episode(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, rose);
     s.prev_ret = s.ret;
     s.episodes += 1;
     s.goals += goal as u32;
@@ -686,11 +682,7 @@ pub fn dqn_step(
     s.ret += r;
     s.t = t1;
     s.clock = s.clock.wrapping_add(1);
-    if ap.eps_mode == EPS_DECAY {
-        s.epsilon = (s.epsilon * ap.eps_param).max(ap.eps_min);
-    } else if ap.eps_mode == EPS_LINEAR {
-        s.epsilon = (ap.epsilon - mulb(ap.eps_param, s.clock as f32)).max(ap.eps_min);
-    }
+    s.epsilon = epsilon_after_step(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, s.clock);
     if s.stored >= ap.learn_start && s.clock % ap.train_every == 0 {
         for _ in 0..ap.updates_per_step {
             train_step(s, net, replay, cx, sc);

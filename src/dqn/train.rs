@@ -1,8 +1,7 @@
 //! The DQN training loop: dispatch steps until every agent has spent its iteration budget (or the
 //! caller asks to stop), then measure every network on the host ([`super::metrics`]).
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
@@ -12,6 +11,7 @@ use crate::error::Result;
 use crate::layout::DqnAgentState;
 use crate::maze::Maze;
 use crate::qlearn::rules::NEVER;
+use crate::qlearn::train::{curve_slots, dispatch_loop, seconds_at};
 use crate::qlearn::Progress;
 
 /// One point of a DQN learning curve.
@@ -124,41 +124,25 @@ pub fn train(
     let n = configs.len();
     let p = &data.params;
     let episodes_total: u64 = configs.iter().map(|c| c.episodes as u64).sum();
-    let t0 = Instant::now();
-    let mut marks: Vec<(u64, f64)> = Vec::new();
-    let mut clock: u64 = 0;
-    let mut k = if steps_per_dispatch > 0 { steps_per_dispatch } else { 16 };
-    let mut states: Vec<DqnAgentState>;
-    let mut interrupted = false;
-    loop {
-        let t = Instant::now();
-        batch.run(k)?;
-        states = batch.states()?;
-        clock += k as u64;
-        let seconds = t0.elapsed().as_secs_f64();
-        marks.push((clock, seconds));
-        let agents_done = states.iter().filter(|s| s.done != 0).count();
-        progress(&Progress {
-            episodes_done: states.iter().map(|s| s.episodes as u64).sum(),
-            episodes_total,
-            agents_done,
-            agents: n,
-            steps: states.iter().map(|s| s.clock as u64).sum(),
-            seconds,
-        });
-        if agents_done == n {
-            break;
-        }
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
-            break;
-        }
-        if steps_per_dispatch == 0 {
-            let dt = t.elapsed().as_secs_f64().max(1e-4);
-            k = ((k as f64 * (0.2 / dt).clamp(0.5, 4.0)) as u64).clamp(16, 1 << 20) as u32;
-        }
-    }
-    let wall_seconds = t0.elapsed().as_secs_f64();
+    let d = dispatch_loop(
+        |k| {
+            batch.run(k)?;
+            batch.states()
+        },
+        |st: &[DqnAgentState]| {
+            (
+                st.iter().map(|s| s.episodes as u64).sum(),
+                st.iter().filter(|s| s.done != 0).count(),
+                st.iter().map(|s| s.clock as u64).sum(),
+            )
+        },
+        episodes_total,
+        steps_per_dispatch,
+        (16, 16),
+        stop,
+        &mut progress,
+    )?;
+    let (states, marks, interrupted, wall_seconds) = (d.states, d.marks, d.interrupted, d.wall_seconds);
     let nets = batch.nets()?;
     let replay = batch.replay()?;
     let curves = batch.curves()?;
@@ -173,27 +157,19 @@ pub fn train(
             let region = &nets[ap.net_offset as usize..][..crate::dqn::net_region_len(p, ap)];
             let m = oracle.measure(region, &l, ap, s, &replay);
             let converged_steps = opt(s.conv_step);
-            let converged_seconds = converged_steps.and_then(|cs| {
-                marks.get(marks.partition_point(|(clk, _)| *clk < cs as u64)).map(|&(_, secs)| secs)
-            });
-            let recorded = s.episodes.min(p.curve_full) as usize
-                + (s.episodes.saturating_sub(p.curve_full) as usize).div_ceil(p.curve_stride.max(1) as usize);
-            let curve: Vec<DqnCurvePoint> = (0..recorded.min(curve_len))
-                .map(|slot| {
-                    let episode = if (slot as u32) < p.curve_full {
-                        slot as u32
-                    } else {
-                        p.curve_full + (slot as u32 - p.curve_full) * p.curve_stride
-                    };
-                    let [steps, ret, loss, updates] = curves[i * curve_len + slot];
-                    DqnCurvePoint {
-                        episode,
-                        steps,
-                        ret: f32::from_bits(ret),
-                        loss: (updates > 0).then(|| f32::from_bits(loss) / updates as f32),
-                    }
-                })
-                .collect();
+            let converged_seconds = converged_steps.and_then(|cs| seconds_at(&marks, cs));
+            let curve: Vec<DqnCurvePoint> =
+                curve_slots(s.episodes, p.curve_full, p.curve_stride, p.curve_len)
+                    .map(|(slot, episode)| {
+                        let [steps, ret, loss, updates] = curves[i * curve_len + slot];
+                        DqnCurvePoint {
+                            episode,
+                            steps,
+                            ret: f32::from_bits(ret),
+                            loss: (updates > 0).then(|| f32::from_bits(loss) / updates as f32),
+                        }
+                    })
+                    .collect();
             let shortest = data.set.descs[c.maze as usize].shortest;
             DqnAgentResult {
                 agent: i,

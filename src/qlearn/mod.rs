@@ -5,7 +5,7 @@
 //! seed, maze and Q-table. The step rules are in [`rules`] (mirrored by `shaders/common/qlearn.wgsl`).
 
 pub mod rules;
-mod train;
+pub(crate) mod train;
 
 pub use train::{train, AgentResult, CurvePoint, Progress, TrainResult};
 

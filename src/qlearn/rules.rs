@@ -88,6 +88,33 @@ pub fn exp_neg(x: f32) -> f32 {
     p * f32::from_bits(((n as i32 + 127) as u32) << 23)
 }
 
+/// Epsilon after one step: the per-step schedules ([`EPS_DECAY`], [`EPS_LINEAR`]); `clock` is the
+/// step count after the step, `eps0` the start value.
+// SYNC: shaders/common/policy.wgsl (epsilon_after_step)
+#[inline(always)]
+pub fn epsilon_after_step(eps: f32, eps0: f32, mode: u32, param: f32, min: f32, clock: u32) -> f32 {
+    if mode == EPS_DECAY {
+        (eps * param).max(min)
+    } else if mode == EPS_LINEAR {
+        (eps0 - mulb(param, clock as f32)).max(min)
+    } else {
+        eps
+    }
+}
+
+/// Epsilon after an episode: the [`EPS_ADAPTIVE`] rule (`rose`: the return rose).
+// SYNC: shaders/common/policy.wgsl (epsilon_after_episode)
+#[inline(always)]
+pub fn epsilon_after_episode(eps: f32, eps0: f32, mode: u32, param: f32, min: f32, rose: bool) -> f32 {
+    if mode != EPS_ADAPTIVE {
+        eps
+    } else if rose {
+        (eps * (1.0 - param)).max(min)
+    } else {
+        (eps + mulb(param, eps0 - eps)).min(eps0)
+    }
+}
+
 /// `max(max(q0, q1), max(q2, q3))`.
 #[inline(always)]
 pub fn max4(q: [f32; 4]) -> f32 {
@@ -217,11 +244,7 @@ pub fn q_step(s: &mut AgentState, q: &mut [[f32; 4]], curve: &mut [[u32; 2]], cx
     s.ret += r;
     s.t = t1;
     s.clock = s.clock.wrapping_add(1);
-    if ap.eps_mode == EPS_DECAY {
-        s.epsilon = (s.epsilon * ap.eps_param).max(ap.eps_min);
-    } else if ap.eps_mode == EPS_LINEAR {
-        s.epsilon = (ap.epsilon - mulb(ap.eps_param, s.clock as f32)).max(ap.eps_min);
-    }
+    s.epsilon = epsilon_after_step(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, s.clock);
     if goal && s.first_goal_step == NEVER {
         s.first_goal_step = s.clock;
     }
@@ -256,13 +279,7 @@ pub fn end_episode(s: &mut AgentState, q: &[[f32; 4]], curve: &mut [[u32; 2]], c
         let g = if rose { s.gamma + ap.gamma_eta } else { s.gamma - ap.gamma_eta };
         s.gamma = g.max(ap.gamma_min).min(ap.gamma_max);
     }
-    if ap.eps_mode == EPS_ADAPTIVE {
-        s.epsilon = if rose {
-            (s.epsilon * (1.0 - ap.eps_param)).max(ap.eps_min)
-        } else {
-            (s.epsilon + mulb(ap.eps_param, ap.epsilon - s.epsilon)).min(ap.epsilon)
-        };
-    }
+    s.epsilon = epsilon_after_episode(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, rose);
     s.prev_ret = s.ret;
     s.episodes += 1;
     s.goals += goal as u32;

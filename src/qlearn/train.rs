@@ -85,6 +85,80 @@ fn opt(v: u32) -> Option<u32> {
     (v != NEVER).then_some(v)
 }
 
+/// How a dispatch loop went: the last states, `(clock, seconds)` at the end of each dispatch, and
+/// whether it was stopped early.
+pub(crate) struct Dispatched<S> {
+    pub states: Vec<S>,
+    pub marks: Vec<(u64, f64)>,
+    pub interrupted: bool,
+    pub wall_seconds: f64,
+}
+
+/// Runs `run(k)` (k steps of every agent, returning the states) until `count` says every agent is
+/// done or `stop` is set. `count` gives (episodes done, agents done, steps) of a state vector.
+/// With `steps_per_dispatch` 0, `k` starts at `k_start` and adapts so a dispatch takes ~0.2 s
+/// (long enough to amortise launch and readback, short enough for a live progress bar and a
+/// prompt stop), never below `k_min`.
+pub(crate) fn dispatch_loop<S>(
+    mut run: impl FnMut(u32) -> Result<Vec<S>>,
+    count: impl Fn(&[S]) -> (u64, usize, u64),
+    episodes_total: u64,
+    steps_per_dispatch: u32,
+    (k_start, k_min): (u32, u32),
+    stop: &AtomicBool,
+    progress: &mut impl FnMut(&Progress),
+) -> Result<Dispatched<S>> {
+    let t0 = Instant::now();
+    let mut marks = Vec::new();
+    let mut clock: u64 = 0;
+    let mut k = if steps_per_dispatch > 0 { steps_per_dispatch } else { k_start };
+    loop {
+        let t = Instant::now();
+        let states = run(k)?;
+        clock += k as u64;
+        let seconds = t0.elapsed().as_secs_f64();
+        marks.push((clock, seconds));
+        let (episodes_done, agents_done, steps) = count(&states);
+        progress(&Progress {
+            episodes_done,
+            episodes_total,
+            agents_done,
+            agents: states.len(),
+            steps,
+            seconds,
+        });
+        let interrupted = agents_done < states.len() && stop.load(Ordering::Relaxed);
+        if agents_done == states.len() || interrupted {
+            return Ok(Dispatched { states, marks, interrupted, wall_seconds: t0.elapsed().as_secs_f64() });
+        }
+        if steps_per_dispatch == 0 {
+            let dt = t.elapsed().as_secs_f64().max(1e-4);
+            k = ((k as f64 * (0.2 / dt).clamp(0.5, 4.0)) as u64).clamp(k_min as u64, 1 << 20) as u32;
+        }
+    }
+}
+
+/// Wall time at the end of the dispatch in which the clock passed `step`.
+pub(crate) fn seconds_at(marks: &[(u64, f64)], step: u32) -> Option<f64> {
+    marks.get(marks.partition_point(|(clk, _)| *clk < step as u64)).map(|&(_, secs)| secs)
+}
+
+/// Curve slots filled after `episodes` episodes, and the episode each slot holds (see
+/// [`super::rules::curve_slot_of`]).
+pub(crate) fn curve_slots(
+    episodes: u32,
+    full: u32,
+    stride: u32,
+    len: u32,
+) -> impl Iterator<Item = (usize, u32)> {
+    let recorded = episodes.min(full) as usize
+        + (episodes.saturating_sub(full) as usize).div_ceil(stride.max(1) as usize);
+    (0..recorded.min(len as usize)).map(move |slot| {
+        let episode = if (slot as u32) < full { slot as u32 } else { full + (slot as u32 - full) * stride };
+        (slot, episode)
+    })
+}
+
 /// Trains `batch` to the end of every agent's budget. `set` and `configs` are the batch's mazes and
 /// agents (for the result rows), `params` its shared parameters (for the curve layout). Each dispatch runs
 /// `steps_per_dispatch` steps (0: chosen to take about 0.2 s). `stop` ends training early, after
@@ -101,44 +175,25 @@ pub fn train(
 ) -> Result<TrainResult> {
     let n = configs.len();
     let episodes_total: u64 = configs.iter().map(|c| c.episodes as u64).sum();
-    let t0 = Instant::now();
-    // (clock reached by every running agent, seconds) at the end of each dispatch.
-    let mut marks: Vec<(u64, f64)> = Vec::new();
-    let mut clock: u64 = 0;
-    let mut k = if steps_per_dispatch > 0 { steps_per_dispatch } else { 256 };
-    let mut states: Vec<AgentState>;
-    let mut interrupted = false;
-    loop {
-        let t = Instant::now();
-        batch.run(k)?;
-        states = batch.states()?;
-        clock += k as u64;
-        let seconds = t0.elapsed().as_secs_f64();
-        marks.push((clock, seconds));
-        let agents_done = states.iter().filter(|s| s.done != 0).count();
-        progress(&Progress {
-            episodes_done: states.iter().map(|s| s.episodes as u64).sum(),
-            episodes_total,
-            agents_done,
-            agents: n,
-            steps: states.iter().map(|s| s.clock as u64).sum(),
-            seconds,
-        });
-        if agents_done == n {
-            break;
-        }
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
-            break;
-        }
-        if steps_per_dispatch == 0 {
-            // Aim each dispatch at ~0.2 s: long enough to amortise launch and readback, short
-            // enough for a live progress bar and a prompt stop.
-            let dt = t.elapsed().as_secs_f64().max(1e-4);
-            k = ((k as f64 * (0.2 / dt).clamp(0.5, 4.0)) as u64).clamp(64, 1 << 20) as u32;
-        }
-    }
-    let wall_seconds = t0.elapsed().as_secs_f64();
+    let d = dispatch_loop(
+        |k| {
+            batch.run(k)?;
+            batch.states()
+        },
+        |st: &[AgentState]| {
+            (
+                st.iter().map(|s| s.episodes as u64).sum(),
+                st.iter().filter(|s| s.done != 0).count(),
+                st.iter().map(|s| s.clock as u64).sum(),
+            )
+        },
+        episodes_total,
+        steps_per_dispatch,
+        (256, 64),
+        stop,
+        &mut progress,
+    )?;
+    let (mut states, marks, interrupted, wall_seconds) = (d.states, d.marks, d.interrupted, d.wall_seconds);
     if interrupted {
         // Agents stopped mid-budget carry the last periodic check, a walk capped at the shortest
         // path; walk their current greedy path in full instead.
@@ -158,19 +213,9 @@ pub fn train(
         .map(|i| {
             let (s, c) = (&states[i], &configs[i]);
             let converged_steps = opt(s.conv_step);
-            let converged_seconds = converged_steps.and_then(|cs| {
-                marks.get(marks.partition_point(|(clk, _)| *clk < cs as u64)).map(|&(_, secs)| secs)
-            });
-            let recorded = s.episodes.min(params.curve_full) as usize
-                + (s.episodes.saturating_sub(params.curve_full) as usize)
-                    .div_ceil(params.curve_stride.max(1) as usize);
-            let curve = (0..recorded.min(curve_len))
-                .map(|slot| {
-                    let episode = if (slot as u32) < params.curve_full {
-                        slot as u32
-                    } else {
-                        params.curve_full + (slot as u32 - params.curve_full) * params.curve_stride
-                    };
+            let converged_seconds = converged_steps.and_then(|cs| seconds_at(&marks, cs));
+            let curve = curve_slots(s.episodes, params.curve_full, params.curve_stride, params.curve_len)
+                .map(|(slot, episode)| {
                     let [steps, ret] = curves[i * curve_len + slot];
                     CurvePoint { episode, steps, ret: f32::from_bits(ret) }
                 })
