@@ -337,6 +337,9 @@ struct TrainDqnArgs {
     /// cell per episode; the greedy path is always measured from the start cell).
     #[arg(long)]
     fixed_start: bool,
+    /// Alternate the starts: even iterations on the start cell, odd ones on a random open cell.
+    #[arg(long, conflicts_with = "fixed_start")]
+    alternate_starts: bool,
     /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
     #[arg(long, default_value_t = DqnBatchConfig::default().check_every)]
     check_every: u32,
@@ -1026,6 +1029,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     let batch = DqnBatchConfig {
         rewards: a.rewards.rewards(),
         start: if a.fixed_start { StartMode::Fixed } else { StartMode::RandomOpen },
+        alternate_starts: a.alternate_starts,
         encoding,
         check_every: a.check_every,
         ..DqnBatchConfig::default()

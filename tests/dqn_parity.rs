@@ -148,3 +148,19 @@ fn adam_coords_random_start_within_tolerance() {
 fn adam_onehot_chunked() {
     parity(9, Encoding::OneHot, StartMode::RandomOpen, false, 1, 4, 200);
 }
+
+#[test]
+fn sgd_onehot_alternate_starts() {
+    let Some(ctx) = common::gpu() else { return };
+    let cfgs = configs(4, true, 1);
+    let batch = DqnBatchConfig { alternate_starts: true, ..DqnBatchConfig::default() };
+    let data = DqnBatchData::new(&mazes()[..1], &cfgs, &batch).unwrap();
+    let mut cpu = CpuDqnBatch::new(data.clone());
+    let mut gpu = GpuDqnBatch::new(ctx, data).unwrap();
+    run(&mut cpu, 300, 50);
+    run(&mut gpu, 300, 13);
+    let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
+    assert_eq!(cs, gs);
+    assert!(cs.iter().any(|s| s.episodes > 3), "episodes must end to alternate");
+    assert_eq!(first_diff(&cpu.replay().unwrap(), &gpu.replay().unwrap()), None);
+}

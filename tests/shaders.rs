@@ -235,6 +235,10 @@ fn wgsl_constants_match_rust() {
     assert_eq!(dget("HMAX") as usize, mazerl::dqn::HMAX);
     assert_eq!(dget("REPLAY_WORDS") as usize, mazerl::dqn::REPLAY_WORDS);
     assert_eq!(dget("ENTRY_LAST"), mazerl::dqn::ENTRY_LAST);
+    assert_eq!(dget("PARAM_ALTERNATE_START"), mazerl::dqn::PARAM_ALTERNATE_START);
+    for bit in [env::PARAM_RANDOM_START, env::PARAM_SAME_STEP, env::PARAM_SUPPLIED_ACTIONS] {
+        assert_eq!(bit & mazerl::dqn::PARAM_ALTERNATE_START, 0, "mode bits overlap");
+    }
     assert!(mazerl::dqn::MAX_BATCH as usize <= mazerl::dqn::HMAX, "one sampling thread per minibatch entry");
     assert_eq!(mazerl::gpu::WORKGROUP, 64);
     for kernel in KERNELS {

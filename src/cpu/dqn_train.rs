@@ -16,7 +16,10 @@
 
 use rayon::prelude::*;
 
-use crate::dqn::{NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, REPLAY_WORDS, SAMPLE_DRAW};
+use crate::dqn::{
+    NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, PARAM_ALTERNATE_START, REPLAY_WORDS,
+    SAMPLE_DRAW,
+};
 use crate::env::{episode_start, reward_of, MazeSet, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
 use crate::qlearn::rules::{
@@ -150,6 +153,14 @@ pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
         acts.a2[j] = relu(acts.z2[j]);
     }
     affine(&th[l.w3..], 4, &acts.a2[..h], &th[l.b3..], &mut acts.q);
+}
+
+/// Whether episode `episode` starts on a random open cell: always with
+/// [`PARAM_RANDOM_START`], every odd episode with [`PARAM_ALTERNATE_START`].
+// SYNC: shaders/dqn_train.wgsl (random_start)
+#[inline(always)]
+pub fn random_start(mode: u32, episode: u32) -> bool {
+    mode & PARAM_RANDOM_START != 0 || (mode & PARAM_ALTERNATE_START != 0 && episode % 2 == 1)
 }
 
 /// Everything an agent's step reads besides its own state and buffers.
@@ -623,7 +634,7 @@ fn end_episode(
     s.maze_cur = ap.maze + s.episodes % ap.maze_count;
     let desc: &MazeDesc = &cx.set.descs[s.maze_cur as usize];
     s.pos =
-        episode_start(&cx.set.open, desc, p.mode & PARAM_RANDOM_START != 0, ap.seed, ap.stream, s.episodes);
+        episode_start(&cx.set.open, desc, random_start(p.mode, s.episodes), ap.seed, ap.stream, s.episodes);
     let home = &cx.set.descs[ap.maze as usize];
     if p.check_every > 0
         && ap.maze_count == 1

@@ -60,6 +60,10 @@ pub const REPLAY_WORDS: usize = 3;
 /// new episode). Bit 29 is free in transition-table entries.
 pub const ENTRY_LAST: u32 = 1 << 29;
 
+/// [`DqnParams::mode`]: odd episodes start on a random open cell, even ones on the start cell
+/// (beside [`crate::env::PARAM_RANDOM_START`]; the env's other mode bits are 2 and 4).
+pub const PARAM_ALTERNATE_START: u32 = 8;
+
 /// State encodings ([`DqnParams::encoding`]).
 pub const ENC_ONEHOT: u32 = 0;
 pub const ENC_COORDS: u32 = 1;
@@ -387,6 +391,8 @@ pub struct DqnBatchConfig {
     pub rewards: Rewards,
     pub start: StartMode,
     pub encoding: Encoding,
+    /// With `start: RandomOpen`: alternate, even episodes on the start cell, odd ones random.
+    pub alternate_starts: bool,
     /// Greedy-path convergence check every this many episodes (0: never).
     pub check_every: u32,
     pub curve_len: u32,
@@ -401,6 +407,7 @@ impl Default for DqnBatchConfig {
             rewards: Rewards::default(),
             start: StartMode::RandomOpen,
             encoding: Encoding::OneHot,
+            alternate_starts: false,
             check_every: 10,
             curve_len: 512,
             curve_full: 256,
@@ -580,7 +587,11 @@ impl DqnBatchData {
             reward_goal: batch.rewards.goal,
             reward_step: batch.rewards.step,
             reward_wall: batch.rewards.wall,
-            mode: if batch.start == StartMode::RandomOpen { crate::env::PARAM_RANDOM_START } else { 0 },
+            mode: match (batch.start, batch.alternate_starts) {
+                (StartMode::RandomOpen, true) => PARAM_ALTERNATE_START,
+                (StartMode::RandomOpen, false) => crate::env::PARAM_RANDOM_START,
+                (StartMode::Fixed, _) => 0,
+            },
             row_groups: 0,
             check_every: batch.check_every,
             curve_len: batch.curve_len,
