@@ -356,8 +356,8 @@ struct TrainDqnArgs {
     /// Print the summary (with per-agent rows) as JSON on stdout.
     #[arg(long)]
     json: bool,
-    /// Save every network's Q-values at every cell as float32 .npy, shape [agents, height, width, 4]
-    /// (the layout of `train q --save-q`).
+    /// Save every network's Q-values at every cell of the first --maze as float32 .npy, shape
+    /// [agents, height, width, 4] (the layout of `train q --save-q`).
     #[arg(long)]
     save_q: Option<PathBuf>,
     /// Save every network's weights as .safetensors (tensors agent<i>.w1 .. agent<i>.b3,

@@ -417,7 +417,8 @@ impl Default for DqnBatchConfig {
 }
 
 /// The feature table of dense encodings: `in_dim` f32s per cell, `cells` cells per maze (the
-/// largest maze's count), maze after maze. Empty for one-hot.
+/// largest maze's count), maze after maze. One unused entry for one-hot (a GPU binding cannot be
+/// empty).
 pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32> {
     let d = encoding.in_dim(cells) as usize;
     if encoding == Encoding::OneHot {
@@ -434,7 +435,7 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
             let x = &mut feat[(m * cells as usize + cell) * d..][..d];
             let pos = [r as f64 * ih, c as f64 * iw];
             match encoding {
-                Encoding::OneHot => unreachable!(),
+                Encoding::OneHot => {}
                 Encoding::Coords => {
                     x[0] = pos[0] as f32;
                     x[1] = pos[1] as f32;
