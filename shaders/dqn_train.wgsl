@@ -157,7 +157,7 @@ fn opt_update(on: u32, i: u32, pn: u32, ap: DqnAgentParams, lr_t: f32) {
         net[on + 4u * pn + i] = v;
         net[on + i] = th - lr_t * m / (sqrt(v) + ap.adam_eps);
     } else {
-        net[on + i] = th - mulb(ap.lr, g);
+        net[on + i] = th - mulb(lr_t, g);
     }
 }
 
@@ -294,11 +294,12 @@ fn train_step(s: ptr<function, DqnAgentState>, on: u32, l: Layout, ap: DqnAgentP
     let batch_loss = minibatch_grad(on, l, ap, ro, lid);
     sync();
     let dense_from = select(0u, l.b1, onehot);
-    var lr_t = ap.lr;
+    let lr = max(ap.lr - mulb(ap.lr_slope, f32((*s).updates)), ap.lr_min);
+    var lr_t = lr;
     if (ap.optimizer == OPT_ADAM) {
         (*s).beta1_t = (*s).beta1_t * ap.beta1;
         (*s).beta2_t = (*s).beta2_t * ap.beta2;
-        lr_t = ap.lr * sqrt(1.0 - (*s).beta2_t) / (1.0 - (*s).beta1_t);
+        lr_t = lr * sqrt(1.0 - (*s).beta2_t) / (1.0 - (*s).beta1_t);
     }
     for (var i = dense_from + lid; i < pn; i = i + HMAX) {
         opt_update(on, i, pn, ap, lr_t);

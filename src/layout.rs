@@ -250,8 +250,10 @@ pub struct DqnAgentParams {
     pub n_step: u32,
     /// Gradient steps at each training step.
     pub updates_per_step: u32,
-    pub _pad1: u32,
-    pub _pad2: u32,
+    /// Learning-rate floor and the drop per gradient step (host-computed): the rate in use is
+    /// `max(lr_min, lr - lr_slope * updates)`.
+    pub lr_min: f32,
+    pub lr_slope: f32,
 }
 const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 144);
 

@@ -277,6 +277,11 @@ struct TrainDqnArgs {
     /// Learning rate.
     #[arg(long, default_value_t = DqnConfig::default().lr, allow_negative_numbers = true)]
     lr: f32,
+    /// Decay the learning rate linearly to this value over --lr-decay-steps gradient steps.
+    #[arg(long, requires = "lr_decay_steps")]
+    lr_min: Option<f32>,
+    #[arg(long, requires = "lr_min")]
+    lr_decay_steps: Option<u32>,
     /// sgd or adam.
     #[arg(long, default_value = "adam")]
     optimizer: String,
@@ -1002,6 +1007,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         epsilon: a.epsilon,
         epsilon_schedule: schedule,
         lr: a.lr,
+        lr_decay: a.lr_min.zip(a.lr_decay_steps).map(|(min, steps)| dqn::LrDecay { min, steps }),
         optimizer,
         loss: if a.mse { Loss::Mse } else { Loss::Huber { delta: a.huber } },
         grad_clip: a.grad_clip,

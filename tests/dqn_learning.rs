@@ -184,6 +184,14 @@ fn nonsense_settings_are_errors_naming_the_option() {
         (DqnConfig { grad_clip: Some(0.0), ..DqnConfig::default() }, "--grad-clip"),
         (DqnConfig { weight_decay: -1.0, ..DqnConfig::default() }, "--weight-decay"),
         (DqnConfig { episodes: 0, ..DqnConfig::default() }, "--iterations"),
+        (
+            DqnConfig { lr_decay: Some(dqn::LrDecay { min: 1.0, steps: 10 }), ..DqnConfig::default() },
+            "--lr-min",
+        ),
+        (
+            DqnConfig { lr_decay: Some(dqn::LrDecay { min: 1e-5, steps: 0 }), ..DqnConfig::default() },
+            "--lr-decay-steps",
+        ),
         (DqnConfig { maze_count: 2, ..DqnConfig::default() }, "--maze"),
         (
             DqnConfig {

@@ -65,10 +65,11 @@ fn configs(n: usize, sgd: bool, maze_count: u32) -> Vec<DqnConfig> {
                 maze_count,
                 ..DqnConfig::default()
             };
+            let lr_decay = (i % 2 == 0).then_some(mazerl::dqn::LrDecay { min: 1e-4, steps: 150 });
             if sgd {
-                DqnConfig { optimizer: Optimizer::Sgd, lr: 0.05, ..base }
+                DqnConfig { optimizer: Optimizer::Sgd, lr: 0.05, lr_decay, ..base }
             } else {
-                DqnConfig { lr: 3e-3, ..base }
+                DqnConfig { lr: 3e-3, lr_decay, ..base }
             }
         })
         .collect()

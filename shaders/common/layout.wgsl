@@ -151,8 +151,8 @@ struct DqnAgentParams {
     replay_offset: u32,
     n_step: u32,
     updates_per_step: u32,
-    _pad1: u32,
-    _pad2: u32,
+    lr_min: f32,
+    lr_slope: f32,
 }
 
 struct DqnAgentState {

@@ -392,7 +392,7 @@ fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentPa
     } else {
         for (t, &g) in th.iter_mut().zip(grad) {
             let g = prep(g, *t);
-            *t -= mulb(ap.lr, g);
+            *t -= mulb(lr_t, g);
         }
     }
 }
@@ -572,11 +572,13 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     let batch_loss = minibatch_grad(net, replay, cx, sc);
     let dense_from = if onehot { l.b1 } else { 0 };
     // The optimiser: Adam's bias correction first, then every parameter with a gradient.
-    let mut lr_t = ap.lr;
+    // The scheduled rate (linear decay to lr_min), bias-corrected for Adam.
+    let lr = (ap.lr - mulb(ap.lr_slope, s.updates as f32)).max(ap.lr_min);
+    let mut lr_t = lr;
     if ap.optimizer == OPT_ADAM {
         s.beta1_t *= ap.beta1;
         s.beta2_t *= ap.beta2;
-        lr_t = ap.lr * (1.0 - s.beta2_t).sqrt() / (1.0 - s.beta1_t);
+        lr_t = lr * (1.0 - s.beta2_t).sqrt() / (1.0 - s.beta1_t);
     }
     opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {

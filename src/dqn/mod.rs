@@ -164,6 +164,14 @@ pub fn net_region_len(p: &DqnParams, ap: &DqnAgentParams) -> usize {
     NetLayout::new(p.in_dim, ap.hidden).len * copies
 }
 
+/// A linear learning-rate decay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LrDecay {
+    pub min: f32,
+    /// Gradient steps from `lr` down to `min`.
+    pub steps: u32,
+}
+
 /// The optimiser.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Optimizer {
@@ -196,6 +204,8 @@ pub struct DqnConfig {
     pub epsilon: f32,
     pub epsilon_schedule: EpsilonSchedule,
     pub lr: f32,
+    /// Linear learning-rate decay: to `lr_min` over `steps` gradient steps, then `lr_min`.
+    pub lr_decay: Option<LrDecay>,
     pub optimizer: Optimizer,
     pub loss: Loss,
     /// Element-wise gradient clip.
@@ -235,6 +245,7 @@ impl Default for DqnConfig {
             epsilon: 1.0,
             epsilon_schedule: EpsilonSchedule::Decay { decay: 5e-6, min: 0.1 },
             lr: 5e-4,
+            lr_decay: None,
             optimizer: Optimizer::Adam { beta1: 0.9, beta2: 0.999, eps: 1e-8 },
             loss: Loss::Huber { delta: 1.0 },
             grad_clip: None,
@@ -276,6 +287,12 @@ impl DqnConfig {
         check(unit(self.epsilon), w, "--epsilon", || format!("{} must be in [0, 1]", self.epsilon))?;
         validate_schedule(self.epsilon, self.epsilon_schedule, w)?;
         check(positive(self.lr) && self.lr <= 10.0, w, "--lr", || format!("{} must be in (0, 10]", self.lr))?;
+        if let Some(d) = self.lr_decay {
+            check(d.min.is_finite() && d.min > 0.0 && d.min <= self.lr, w, "--lr-min", || {
+                format!("{} must be in (0, --lr]", d.min)
+            })?;
+            check(d.steps >= 1, w, "--lr-decay-steps", || "must be at least 1 gradient step".into())?;
+        }
         if let Optimizer::Adam { beta1, beta2, eps } = self.optimizer {
             check((0.0..1.0).contains(&beta1) && (0.0..1.0).contains(&beta2), w, "--adam-betas", || {
                 format!("{beta1},{beta2} must both be in [0, 1)")
@@ -379,8 +396,8 @@ impl DqnConfig {
             replay_offset: 0,
             n_step: self.n_step,
             updates_per_step: self.updates_per_step,
-            _pad1: 0,
-            _pad2: 0,
+            lr_min: self.lr_decay.map_or(self.lr, |d| d.min),
+            lr_slope: self.lr_decay.map_or(0.0, |d| ((self.lr - d.min) as f64 / d.steps as f64) as f32),
         }
     }
 }
