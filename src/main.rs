@@ -278,10 +278,11 @@ struct TrainDqnArgs {
     #[arg(long, default_value_t = DqnConfig::default().lr, allow_negative_numbers = true)]
     lr: f32,
     /// Decay the learning rate linearly to this value over --lr-decay-steps gradient steps.
-    #[arg(long, requires = "lr_decay_steps")]
-    lr_min: Option<f32>,
-    #[arg(long, requires = "lr_min")]
-    lr_decay_steps: Option<u32>,
+    #[arg(long, default_value_t = DqnConfig::default().lr_decay.map_or(0.0, |d| d.min))]
+    lr_min: f32,
+    /// Gradient steps of the learning-rate decay (0: a constant rate).
+    #[arg(long, default_value_t = DqnConfig::default().lr_decay.map_or(0, |d| d.steps))]
+    lr_decay_steps: u32,
     /// sgd or adam.
     #[arg(long, default_value = "adam")]
     optimizer: String,
@@ -322,7 +323,7 @@ struct TrainDqnArgs {
     #[arg(long, default_value_t = DqnConfig::default().updates_per_step)]
     updates_per_step: u32,
     /// Copy the online network to the target network every this many gradient steps.
-    #[arg(long, default_value_t = 500, conflicts_with = "tau")]
+    #[arg(long, default_value_t = 250, conflicts_with = "tau")]
     target_update: u32,
     /// Soft target updates: target += TAU (online - target) every gradient step.
     #[arg(long)]
@@ -1007,7 +1008,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         epsilon: a.epsilon,
         epsilon_schedule: schedule,
         lr: a.lr,
-        lr_decay: a.lr_min.zip(a.lr_decay_steps).map(|(min, steps)| dqn::LrDecay { min, steps }),
+        lr_decay: (a.lr_decay_steps > 0).then_some(dqn::LrDecay { min: a.lr_min, steps: a.lr_decay_steps }),
         optimizer,
         loss: if a.mse { Loss::Mse } else { Loss::Huber { delta: a.huber } },
         grad_clip: a.grad_clip,

@@ -244,8 +244,8 @@ impl Default for DqnConfig {
             gamma: 0.98,
             epsilon: 1.0,
             epsilon_schedule: EpsilonSchedule::Decay { decay: 5e-6, min: 0.1 },
-            lr: 5e-4,
-            lr_decay: None,
+            lr: 3e-4,
+            lr_decay: Some(LrDecay { min: 3e-5, steps: 250_000 }),
             optimizer: Optimizer::Adam { beta1: 0.9, beta2: 0.999, eps: 1e-8 },
             loss: Loss::Huber { delta: 1.0 },
             grad_clip: None,
@@ -256,7 +256,7 @@ impl Default for DqnConfig {
             learn_start: 256,
             train_every: 1,
             updates_per_step: 1,
-            target: TargetUpdate::Hard { every: 500 },
+            target: TargetUpdate::Hard { every: 250 },
             double_q: true,
             n_step: 1,
             q_init: 0.0,
@@ -289,7 +289,10 @@ impl DqnConfig {
         check(positive(self.lr) && self.lr <= 10.0, w, "--lr", || format!("{} must be in (0, 10]", self.lr))?;
         if let Some(d) = self.lr_decay {
             check(d.min.is_finite() && d.min > 0.0 && d.min <= self.lr, w, "--lr-min", || {
-                format!("{} must be in (0, --lr]", d.min)
+                format!(
+                    "{} must be in (0, --lr {}]; lower --lr-min, or give --lr-decay-steps 0 for a constant rate",
+                    d.min, self.lr
+                )
             })?;
             check(d.steps >= 1, w, "--lr-decay-steps", || "must be at least 1 gradient step".into())?;
         }
