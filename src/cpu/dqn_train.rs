@@ -20,11 +20,11 @@ use crate::dqn::{
     NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, PARAM_ALTERNATE_START, REPLAY_WORDS,
     SAMPLE_DRAW,
 };
-use crate::env::{episode_start, reward_of, MazeSet, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
+use crate::env::{episode_start, reward_of, MazeSet, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
 use crate::qlearn::rules::{
-    argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, EPS_NONE,
-    NEVER,
+    argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, walk_len,
+    EPS_NONE, NEVER,
 };
 use crate::rng::{self, draw};
 
@@ -345,20 +345,10 @@ fn q4(row: &[f32; HMAX]) -> [f32; 4] {
 /// bumps or needs more than `limit` steps (at most the maze's cell count).
 // SYNC: shaders/dqn_train.wgsl (greedy_walk)
 pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mut Acts) -> u32 {
-    let desc = &cx.set.descs[maze as usize];
-    let mut cell = desc.start;
-    for i in 0..limit.min(desc.cells) {
+    walk_len(&cx.set.descs[maze as usize], &cx.set.trans, limit, |cell| {
         forward(th, &cx.l, input(cx.p, cx.feat, maze, cell), acts);
-        let entry = cx.set.trans[(desc.trans_offset + cell * 4 + argmax_first(acts.q)) as usize];
-        if entry & ENTRY_BUMP != 0 {
-            return NEVER;
-        }
-        if entry & ENTRY_GOAL != 0 {
-            return i + 1;
-        }
-        cell = entry & ENTRY_CELL;
-    }
-    NEVER
+        argmax_first(acts.q)
+    })
 }
 
 /// The optimiser on the parameters `from..to` of the agent's region `net` (online, target,

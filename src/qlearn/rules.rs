@@ -169,10 +169,16 @@ pub fn argmax_tie(q: [f32; 4], seed: u32, stream: u32, clock: u32) -> u32 {
 /// aborted together with the step loop around it, so the bound matters for correctness too).
 // SYNC: shaders/common/qlearn.wgsl (greedy_len)
 pub fn greedy_len(q: &[[f32; 4]], desc: &MazeDesc, trans: &[u32], limit: u32) -> u32 {
+    walk_len(desc, trans, limit, |cell| argmax_first(q[cell as usize]))
+}
+
+/// Length of the walk from the maze's start that takes `action(cell)` at each cell, as
+/// [`greedy_len`] measures it (shared by the tabular and the network learners).
+#[inline(always)]
+pub fn walk_len(desc: &MazeDesc, trans: &[u32], limit: u32, mut action: impl FnMut(u32) -> u32) -> u32 {
     let mut cell = desc.start;
     for i in 0..limit.min(desc.cells) {
-        let a = argmax_first(q[cell as usize]);
-        let entry = trans[(desc.trans_offset + cell * 4 + a) as usize];
+        let entry = trans[(desc.trans_offset + cell * 4 + action(cell)) as usize];
         if entry & ENTRY_BUMP != 0 {
             return NEVER;
         }
