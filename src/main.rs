@@ -957,8 +957,8 @@ fn write_train_outputs(dir: &Path, r: &mazerl::qlearn::TrainResult) -> Result<()
 }
 
 fn train_dqn(a: TrainDqnArgs) -> Result<()> {
-    use mazerl::dqn::{self, DqnBatchData, Encoding, Loss, Optimizer, TargetUpdate};
-    use mazerl::qlearn::EpsilonSchedule;
+    use mazerl::dqn::{self, DqnBatchData};
+    use mazerl::sweep::DqnSettings;
     let mazes: Vec<Maze> = if a.maze.is_empty() {
         vec![load_or_paper(None, &a.read)?]
     } else {
@@ -971,46 +971,31 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     if a.hidden.is_empty() {
         return Err(Error::setting("--hidden", "give at least one width"));
     }
-    let encoding = match a.encoding.as_str() {
-        "onehot" | "one-hot" => Encoding::OneHot,
-        "coords" => Encoding::Coords,
-        "sensors" => Encoding::Sensors,
-        other => {
-            return Err(Error::setting(
-                "--encoding",
-                format!("'{other}' is not one of onehot, coords, sensors"),
-            ))
-        }
-    };
-    let optimizer = match a.optimizer.as_str() {
-        "sgd" => Optimizer::Sgd,
-        "adam" => Optimizer::Adam { beta1: a.beta1, beta2: a.beta2, eps: a.adam_eps },
-        other => return Err(Error::setting("--optimizer", format!("'{other}' is not one of sgd, adam"))),
-    };
-    let default_decay = match DqnConfig::default().epsilon_schedule {
-        EpsilonSchedule::Decay { decay, .. } => decay,
-        _ => 1e-4,
-    };
-    let schedule = if a.no_epsilon {
-        EpsilonSchedule::None
-    } else if a.epsilon_fixed {
-        EpsilonSchedule::Fixed
-    } else if let Some(steps) = a.epsilon_linear {
-        EpsilonSchedule::Linear { steps, min: a.epsilon_min }
-    } else if let Some(rate) = a.adaptive_epsilon {
-        EpsilonSchedule::Adaptive { rate, min: a.epsilon_min }
-    } else {
-        EpsilonSchedule::Decay { decay: a.epsilon_decay.unwrap_or(default_decay), min: a.epsilon_min }
-    };
-    let base = DqnConfig {
-        hidden: a.hidden[0],
+    let maze_count = mazes.len() as u32;
+    // The command line and sweep specs share one mapping from settings to networks.
+    let settings = |hidden: u32| DqnSettings {
+        maze: String::new(),
+        hidden,
+        iterations: a.iterations,
+        max_steps: a.max_steps,
+        encoding: a.encoding.clone(),
         gamma: a.gamma,
         epsilon: a.epsilon,
-        epsilon_schedule: schedule,
+        no_epsilon: a.no_epsilon,
+        epsilon_fixed: a.epsilon_fixed,
+        epsilon_decay: a.epsilon_decay,
+        epsilon_linear: a.epsilon_linear,
+        adaptive_epsilon: a.adaptive_epsilon,
+        epsilon_min: a.epsilon_min,
         lr: a.lr,
-        lr_decay: (a.lr_decay_steps > 0).then_some(dqn::LrDecay { min: a.lr_min, steps: a.lr_decay_steps }),
-        optimizer,
-        loss: if a.mse { Loss::Mse } else { Loss::Huber { delta: a.huber } },
+        lr_min: a.lr_min,
+        lr_decay_steps: a.lr_decay_steps,
+        optimizer: a.optimizer.clone(),
+        beta1: a.beta1,
+        beta2: a.beta2,
+        adam_eps: a.adam_eps,
+        huber: a.huber,
+        mse: a.mse,
         grad_clip: a.grad_clip,
         weight_decay: a.weight_decay,
         batch_size: a.batch_size,
@@ -1019,28 +1004,32 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         learn_start: a.learn_start,
         train_every: a.train_every,
         updates_per_step: a.updates_per_step,
-        target: a.tau.map_or(TargetUpdate::Hard { every: a.target_update }, |tau| TargetUpdate::Soft { tau }),
-        double_q: !a.no_double,
+        target_update: a.target_update,
+        tau: a.tau,
+        no_double: a.no_double,
         n_step: a.n_step,
         q_init: a.q_init,
-        max_steps: a.max_steps,
-        episodes: a.iterations,
-        seed: a.seed,
-        stream: 0,
-        maze: 0,
-        maze_count: mazes.len() as u32,
-    };
-    for &h in &a.hidden {
-        DqnConfig { hidden: h, ..base }.validate(None)?;
-    }
-    let batch = DqnBatchConfig {
-        rewards: a.rewards.rewards(),
-        start: if a.fixed_start { StartMode::Fixed } else { StartMode::RandomOpen },
+        reward_goal: a.rewards.reward_goal,
+        reward_step: a.rewards.reward_step,
+        reward_wall: a.rewards.reward_wall,
+        fixed_start: a.fixed_start,
         alternate_starts: a.alternate_starts,
-        encoding,
         check_every: a.check_every,
-        ..DqnBatchConfig::default()
     };
+    // Spec keys (`batch_size`) back to this command's flags (`--batch-size`).
+    let flags = |e: Error| match e {
+        Error::InvalidSetting { name, message } => {
+            let flag = |k: &str| format!("--{}", k.replace('_', "-"));
+            Error::setting(name.split('/').map(flag).collect::<Vec<_>>().join("/"), message)
+        }
+        other => other,
+    };
+    let base = settings(a.hidden[0]).dqn_config(a.seed, 0, maze_count).map_err(flags)?;
+    for &h in &a.hidden {
+        settings(h).dqn_config(a.seed, 0, maze_count).map_err(flags)?;
+    }
+    let batch = settings(a.hidden[0]).batch_config().map_err(flags)?;
+    let encoding = batch.encoding;
     let cells = mazes.iter().map(|m| m.len()).max().unwrap_or(1) as u32;
     let widest = DqnConfig { hidden: *a.hidden.iter().max().unwrap_or(&1), ..base };
     let per_agent = dqn::bytes_per_agent(encoding.in_dim(cells), &widest, batch.curve_len) + 512;

@@ -126,7 +126,7 @@ fn paper_q_example_is_the_papers_nine_cases_with_and_without_epsilon_and_adaptiv
     for (i, c) in spec.configs.iter().enumerate() {
         let case = i / 4; // cases outermost, then adaptive (2), then no_epsilon (2)
         assert_eq!(c.case, Some(case as u32 + 1));
-        let s = &c.settings;
+        let s = c.settings.as_q().expect("a Q-learning spec");
         assert_eq!((s.alpha, s.gamma, s.epsilon), (alpha[case], gamma[case], epsilon[case]), "config {i}");
         assert_eq!(s.no_epsilon, i % 2 == 1, "config {i}");
         assert_eq!(s.adaptive_alpha.is_some(), (i / 2) % 2 == 1, "config {i}");
@@ -138,12 +138,104 @@ fn paper_q_example_is_the_papers_nine_cases_with_and_without_epsilon_and_adaptiv
 }
 
 #[test]
-fn the_dqn_example_is_refused_clearly() {
-    let (code, text) =
-        mazerl(&["sweep", "run", &manifest_path("examples/paper-dqn.toml"), "--out", "/nonexistent"]);
-    assert_ne!(code, 0);
-    assert!(text.contains("dqn sweeps are not implemented yet"), "{text}");
-    assert!(!text.contains("panicked"), "{text}");
+fn paper_dqn_example_is_table_5s_nine_widths() {
+    let spec = Spec::load(Path::new(&manifest_path("examples/paper-dqn.toml"))).unwrap();
+    assert_eq!(spec.algorithm, mazerl::sweep::Algorithm::Dqn);
+    let widths: Vec<u32> = spec.configs.iter().map(|c| c.settings.as_dqn().unwrap().hidden).collect();
+    assert_eq!(widths, [20, 20, 15, 10, 25, 5, 30, 18, 15]);
+    for c in &spec.configs {
+        let s = c.settings.as_dqn().unwrap();
+        assert_eq!((s.iterations, s.maze.as_str(), s.encoding.as_str()), (2000, "mazes/paper-61x21.txt", "onehot"));
+    }
+    assert_eq!(spec.total_runs(), 9 * spec.repeats);
+}
+
+/// A DQN spec on the 5x5 maze: 2 widths x 2 learning rates x 2 repeats = 8 runs, learning fast.
+fn tiny_dqn_spec(dir: &Path) -> PathBuf {
+    let text = format!(
+        r#"
+algorithm = "dqn"
+name = "tiny-dqn"
+seed = 5
+repeats = 2
+
+[fixed]
+maze = "{maze}"
+iterations = 100
+max_steps = 50
+gamma = 0.9
+epsilon_decay = 0.002
+epsilon_min = 0.05
+buffer = 2000
+learn_start = 32
+batch_size = 16
+target_update = 50
+check_every = 5
+
+[grid]
+hidden = [4, 9]
+lr = [0.003, 0.01]
+"#,
+        maze = manifest_path("mazes/tiny-5x5.txt")
+    );
+    let path = dir.join("tiny-dqn.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn dqn_sweeps_learn_do_not_depend_on_batching_and_shard_cleanly() {
+    let dir = tmp("dqn");
+    let spec = tiny_dqn_spec(&dir);
+    let whole = dir.join("whole");
+    let r = lib_run(&spec, &whole, 8, Shard::ALL, false);
+    assert_eq!((r.expected, r.trained, r.batches), (8, 8, 1));
+    let one_by_one = dir.join("one");
+    assert_eq!(lib_run(&spec, &one_by_one, 1, Shard::ALL, false).batches, 8);
+    assert_eq!(canonical(&whole), canonical(&one_by_one), "results depend on the batch size");
+    let records = mazerl::sweep::store::read_runs(&whole, false).unwrap().0;
+    let dqn: Vec<_> = records
+        .iter()
+        .map(|r| match &r.metrics {
+            mazerl::sweep::store::Metrics::Dqn(m) => m,
+            other => panic!("run {} has Q-learning metrics {other:?}", r.id),
+        })
+        .collect();
+    assert!(dqn.iter().all(|m| m.updates > 0 && m.r2_targets.is_some()), "{dqn:?}");
+    // The 5x5 maze is learnt by most of these networks; a broken learner reaches the goal by luck only.
+    let converged = dqn.iter().filter(|m| m.converged).count();
+    assert!(converged >= 6, "only {converged} of 8 networks converged: {dqn:?}");
+    assert!(records.iter().all(|r| r.curve.loss.is_some() && !r.curve.steps.is_empty()));
+    // Two shards merge back to the whole sweep.
+    for k in 0..2 {
+        lib_run(&spec, &dir.join(format!("s{k}")), 3, Shard { index: k, count: 2 }, false);
+    }
+    let merged = dir.join("merged");
+    let (code, text) = mazerl(&["sweep", "merge", p(&merged), p(&dir.join("s0")), p(&dir.join("s1"))]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(canonical(&merged), canonical(&whole));
+    let (code, text) = mazerl(&["sweep", "summary", p(&whole)]);
+    assert_eq!(code, 0, "{text}");
+    let md = std::fs::read_to_string(whole.join("summary.md")).unwrap();
+    assert!(md.contains("R² vs V*") && md.contains("| hidden | lr |"), "{md}");
+}
+
+#[test]
+fn dqn_spec_errors_name_the_key() {
+    let cases: Vec<(&str, &str)> = vec![
+        ("algorithm = \"dqn\"\n[fixed]\nalpha = 0.5", "fixed.alpha"),
+        ("algorithm = \"dqn\"\n[fixed]\nhidden = 65", "invalid hidden: 65 must be between 1 and 64"),
+        ("algorithm = \"dqn\"\n[fixed]\nencoding = \"pixels\"", "invalid encoding: 'pixels'"),
+        ("algorithm = \"dqn\"\n[fixed]\noptimizer = \"rmsprop\"", "invalid optimizer"),
+        ("algorithm = \"dqn\"\n[fixed]\nepsilon_fixed = true\nepsilon_linear = 100", "epsilon_fixed/epsilon_linear"),
+        ("algorithm = \"dqn\"\n[fixed]\nbatch_size = 0", "invalid batch_size"),
+        ("algorithm = \"dqn\"\n[grid]\nhidden = [10, 0]", "(configuration 1: hidden = 0)"),
+        ("algorithm = \"dqn\"\n[fixed]\nfixed_start = true\nalternate_starts = true", "alternate_starts"),
+    ];
+    for (text, needle) in cases {
+        let err = Spec::parse(text, "test.toml").expect_err(text).to_string();
+        assert!(err.contains(needle), "spec:\n{text}\nerror: {err}\nwanted: {needle}");
+    }
 }
 
 #[test]
@@ -220,7 +312,7 @@ sched = [{{ no_epsilon = true }}, {{ epsilon_decay = 0.01, epsilon_min = 0.05 }}
     // Axes in alphabetical order, the last fastest: alpha, episodes, gamma, sched.
     assert_eq!(spec.configs.len(), 3 * 3 * 3 * 2);
     let key = |i: usize| {
-        let s = &spec.configs[i].settings;
+        let s = spec.configs[i].settings.as_q().unwrap();
         (s.alpha, s.episodes, s.gamma, s.no_epsilon, s.epsilon_decay)
     };
     assert_eq!(key(0), (0.1, 10, 0.5, true, None));
@@ -228,7 +320,7 @@ sched = [{{ no_epsilon = true }}, {{ epsilon_decay = 0.01, epsilon_min = 0.05 }}
     assert_eq!(key(2), (0.1, 10, 0.7, true, None));
     assert_eq!(key(6), (0.1, 20, 0.5, true, None));
     assert_eq!(key(53), (0.5, 30, 0.9, false, Some(0.01)));
-    assert_eq!(spec.configs[1].settings.epsilon_min, 0.05);
+    assert_eq!(spec.configs[1].settings.as_q().unwrap().epsilon_min, 0.05);
     assert_eq!(spec.total_runs(), 108);
     for id in [0, 1, 2, 107] {
         let run = spec.run(id);

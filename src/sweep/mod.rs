@@ -3,11 +3,12 @@
 //! flight; resume, shards for clusters, merge and per-configuration summaries. See
 //! `docs/sweeps.md` (format) and `docs/cluster.md` (Slurm, Kubernetes).
 //!
-//! Q-learning only for now; `algorithm = "dqn"` is refused with a clear error.
+//! Both learners: `algorithm = "q"` (settings in [`QSettings`]) and `"dqn"` ([`DqnSettings`]).
 
 pub mod cli;
 pub mod merge;
 pub mod runner;
+pub mod dqn_settings;
 pub mod settings;
 pub mod shard;
 pub mod spec;
@@ -15,7 +16,8 @@ pub mod store;
 pub mod summary;
 
 pub use runner::{run_sweep, RunOptions, RunReport};
-pub use settings::QSettings;
+pub use dqn_settings::DqnSettings;
+pub use settings::{Algorithm, QSettings, Settings};
 pub use shard::Shard;
 pub use spec::{run_seed, Config, Run, Spec};
 pub use store::RunRecord;

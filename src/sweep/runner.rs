@@ -1,8 +1,8 @@
-//! `sweep run`: the runs a folder still lacks, packed into `qlearn` batches, trained, and appended
-//! to runs.jsonl batch by batch.
+//! `sweep run`: the runs a folder still lacks, packed into `qlearn` or `dqn` batches, trained, and
+//! appended to runs.jsonl batch by batch.
 //!
-//! Runs that share a [`BatchKey`] (maze, rewards, start mode, check interval, episode budget) can
-//! train side by side; a batch holds at most `--batch` of them, fewer when host memory is short.
+//! Runs that share a [`BatchKey`] (maze, rewards, start mode, check interval, episode budget; for
+//! DQN also the encoding) can train side by side; a batch holds at most `--batch` of them, fewer when host memory is short.
 //! Results never depend on how runs are packed: every agent's draws are keyed by its own seed and
 //! stream, and a batch's shared settings are the same for all its runs.
 
@@ -14,8 +14,10 @@ use std::time::Instant;
 use super::settings::BatchKey;
 use super::shard::Shard;
 use super::spec::{run_seed, Spec};
-use super::store::{self, Manifest, QMetrics, RunRecord, RunsWriter, Timing};
+use super::settings::{Algorithm, Settings};
+use super::store::{self, Curve, DqnMetrics, Manifest, Metrics, QMetrics, RunRecord, RunsWriter, Timing};
 use crate::backend::{self, BackendRequest};
+use crate::dqn::{self, DqnBatchData, DqnConfig};
 use crate::error::{Error, Result};
 use crate::qlearn::{self, AgentConfig, QBatchData};
 
@@ -24,6 +26,10 @@ use crate::qlearn::{self, AgentConfig, QBatchData};
 pub const DEFAULT_BATCH_CPU: usize = 256;
 /// Runs per batch when `--batch` is not given, on a GPU (it wants many agents per dispatch).
 pub const DEFAULT_BATCH_GPU: usize = 65_536;
+/// DQN runs per batch on the CPU (each is far more work than a Q-table).
+pub const DEFAULT_BATCH_DQN_CPU: usize = 64;
+/// DQN runs per batch on a GPU: one workgroup each.
+pub const DEFAULT_BATCH_DQN_GPU: usize = 4096;
 
 /// How to run a sweep.
 #[derive(Clone, Debug)]
@@ -174,14 +180,30 @@ pub fn run_sweep(
     let selected = backend::select(opts.backend)?;
     log(&selected.reason);
     report.backend = selected.name().into();
-    let cap =
-        opts.batch.unwrap_or(if selected.gpu.is_some() { DEFAULT_BATCH_GPU } else { DEFAULT_BATCH_CPU });
+    let gpu = selected.gpu.is_some();
+    let cap = opts.batch.unwrap_or(match (spec.algorithm, gpu) {
+        (Algorithm::Q, false) => DEFAULT_BATCH_CPU,
+        (Algorithm::Q, true) => DEFAULT_BATCH_GPU,
+        (Algorithm::Dqn, false) => DEFAULT_BATCH_DQN_CPU,
+        (Algorithm::Dqn, true) => DEFAULT_BATCH_DQN_GPU,
+    });
     if cap == 0 {
         return Err(Error::setting("--batch", "must be at least 1"));
     }
-    let curve_len = qlearn::BatchConfig::default().curve_len;
     let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1);
-    let per_run = qlearn::bytes_per_agent(cells, curve_len) + 256;
+    let per_run = match spec.algorithm {
+        Algorithm::Q => qlearn::bytes_per_agent(cells, qlearn::BatchConfig::default().curve_len) + 256,
+        Algorithm::Dqn => (0..spec.configs.len())
+            .filter_map(|c| spec.configs[c].settings.as_dqn())
+            .filter_map(|s| {
+                let enc = s.encoding().ok()?;
+                let cfg = s.dqn_config(0, 0, 1).ok()?;
+                Some(dqn::bytes_per_agent(enc.in_dim(cells as u32), &cfg, dqn::DqnBatchConfig::default().curve_len))
+            })
+            .max()
+            .unwrap_or(1)
+            + 512,
+    };
     // Half the available memory at most, so the host keeps room for everything else.
     let fit = crate::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
     let batches = pack(spec, &todo, cap.min(fit));
@@ -214,12 +236,43 @@ fn train_batch(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Option<Vec<RunRecord>>> {
-    let first = spec.settings(ids[0]);
+    match spec.algorithm {
+        Algorithm::Q => train_q_batch(spec, selected, ids, stop, progress),
+        Algorithm::Dqn => train_dqn_batch(spec, selected, ids, stop, progress),
+    }
+}
+
+/// A record's fields that come from the spec alone.
+fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) -> RunRecord {
+    let run = spec.run(id);
+    RunRecord {
+        id,
+        config: run.config,
+        case: spec.configs[run.config as usize].case,
+        repeat: run.repeat,
+        seed: run.seed,
+        settings: spec.settings(id).clone(),
+        metrics,
+        curve,
+        timing,
+    }
+}
+
+fn train_q_batch(
+    spec: &Spec,
+    selected: &backend::Selected,
+    ids: &[u32],
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Option<Vec<RunRecord>>> {
+    let q = |id: u32| match spec.settings(id) {
+        Settings::Q(s) => Ok(s),
+        Settings::Dqn(_) => Err(Error::setting("algorithm", "a DQN run in a Q-learning sweep")),
+    };
+    let first = q(ids[0])?;
     let maze = &spec.mazes[&first.maze];
-    let configs: Vec<AgentConfig> = ids
-        .iter()
-        .map(|&id| spec.settings(id).agent_config(run_seed(spec.seed, id), id))
-        .collect::<Result<_>>()?;
+    let configs: Vec<AgentConfig> =
+        ids.iter().map(|&id| q(id)?.agent_config(run_seed(spec.seed, id), id)).collect::<Result<_>>()?;
     let data = QBatchData::new(maze.set.clone(), &configs, &first.batch_config())?;
     let params = data.params;
     let mut batch = qlearn::new_q_batch(selected.gpu.as_ref(), data)?;
@@ -235,15 +288,8 @@ fn train_batch(
         .iter()
         .zip(&result.rows)
         .map(|(&id, row)| {
-            let run = spec.run(id);
-            RunRecord {
-                id,
-                config: run.config,
-                case: spec.configs[run.config as usize].case,
-                repeat: run.repeat,
-                seed: run.seed,
-                settings: spec.settings(id).clone(),
-                metrics: QMetrics {
+            let curve = Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, None)), false);
+            let metrics = Metrics::Q(QMetrics {
                     episodes: row.episodes,
                     goals: row.goals,
                     steps: row.steps,
@@ -256,16 +302,79 @@ fn train_batch(
                     final_alpha: row.final_alpha,
                     final_gamma: row.final_gamma,
                     final_epsilon: row.final_epsilon,
-                },
-                timing: Timing {
-                    backend: result.backend.clone(),
-                    adapter: result.adapter.clone(),
-                    software_adapter: result.software_adapter,
-                    batch_runs: ids.len() as u32,
-                    batch_seconds: result.wall_seconds,
-                    converged_seconds: row.converged_seconds,
-                },
-            }
+            });
+            let timing = Timing {
+                backend: result.backend.clone(),
+                adapter: result.adapter.clone(),
+                software_adapter: result.software_adapter,
+                batch_runs: ids.len() as u32,
+                batch_seconds: result.wall_seconds,
+                converged_seconds: row.converged_seconds,
+                agent_seconds: None,
+            };
+            record(spec, id, metrics, curve, timing)
+        })
+        .collect();
+    Ok(Some(records))
+}
+
+fn train_dqn_batch(
+    spec: &Spec,
+    selected: &backend::Selected,
+    ids: &[u32],
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Option<Vec<RunRecord>>> {
+    let d = |id: u32| match spec.settings(id) {
+        Settings::Dqn(s) => Ok(s),
+        Settings::Q(_) => Err(Error::setting("algorithm", "a Q-learning run in a DQN sweep")),
+    };
+    let first = d(ids[0])?;
+    let maze = &spec.mazes[&first.maze];
+    let configs: Vec<DqnConfig> =
+        ids.iter().map(|&id| d(id)?.dqn_config(run_seed(spec.seed, id), id, 1)).collect::<Result<_>>()?;
+    let mazes = std::slice::from_ref(&maze.maze);
+    let data = DqnBatchData::new(mazes, &configs, &first.batch_config()?)?;
+    let mut batch = dqn::new_dqn_batch(selected.gpu.as_ref(), data.clone())?;
+    let result = dqn::train(batch.as_mut(), &data, mazes, &configs, &[], 0, selected.is_software(), stop, |p| {
+        progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
+    })?;
+    if result.interrupted {
+        return Ok(None);
+    }
+    let shortest = maze.maze.metrics().shortest_path;
+    let records = ids
+        .iter()
+        .zip(&result.rows)
+        .map(|(&id, row)| {
+            let curve =
+                Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, p.loss)), true);
+            let metrics = Metrics::Dqn(DqnMetrics {
+                episodes: row.episodes,
+                goals: row.goals,
+                steps: row.steps,
+                updates: row.updates,
+                steps_to_first_goal: row.steps_to_first_goal,
+                converged: row.converged,
+                converged_episode: row.converged_episode,
+                converged_steps: row.converged_steps,
+                final_path_len: row.final_path_len,
+                shortest_path: shortest,
+                final_epsilon: row.final_epsilon,
+                final_loss: row.final_loss,
+                r2_targets: row.r2_targets,
+                r2_vstar: row.r2_vstar,
+            });
+            let timing = Timing {
+                backend: result.backend.clone(),
+                adapter: result.adapter.clone(),
+                software_adapter: result.software_adapter,
+                batch_runs: ids.len() as u32,
+                batch_seconds: result.wall_seconds,
+                converged_seconds: row.converged_seconds,
+                agent_seconds: row.agent_seconds,
+            };
+            record(spec, id, metrics, curve, timing)
         })
         .collect();
     Ok(Some(records))

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::dqn_settings::{unknown_dqn_key, DqnSettings, DQN_KEYS};
 use crate::env::{Rewards, StartMode};
 use crate::error::{Error, Result};
 use crate::qlearn::{AdaptiveAlpha, AdaptiveGamma, AgentConfig, BatchConfig, EpsilonSchedule};
@@ -98,29 +99,20 @@ impl Default for QSettings {
     }
 }
 
-/// Settings shared by every agent of one `qlearn` batch: runs that differ in any of these go to
-/// different batches. `episodes` is here because the learning-curve layout of a batch follows its
-/// largest budget.
+/// What runs of one batch share, as text: runs that differ in it go to different batches.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
-pub struct BatchKey {
-    pub maze: String,
-    /// Reward bits (goal, step, wall), so the key can be hashed.
-    pub rewards: [u32; 3],
-    pub random_start: bool,
-    pub check_every: u32,
-    pub episodes: u32,
-}
+pub struct BatchKey(pub String);
 
 /// A TOML value for an error message (written as JSON, which reads the same for scalars and lists).
 pub fn show(v: &toml::Value) -> String {
     serde_json::to_string(v).unwrap_or_default()
 }
 
-fn type_error(key: &str, want: &str, got: &toml::Value) -> Error {
+pub(super) fn type_error(key: &str, want: &str, got: &toml::Value) -> Error {
     Error::setting(key, format!("expected {want}, got {} `{}`", got.type_str(), show(got)))
 }
 
-fn float(key: &str, v: &toml::Value) -> Result<f32> {
+pub(super) fn float(key: &str, v: &toml::Value) -> Result<f32> {
     match v {
         toml::Value::Float(f) => Ok(*f as f32),
         toml::Value::Integer(i) => Ok(*i as f32),
@@ -128,7 +120,7 @@ fn float(key: &str, v: &toml::Value) -> Result<f32> {
     }
 }
 
-fn int(key: &str, v: &toml::Value) -> Result<u32> {
+pub(super) fn int(key: &str, v: &toml::Value) -> Result<u32> {
     match v {
         toml::Value::Integer(i) => u32::try_from(*i)
             .map_err(|_| Error::setting(key, format!("{i} must be a whole number in 0..={}", u32::MAX))),
@@ -136,12 +128,12 @@ fn int(key: &str, v: &toml::Value) -> Result<u32> {
     }
 }
 
-fn boolean(key: &str, v: &toml::Value) -> Result<bool> {
+pub(super) fn boolean(key: &str, v: &toml::Value) -> Result<bool> {
     v.as_bool().ok_or_else(|| type_error(key, "true or false", v))
 }
 
 /// An option that is off (`false`) or has a value.
-fn optional<T>(key: &str, v: &toml::Value, parse: fn(&str, &toml::Value) -> Result<T>) -> Result<Option<T>> {
+pub(super) fn optional<T>(key: &str, v: &toml::Value, parse: fn(&str, &toml::Value) -> Result<T>) -> Result<Option<T>> {
     match v {
         toml::Value::Boolean(false) => Ok(None),
         toml::Value::Boolean(true) => {
@@ -260,13 +252,130 @@ impl QSettings {
         }
     }
 
+    /// Runs with equal keys can share a batch: maze, rewards, start mode, check interval and
+    /// episode budget (the learning-curve layout of a batch follows its largest budget).
     pub fn batch_key(&self) -> BatchKey {
-        BatchKey {
-            maze: self.maze.clone(),
-            rewards: [self.reward_goal.to_bits(), self.reward_step.to_bits(), self.reward_wall.to_bits()],
-            random_start: self.random_start,
-            check_every: self.check_every,
-            episodes: self.episodes,
+        BatchKey(format!(
+            "q|{}|{:08x}{:08x}{:08x}|{}|{}|{}",
+            self.maze,
+            self.reward_goal.to_bits(),
+            self.reward_step.to_bits(),
+            self.reward_wall.to_bits(),
+            self.random_start,
+            self.check_every,
+            self.episodes
+        ))
+    }
+}
+
+/// The learner a sweep trains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    Q,
+    Dqn,
+}
+
+impl Algorithm {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Q => "q",
+            Algorithm::Dqn => "dqn",
+        }
+    }
+
+    /// The settings a spec of this algorithm may name.
+    pub fn keys(self) -> &'static [&'static str] {
+        match self {
+            Algorithm::Q => KEYS,
+            Algorithm::Dqn => DQN_KEYS,
+        }
+    }
+
+    /// The error for a key this algorithm does not have.
+    pub fn unknown(self, key: &str) -> Error {
+        match self {
+            Algorithm::Q => unknown_key(key),
+            Algorithm::Dqn => unknown_dqn_key(key),
+        }
+    }
+
+    /// The defaults of its `train` command.
+    pub fn defaults(self) -> Settings {
+        match self {
+            Algorithm::Q => Settings::Q(QSettings::default()),
+            Algorithm::Dqn => Settings::Dqn(DqnSettings::default()),
+        }
+    }
+}
+
+/// One run's settings, for either learner. In JSON it is the learner's settings object as is (the
+/// manifest names the algorithm; the two key sets differ, so a line reads back unambiguously).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Settings {
+    Q(QSettings),
+    Dqn(DqnSettings),
+}
+
+impl Settings {
+    pub fn algorithm(&self) -> Algorithm {
+        match self {
+            Settings::Q(_) => Algorithm::Q,
+            Settings::Dqn(_) => Algorithm::Dqn,
+        }
+    }
+
+    pub fn set(&mut self, key: &str, v: &toml::Value) -> Result<()> {
+        match self {
+            Settings::Q(s) => s.set(key, v),
+            Settings::Dqn(s) => s.set(key, v),
+        }
+    }
+
+    pub fn maze(&self) -> &str {
+        match self {
+            Settings::Q(s) => &s.maze,
+            Settings::Dqn(s) => &s.maze,
+        }
+    }
+
+    /// Whether episodes start on random open cells.
+    pub fn random_start(&self) -> bool {
+        match self {
+            Settings::Q(s) => s.random_start,
+            Settings::Dqn(s) => !s.fixed_start,
+        }
+    }
+
+    /// Checks the settings as training would (a placeholder seed and stream).
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Settings::Q(s) => s.agent_config(0, 0).map(|_| ()),
+            Settings::Dqn(s) => s.dqn_config(0, 0, 1).and_then(|_| s.batch_config()).map(|_| ()),
+        }
+    }
+
+    pub fn batch_key(&self) -> BatchKey {
+        match self {
+            Settings::Q(s) => s.batch_key(),
+            Settings::Dqn(s) => s.batch_key(),
+        }
+    }
+
+    /// The Q-learning settings; `None` for a DQN run.
+    pub fn as_q(&self) -> Option<&QSettings> {
+        match self {
+            Settings::Q(s) => Some(s),
+            Settings::Dqn(_) => None,
+        }
+    }
+
+    /// The DQN settings; `None` for a Q-learning run.
+    pub fn as_dqn(&self) -> Option<&DqnSettings> {
+        match self {
+            Settings::Dqn(s) => Some(s),
+            Settings::Q(_) => None,
         }
     }
 }
@@ -278,7 +387,7 @@ pub fn unknown_key(key: &str) -> Error {
 
 /// Rewrites an [`AgentConfig::validate`] error from command-line flags (`--gamma-min`) to spec
 /// keys (`gamma_min`).
-fn spec_names(e: Error) -> Error {
+pub(super) fn spec_names(e: Error) -> Error {
     match e {
         Error::InvalidSetting { name, message } => {
             let key = |s: &str| s.replace("--", "").replace('-', "_");

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use super::settings::{show, unknown_key, QSettings, KEYS, PAPER_MAZE_PATH};
+use super::settings::{show, Algorithm, Settings, PAPER_MAZE_PATH};
 use crate::env::MazeSet;
 use crate::error::{Error, Result};
 use crate::maze::{Maze, ParseOptions};
@@ -33,7 +33,7 @@ const PAPER_MAZE: &str = include_str!("../../mazes/paper-61x21.txt");
 pub struct Config {
     /// 1-based index into the spec's cases, when it has cases.
     pub case: Option<u32>,
-    pub settings: QSettings,
+    pub settings: Settings,
 }
 
 /// One run: a configuration and a repeat, with its seed.
@@ -55,6 +55,7 @@ pub struct SpecMaze {
 /// A parsed, checked and expanded spec.
 #[derive(Clone, Debug)]
 pub struct Spec {
+    pub algorithm: Algorithm,
     pub name: String,
     pub seed: u32,
     pub repeats: u32,
@@ -113,36 +114,31 @@ impl Spec {
     /// Parses and expands spec `text`; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
         let table: toml::Table = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
-        match table.get("algorithm") {
+        let algorithm = match table.get("algorithm") {
             None => {
                 return Err(Error::setting(
                     "algorithm",
-                    format!("{origin} sets none; add `algorithm = \"q\"`"),
+                    format!("{origin} sets none; add `algorithm = \"q\"` or `algorithm = \"dqn\"`"),
                 ))
             }
-            Some(toml::Value::String(a)) if a == "q" => {}
-            Some(toml::Value::String(a)) if a == "dqn" => {
-                return Err(Error::setting(
-                    "algorithm",
-                    "dqn sweeps are not implemented yet (only algorithm = \"q\" runs for now)",
-                ))
-            }
+            Some(toml::Value::String(a)) if a == "q" => Algorithm::Q,
+            Some(toml::Value::String(a)) if a == "dqn" => Algorithm::Dqn,
             Some(other) => {
                 return Err(Error::setting(
                     "algorithm",
                     format!("`{}` is not one of \"q\", \"dqn\"", show(other)),
                 ))
             }
-        }
+        };
         let raw: RawSpec = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
         if raw.repeats == 0 {
             return Err(Error::setting("repeats", "must be at least 1"));
         }
-        check_keys("fixed", &raw.fixed)?;
-        let axes = raw.grid.iter().map(|(k, v)| axis(k, v)).collect::<Result<Vec<_>>>()?;
+        check_keys(algorithm, "fixed", &raw.fixed)?;
+        let axes = raw.grid.iter().map(|(k, v)| axis(algorithm, k, v)).collect::<Result<Vec<_>>>()?;
         let cases = match &raw.cases {
             None => vec![],
-            Some(v) => cases(v)?,
+            Some(v) => cases(algorithm, v)?,
         };
         check_disjoint(&raw.fixed, &axes, &cases)?;
         let mut n_configs = cases.len().max(1) as u64;
@@ -170,15 +166,16 @@ impl Spec {
         for case in &case_list {
             let mut point = vec![0usize; axes.len()];
             loop {
-                configs.push(config(&raw.fixed, &axes, &point, *case, configs.len())?);
+                configs.push(config(algorithm, &raw.fixed, &axes, &point, *case, configs.len())?);
                 if !advance(&mut point, &axes) {
                     break;
                 }
             }
         }
         let mazes = load_mazes(&configs)?;
-        let hash = digest(&raw, &configs, &mazes);
+        let hash = digest(algorithm, &raw, &configs, &mazes);
         Ok(Self {
+            algorithm,
             name: raw.name.unwrap_or_else(|| origin.to_string()),
             seed: raw.seed,
             repeats: raw.repeats,
@@ -200,14 +197,14 @@ impl Spec {
     }
 
     /// The settings of run `id`.
-    pub fn settings(&self, id: u32) -> &QSettings {
+    pub fn settings(&self, id: u32) -> &Settings {
         &self.configs[(id / self.repeats) as usize].settings
     }
 }
 
-fn check_keys(section: &str, table: &toml::Table) -> Result<()> {
-    match table.keys().find(|k| !KEYS.contains(&k.as_str())) {
-        Some(k) => Err(unknown_key(&format!("{section}.{k}"))),
+fn check_keys(algorithm: Algorithm, section: &str, table: &toml::Table) -> Result<()> {
+    match table.keys().find(|k| !algorithm.keys().contains(&k.as_str())) {
+        Some(k) => Err(algorithm.unknown(&format!("{section}.{k}"))),
         None => Ok(()),
     }
 }
@@ -225,13 +222,14 @@ fn advance(point: &mut [usize], axes: &[Axis]) -> bool {
 }
 
 fn config(
+    algorithm: Algorithm,
     fixed: &toml::Table,
     axes: &[Axis],
     point: &[usize],
     case: Option<(u32, &toml::Table)>,
     index: usize,
 ) -> Result<Config> {
-    let mut s = QSettings::default();
+    let mut s = algorithm.defaults();
     let mut label = Vec::new();
     for (k, v) in fixed {
         s.set(k, v)?;
@@ -251,7 +249,7 @@ fn config(
         }
         label.insert(0, format!("case {n}"));
     }
-    s.agent_config(0, 0).map_err(|e| match e {
+    s.validate().map_err(|e| match e {
         Error::InvalidSetting { name, message } => {
             let at = if label.is_empty() { String::new() } else { format!(": {}", label.join(", ")) };
             Error::setting(name, format!("{message} (configuration {index}{at})"))
@@ -263,9 +261,9 @@ fn config(
 
 /// A `[grid]` entry: a setting with a list or a range of values, or a named bundle whose values are
 /// tables of settings that change together.
-fn axis(name: &str, v: &toml::Value) -> Result<Axis> {
+fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
     let at = format!("grid.{name}");
-    let is_setting = KEYS.contains(&name);
+    let is_setting = algorithm.keys().contains(&name);
     let values: Vec<toml::Table> = match v {
         toml::Value::Array(items) if items.is_empty() => {
             return Err(Error::setting(at, "is an empty list: an axis with no values makes no runs"))
@@ -280,8 +278,8 @@ fn axis(name: &str, v: &toml::Value) -> Result<Axis> {
             .iter()
             .enumerate()
             .map(|(i, x)| match x {
-                toml::Value::Table(t) => check_keys(&format!("{at}[{i}]"), t).map(|_| t.clone()),
-                _ => Err(unknown_key(&at)),
+                toml::Value::Table(t) => check_keys(algorithm, &format!("{at}[{i}]"), t).map(|_| t.clone()),
+                _ => Err(algorithm.unknown(&at)),
             })
             .collect::<Result<_>>()?,
         _ if is_setting => {
@@ -293,7 +291,7 @@ fn axis(name: &str, v: &toml::Value) -> Result<Axis> {
                 ),
             ))
         }
-        _ => return Err(unknown_key(&at)),
+        _ => return Err(algorithm.unknown(&at)),
     };
     Ok(Axis { name: name.to_string(), values })
 }
@@ -365,10 +363,10 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
 
 /// `[cases]` as a table of equal-length lists (zipped: case i takes element i of each), or
 /// `[[cases]]` as a list of tables.
-fn cases(v: &toml::Value) -> Result<Vec<toml::Table>> {
+fn cases(algorithm: Algorithm, v: &toml::Value) -> Result<Vec<toml::Table>> {
     let list: Vec<toml::Table> = match v {
         toml::Value::Table(t) => {
-            check_keys("cases", t)?;
+            check_keys(algorithm, "cases", t)?;
             let mut len = None;
             for (k, v) in t {
                 let n = v
@@ -399,7 +397,7 @@ fn cases(v: &toml::Value) -> Result<Vec<toml::Table>> {
             .iter()
             .enumerate()
             .map(|(i, x)| match x {
-                toml::Value::Table(t) => check_keys(&format!("cases[{i}]"), t).map(|_| t.clone()),
+                toml::Value::Table(t) => check_keys(algorithm, &format!("cases[{i}]"), t).map(|_| t.clone()),
                 other => Err(Error::setting(
                     format!("cases[{i}]"),
                     format!("`{}` is not a table of settings", show(other)),
@@ -449,7 +447,7 @@ fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> 
 }
 
 fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
-    let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze.as_str()).collect();
+    let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze()).collect();
     let mut mazes = BTreeMap::new();
     for name in names {
         let path = Path::new(name);
@@ -461,11 +459,15 @@ fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
         };
         let set = MazeSet::single(&maze)?;
         if set.descs[0].n_open == 0
-            && configs.iter().any(|c| c.settings.maze == name && c.settings.random_start)
+            && configs.iter().any(|c| c.settings.maze() == name && c.settings.random_start())
         {
+            let key = match configs[0].settings.algorithm() {
+                Algorithm::Q => "random_start",
+                Algorithm::Dqn => "fixed_start",
+            };
             return Err(Error::setting(
-                "random_start",
-                format!("maze {name} has no open non-goal cell to start on"),
+                key,
+                format!("maze {name} has no open non-goal cell to start on (random starts need one)"),
             ));
         }
         mazes.insert(name.to_string(), SpecMaze { maze, set });
@@ -483,11 +485,16 @@ pub fn fnv1a(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-fn digest(raw: &RawSpec, configs: &[Config], mazes: &BTreeMap<String, SpecMaze>) -> String {
-    let settings: Vec<(Option<u32>, &QSettings)> = configs.iter().map(|c| (c.case, &c.settings)).collect();
+fn digest(
+    algorithm: Algorithm,
+    raw: &RawSpec,
+    configs: &[Config],
+    mazes: &BTreeMap<String, SpecMaze>,
+) -> String {
+    let settings: Vec<(Option<u32>, &Settings)> = configs.iter().map(|c| (c.case, &c.settings)).collect();
     let cells: Vec<(&String, String)> = mazes.iter().map(|(k, m)| (k, m.maze.to_digits())).collect();
     let identity = serde_json::json!({
-        "algorithm": "q",
+        "algorithm": algorithm.name(),
         "seed": raw.seed,
         "repeats": raw.repeats,
         "configs": settings,

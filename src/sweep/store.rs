@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::settings::QSettings;
+use super::settings::Settings;
 use super::shard::Shard;
 use super::spec::Spec;
 use crate::error::{Error, Result};
@@ -44,7 +44,7 @@ impl Manifest {
         Self {
             format: FORMAT.into(),
             name: spec.name.clone(),
-            algorithm: "q".into(),
+            algorithm: spec.algorithm.name().into(),
             spec_hash: spec.hash.clone(),
             total_runs: spec.total_runs(),
             configs: spec.configs.len() as u32,
@@ -73,6 +73,7 @@ impl Manifest {
 
 /// What a Q-learning run measured (from [`crate::qlearn::AgentResult`]); deterministic.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct QMetrics {
     pub episodes: u32,
     pub goals: u32,
@@ -90,6 +91,99 @@ pub struct QMetrics {
     pub final_epsilon: f32,
 }
 
+/// What a DQN run measured (from [`crate::dqn::DqnAgentResult`]); deterministic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DqnMetrics {
+    /// Iterations (training episodes).
+    pub episodes: u32,
+    pub goals: u32,
+    pub steps: u32,
+    /// Gradient steps.
+    pub updates: u32,
+    pub steps_to_first_goal: Option<u32>,
+    pub converged: bool,
+    pub converged_episode: Option<u32>,
+    pub converged_steps: Option<u32>,
+    pub final_path_len: Option<u32>,
+    pub shortest_path: Option<u32>,
+    pub final_epsilon: f32,
+    pub final_loss: Option<f32>,
+    /// R^2 of Q(s, a) against held-out TD targets (the paper's "regression").
+    pub r2_targets: Option<f64>,
+    /// R^2 of max_a Q against value iteration's V*.
+    pub r2_vstar: Option<f64>,
+}
+
+/// A run's metrics, for either learner (untagged in JSON, like [`Settings`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Metrics {
+    Q(QMetrics),
+    Dqn(DqnMetrics),
+}
+
+impl Metrics {
+    pub fn converged(&self) -> bool {
+        match self {
+            Metrics::Q(m) => m.converged,
+            Metrics::Dqn(m) => m.converged,
+        }
+    }
+
+    pub fn final_path_len(&self) -> Option<u32> {
+        match self {
+            Metrics::Q(m) => m.final_path_len,
+            Metrics::Dqn(m) => m.final_path_len,
+        }
+    }
+
+    pub fn shortest_path(&self) -> Option<u32> {
+        match self {
+            Metrics::Q(m) => m.shortest_path,
+            Metrics::Dqn(m) => m.shortest_path,
+        }
+    }
+}
+
+/// A learning curve, thinned for runs.jsonl: the mean over windows of `every` episodes (window i
+/// covers episodes `i * every .. (i + 1) * every`) of the recorded steps per episode and, for
+/// DQN, the mean minibatch loss. Deterministic.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Curve {
+    pub every: u32,
+    pub steps: Vec<Option<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<Vec<Option<f64>>>,
+}
+
+/// Windows a curve is thinned to.
+pub const CURVE_WINDOWS: u32 = 50;
+
+impl Curve {
+    /// Thins `points` (episode, steps, loss) of a run of `episodes` episodes.
+    pub fn thin(episodes: u32, points: impl Iterator<Item = (u32, u32, Option<f32>)>, with_loss: bool) -> Self {
+        let every = episodes.div_ceil(CURVE_WINDOWS).max(1);
+        let n = episodes.div_ceil(every).max(1) as usize;
+        let mut steps = vec![(0.0f64, 0u32); n];
+        let mut loss = vec![(0.0f64, 0u32); n];
+        for (e, st, l) in points {
+            let i = (e / every) as usize;
+            if i < n {
+                steps[i].0 += st as f64;
+                steps[i].1 += 1;
+                if let Some(l) = l {
+                    loss[i].0 += l as f64;
+                    loss[i].1 += 1;
+                }
+            }
+        }
+        let mean = |v: &[(f64, u32)]| v.iter().map(|&(s, k)| (k > 0).then(|| s / k as f64)).collect();
+        Self { every, steps: mean(&steps), loss: with_loss.then(|| mean(&loss)) }
+    }
+}
+
 /// Machine-dependent facts of a run: they differ between two runs of the same spec.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
@@ -101,6 +195,9 @@ pub struct Timing {
     pub batch_seconds: f64,
     /// Wall time from the start of the batch to the end of the dispatch in which the run converged.
     pub converged_seconds: Option<f64>,
+    /// DQN on the CPU: the time this network's own computation took.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agent_seconds: Option<f64>,
 }
 
 /// One line of runs.jsonl.
@@ -111,8 +208,10 @@ pub struct RunRecord {
     pub case: Option<u32>,
     pub repeat: u32,
     pub seed: u32,
-    pub settings: QSettings,
-    pub metrics: QMetrics,
+    pub settings: Settings,
+    pub metrics: Metrics,
+    #[serde(default)]
+    pub curve: Curve,
     pub timing: Timing,
 }
 

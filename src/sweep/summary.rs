@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::settings::KEYS;
-use super::store::{self, RunRecord};
+use super::settings::Algorithm;
+use super::store::{self, Metrics, RunRecord};
 use crate::error::Result;
 
 /// Mean, spread and centre of one metric over a configuration's runs.
@@ -64,13 +64,74 @@ pub fn stats(xs: &[f64]) -> Option<Stats> {
 /// The metrics summarised per configuration: name and how to read it from a run.
 type Metric = (&'static str, fn(&RunRecord) -> Option<f64>);
 
-const METRICS: &[Metric] = &[
-    ("converged_episode", |r| r.metrics.converged_episode.map(f64::from)),
-    ("converged_steps", |r| r.metrics.converged_steps.map(f64::from)),
-    ("steps_to_first_goal", |r| r.metrics.steps_to_first_goal.map(f64::from)),
-    ("final_path_len", |r| r.metrics.final_path_len.map(f64::from)),
+fn q(r: &RunRecord) -> Option<&store::QMetrics> {
+    match &r.metrics {
+        Metrics::Q(m) => Some(m),
+        Metrics::Dqn(_) => None,
+    }
+}
+
+fn d(r: &RunRecord) -> Option<&store::DqnMetrics> {
+    match &r.metrics {
+        Metrics::Dqn(m) => Some(m),
+        Metrics::Q(_) => None,
+    }
+}
+
+const Q_METRICS: &[Metric] = &[
+    ("converged_episode", |r| q(r)?.converged_episode.map(f64::from)),
+    ("converged_steps", |r| q(r)?.converged_steps.map(f64::from)),
+    ("steps_to_first_goal", |r| q(r)?.steps_to_first_goal.map(f64::from)),
+    ("final_path_len", |r| q(r)?.final_path_len.map(f64::from)),
     ("converged_seconds", |r| r.timing.converged_seconds),
 ];
+
+const DQN_METRICS: &[Metric] = &[
+    ("converged_episode", |r| d(r)?.converged_episode.map(f64::from)),
+    ("converged_steps", |r| d(r)?.converged_steps.map(f64::from)),
+    ("final_path_len", |r| d(r)?.final_path_len.map(f64::from)),
+    ("r2_targets", |r| d(r)?.r2_targets),
+    ("r2_vstar", |r| d(r)?.r2_vstar),
+    ("final_loss", |r| d(r)?.final_loss.map(f64::from)),
+    ("agent_seconds", |r| r.timing.agent_seconds),
+];
+
+/// The metrics summarised for runs of `algorithm`, with their Markdown headers.
+pub fn metrics(algorithm: Algorithm) -> (&'static [Metric], &'static [&'static str]) {
+    match algorithm {
+        Algorithm::Q => (
+            Q_METRICS,
+            &[
+                "episodes to converge",
+                "steps to converge",
+                "steps to first goal",
+                "final path",
+                "seconds to converge",
+            ],
+        ),
+        Algorithm::Dqn => (
+            DQN_METRICS,
+            &[
+                "iterations to converge",
+                "steps to converge",
+                "final path",
+                "R² vs TD targets",
+                "R² vs V*",
+                "final loss",
+                "seconds per network",
+            ],
+        ),
+    }
+}
+
+/// Decimal places a metric is shown with in Markdown.
+fn digits(metric: &str) -> usize {
+    match metric {
+        "converged_seconds" | "agent_seconds" | "r2_targets" | "r2_vstar" => 3,
+        "final_loss" => 6,
+        _ => 1,
+    }
+}
 
 /// One configuration's row.
 #[derive(Clone, Debug)]
@@ -91,6 +152,7 @@ pub struct Row {
 #[derive(Clone, Debug)]
 pub struct Summary {
     pub name: String,
+    pub algorithm: Algorithm,
     pub expected: u32,
     pub found: usize,
     pub has_cases: bool,
@@ -115,7 +177,10 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
             .unwrap_or_default()
     };
     let values: Vec<serde_json::Value> = by_config.values().map(|rs| settings_of(rs[0])).collect();
-    let varying: Vec<String> = KEYS
+    let algorithm = if manifest.algorithm == "dqn" { Algorithm::Dqn } else { Algorithm::Q };
+    let (defs, _) = metrics(algorithm);
+    let varying: Vec<String> = algorithm
+        .keys()
         .iter()
         .filter(|k| values.iter().any(|v| v.get(**k) != values[0].get(**k)))
         .map(|k| k.to_string())
@@ -131,9 +196,9 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
                 case: rs[0].case,
                 settings: varying.iter().map(|k| v.get(k).map_or(String::new(), |x| x.to_string())).collect(),
                 runs: n,
-                converged_rate: rate(|r| r.metrics.converged),
-                success_rate: rate(|r| r.metrics.final_path_len.is_some()),
-                metrics: METRICS
+                converged_rate: rate(|r| r.metrics.converged()),
+                success_rate: rate(|r| r.metrics.final_path_len().is_some()),
+                metrics: defs
                     .iter()
                     .map(|(_, get)| stats(&rs.iter().filter_map(|r| get(r)).collect::<Vec<_>>()))
                     .collect(),
@@ -142,6 +207,7 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
         .collect();
     Ok(Summary {
         name: manifest.name.clone(),
+        algorithm,
         expected: manifest.expected_count(),
         found: records.len(),
         has_cases: records.iter().any(|r| r.case.is_some()),
@@ -176,7 +242,7 @@ impl Summary {
         }
         header.extend(self.varying.iter().cloned());
         header.extend(["runs", "converged_rate", "success_rate"].map(String::from));
-        for (m, _) in METRICS {
+        for (m, _) in metrics(self.algorithm).0 {
             for s in ["n", "mean", "std", "median", "ci95_low", "ci95_high"] {
                 header.push(format!("{m}_{s}"));
             }
@@ -236,19 +302,9 @@ impl Summary {
             head.push("case".into());
         }
         head.extend(self.varying.iter().cloned());
-        head.extend(
-            [
-                "runs",
-                "converged",
-                "success",
-                "episodes to converge",
-                "steps to converge",
-                "steps to first goal",
-                "final path",
-                "seconds to converge",
-            ]
-            .map(String::from),
-        );
+        let (defs, names) = metrics(self.algorithm);
+        head.extend(["runs", "converged", "success"].map(String::from));
+        head.extend(names.iter().map(|n| n.to_string()));
         md.push_str(&format!("| {} |\n", head.join(" | ")));
         md.push_str(&format!("|{}\n", "---:|".repeat(head.len())));
         for r in &self.rows {
@@ -259,8 +315,7 @@ impl Summary {
             f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
             f.extend([r.runs.to_string(), pct(r.converged_rate), pct(r.success_rate)]);
             for (i, s) in r.metrics.iter().enumerate() {
-                let digits = if METRICS[i].0 == "converged_seconds" { 3 } else { 1 };
-                f.push(s.map_or("–".into(), |s| md_stat(&s, digits)));
+                f.push(s.map_or("–".into(), |s| md_stat(&s, digits(defs[i].0))));
             }
             md.push_str(&format!("| {} |\n", f.join(" | ")));
         }
