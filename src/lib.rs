@@ -12,6 +12,7 @@ pub mod layout;
 pub mod maze;
 pub mod mem;
 pub mod npy;
+pub mod paper;
 pub mod qlearn;
 pub mod rng;
 pub mod sweep;

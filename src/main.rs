@@ -46,6 +46,9 @@ enum Command {
     /// Sweeps from a TOML spec: run (with resume and shards), merge, summary.
     #[command(subcommand)]
     Sweep(mazerl::sweep::cli::SweepCmd),
+    /// Reproduce the paper on its 61x21 maze: Tables 2-6 beside ours, plots and raw results in
+    /// DIR/report.md (resumes when DIR holds an interrupted run of the same command).
+    Paper(PaperArgs),
     /// GPU adapters found, and what `--backend auto` would pick.
     Devices {
         /// One JSON object instead of text.
@@ -186,6 +189,24 @@ impl BackendArg {
     fn request(&self) -> Result<BackendRequest> {
         self.backend.parse()
     }
+}
+
+#[derive(Args, Debug)]
+struct PaperArgs {
+    /// Output folder: report.md, its plots and CSV tables, and the sweeps under q/ and dqn/.
+    #[arg(long, default_value = "results/paper")]
+    out: PathBuf,
+    /// A smaller reproduction in seconds: 10 Q-learning repeats, one DQN seed of 200 iterations.
+    #[arg(long)]
+    quick: bool,
+    /// Q-learning repeats per configuration (default 50, the paper's; 10 with --quick).
+    #[arg(long)]
+    repeats: Option<u32>,
+    /// Seeds per Table 5 network (default 3; 1 with --quick).
+    #[arg(long)]
+    dqn_seeds: Option<u32>,
+    #[command(flatten)]
+    backend: BackendArg,
 }
 
 #[derive(Args, Debug)]
@@ -503,6 +524,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(TrainCmd::Dqn(args)) => train_dqn(*args),
         Command::Bench(args) => bench_cmd(args),
         Command::Sweep(cmd) => mazerl::sweep::cli::run(cmd),
+        Command::Paper(args) => paper(args),
         Command::Devices { json } => devices(json),
     }
 }
@@ -886,6 +908,27 @@ fn train_q(a: TrainQArgs) -> Result<()> {
 
 /// Ctrl-C: the first stops training after the dispatch in flight (results are written); a second
 /// one quits at once.
+fn paper(a: PaperArgs) -> Result<()> {
+    let opts = mazerl::paper::PaperOptions {
+        out: a.out,
+        quick: a.quick,
+        q_repeats: a.repeats,
+        dqn_seeds: a.dqn_seeds,
+        backend: a.backend.request()?,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let stop = stop_on_ctrl_c();
+    let t = mazerl::paper::run(&opts, &stop, &mut |line| eprintln!("{line}"))?;
+    eprintln!(
+        "paper reproduction in {:.1} s (Q-learning {:.1} s, DQN {:.1} s): open {}",
+        t.total_seconds,
+        t.q_seconds,
+        t.dqn_seconds,
+        opts.out.join("report.md").display()
+    );
+    Ok(())
+}
+
 fn stop_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();

@@ -1,0 +1,161 @@
+//! `mazerl paper`: the paper's experiments on its 61 x 21 maze, in one command.
+//!
+//! Two sweeps through the sweep machinery (so they resume after a crash and leave their raw
+//! `runs.jsonl`): the built-in `examples/paper-q.toml` (Tables 3 and 4: nine cases x 50 repeats,
+//! with and without epsilon-greedy, adaptive alpha/gamma off and on) into `DIR/q`, and
+//! `examples/paper-dqn.toml` (Table 5: nine widths x 2000 iterations x several seeds) into
+//! `DIR/dqn`. Then [`report`] reads both back, puts our figures beside the paper's
+//! ([`reference`]) and writes `DIR/report.md`, its CSV tables and its plots.
+
+pub mod plots;
+pub mod reference;
+pub mod report;
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use crate::backend::BackendRequest;
+use crate::error::{Error, Result};
+use crate::sweep::{self, RunOptions, Spec};
+
+/// The two shipped specs, built in so `mazerl paper` runs from any folder.
+pub const PAPER_Q_SPEC: &str = include_str!("../../examples/paper-q.toml");
+pub const PAPER_DQN_SPEC: &str = include_str!("../../examples/paper-dqn.toml");
+
+/// What `mazerl paper` runs.
+#[derive(Clone, Debug)]
+pub struct PaperOptions {
+    pub out: PathBuf,
+    /// A smaller reproduction: [`QUICK_Q_REPEATS`] repeats, [`QUICK_DQN_ITERATIONS`] DQN
+    /// iterations, one seed per width.
+    pub quick: bool,
+    /// Q-learning repeats per configuration (default: the spec's 50, or the quick value).
+    pub q_repeats: Option<u32>,
+    /// DQN seeds per width (default [`DQN_SEEDS`], or 1 with `quick`).
+    pub dqn_seeds: Option<u32>,
+    pub backend: BackendRequest,
+    pub progress: bool,
+}
+
+pub const QUICK_Q_REPEATS: u32 = 10;
+pub const QUICK_DQN_ITERATIONS: u32 = 200;
+/// Seeds per Table 5 width in the full reproduction.
+pub const DQN_SEEDS: u32 = 3;
+
+/// How long each part took.
+#[derive(Clone, Debug, Default)]
+pub struct PaperTimes {
+    pub q_seconds: f64,
+    pub dqn_seconds: f64,
+    pub report_seconds: f64,
+    pub total_seconds: f64,
+    pub backend: String,
+}
+
+/// Replaces the value of a top-level `key = value` line of a spec (the value must be there).
+fn set_line(text: &str, key: &str, value: u32) -> Result<String> {
+    let mut found = false;
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let bare = l.split('#').next().unwrap_or("").trim();
+            match bare.split_once('=') {
+                Some((k, _)) if k.trim() == key && !found => {
+                    found = true;
+                    format!("{key} = {value}")
+                }
+                _ => l.to_string(),
+            }
+        })
+        .collect();
+    if !found {
+        return Err(Error::setting(key, "the built-in paper spec has no such line (a mazerl bug)"));
+    }
+    Ok(out.join("\n") + "\n")
+}
+
+/// The Q-learning spec `mazerl paper` runs with these options.
+pub fn q_spec(opts: &PaperOptions) -> Result<Spec> {
+    let repeats = opts.q_repeats.or(opts.quick.then_some(QUICK_Q_REPEATS));
+    let text = match repeats {
+        Some(0) => return Err(Error::setting("--repeats", "must be at least 1")),
+        Some(r) => set_line(PAPER_Q_SPEC, "repeats", r)?,
+        None => PAPER_Q_SPEC.to_string(),
+    };
+    Spec::parse(&text, "examples/paper-q.toml (built in)")
+}
+
+/// The DQN spec `mazerl paper` runs with these options.
+pub fn dqn_spec(opts: &PaperOptions) -> Result<Spec> {
+    let seeds = opts.dqn_seeds.unwrap_or(if opts.quick { 1 } else { DQN_SEEDS });
+    if seeds == 0 {
+        return Err(Error::setting("--dqn-seeds", "must be at least 1"));
+    }
+    let mut text = set_line(PAPER_DQN_SPEC, "repeats", seeds)?;
+    if opts.quick {
+        text = set_line(&text, "iterations", QUICK_DQN_ITERATIONS)?;
+    }
+    Spec::parse(&text, "examples/paper-dqn.toml (built in)")
+}
+
+/// Runs (or resumes) both sweeps into `opts.out` and writes the report. `stop` ends early after the
+/// dispatch in flight, keeping every finished batch (run the same command again to resume).
+pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) -> Result<PaperTimes> {
+    let t0 = Instant::now();
+    let q = q_spec(opts)?;
+    let d = dqn_spec(opts)?;
+    let mut times = PaperTimes::default();
+    let mut run_one = |spec: &Spec, sub: &str, what: &str, log: &mut dyn FnMut(&str)| -> Result<f64> {
+        let t = Instant::now();
+        log(&format!(
+            "{what}: {} configurations x {} repeats = {} runs -> {}",
+            spec.configs.len(),
+            spec.repeats,
+            spec.total_runs(),
+            opts.out.join(sub).display()
+        ));
+        let r = sweep::run_sweep(
+            spec,
+            &RunOptions {
+                out: opts.out.join(sub),
+                backend: opts.backend,
+                resume: true,
+                shard: sweep::Shard::ALL,
+                batch: None,
+                progress: opts.progress,
+            },
+            stop,
+            log,
+        )?;
+        if r.interrupted {
+            return Err(Error::setting(
+                "paper",
+                format!(
+                    "stopped: {} of {} {what} runs are saved in {}; run the same command again to resume",
+                    r.done_before + r.trained,
+                    r.expected,
+                    opts.out.join(sub).display()
+                ),
+            ));
+        }
+        if !r.backend.is_empty() {
+            times.backend = r.backend.clone();
+        }
+        let secs = t.elapsed().as_secs_f64();
+        log(&format!(
+            "  {} trained now, {} found done, in {secs:.1} s",
+            r.trained, r.done_before
+        ));
+        Ok(secs)
+    };
+    times.q_seconds = run_one(&q, "q", "Q-learning (Tables 3-4)", log)?;
+    times.dqn_seconds = run_one(&d, "dqn", "DQN (Table 5)", log)?;
+    let t = Instant::now();
+    sweep::summary::write(&opts.out.join("q"))?;
+    sweep::summary::write(&opts.out.join("dqn"))?;
+    times.report_seconds = t.elapsed().as_secs_f64();
+    times.total_seconds = t0.elapsed().as_secs_f64();
+    report::write(opts, &q, &d, &mut times, log)?;
+    Ok(times)
+}
