@@ -13,6 +13,7 @@ pub mod maze;
 pub mod mem;
 pub mod npy;
 pub mod qlearn;
+pub mod report;
 pub mod rng;
 pub mod sweep;
 
