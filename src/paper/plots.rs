@@ -81,7 +81,7 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
             })
             .collect();
         let chart = LineChart {
-            title: "Q-learning with epsilon-greedy: steps per episode (mean over repeats)".into(),
+            title: "Q-learning, epsilon-greedy: steps per episode".into(),
             x_label: "episode".into(),
             y_label: "steps per episode".into(),
             series,
@@ -175,15 +175,17 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         x_label: "neurons per hidden layer".into(),
         y_label: "R / R^2".into(),
         series: vec![
-            Series::new("paper R, Table 5", paper_by_width(&paper::TABLE5_REGRESSION)),
-            Series::new("R^2 vs held-out TD targets", pooled(&|r| r.r2_targets.map(|s| s.mean))),
-            Series::new("R^2 vs V* (value iteration)", pooled(&|r| r.r2_vstar.map(|s| s.mean))),
+            Series::new("paper R (Table 5)", paper_by_width(&paper::TABLE5_REGRESSION)),
+            Series::new("R² vs TD targets", pooled(&|r| r.r2_targets.map(|s| s.mean))),
+            Series::new("R² vs V*", pooled(&|r| r.r2_vstar.map(|s| s.mean))),
         ],
         markers: true,
+        // R^2 below -1 (worse than predicting the mean, by far) is cut off to keep 0..1 readable.
+        y_range: Some((-1.0, 1.0)),
         legend: Legend::BottomRight,
         ..Default::default()
     };
-    pics.push(save(out, "dqn_r2", "dqn", "Hidden width against regression quality", &chart)?);
+    pics.push(save(out, "dqn_r2", "dqn", "Hidden width against regression quality (R² below -1 cut off)", &chart)?);
     let curves: Vec<Series> = by_width
         .iter()
         .map(|(&h, rs)| {
@@ -194,7 +196,7 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         .collect();
     if !curves.is_empty() {
         let chart = LineChart {
-            title: "DQN: steps per iteration (mean over seeds)".into(),
+            title: "DQN: steps per iteration".into(),
             x_label: "iteration (training episode)".into(),
             y_label: "steps per iteration".into(),
             series: curves,

@@ -249,69 +249,98 @@ fn list(cases: &[u32]) -> String {
 pub fn findings(t: &Tables) -> Vec<String> {
     let mut out = Vec::new();
     // 1. Epsilon-greedy against pure greedy (fixed alpha/gamma, as in Tables 3 and 4).
-    let mut faster = Vec::new();
-    let mut slower = Vec::new();
-    let mut greedy_fail = Vec::new();
+    let mut by_steps = (Vec::new(), Vec::new());
+    let mut by_episodes = (Vec::new(), Vec::new());
+    let (mut only_eps, mut only_greedy, mut neither) = (Vec::new(), Vec::new(), Vec::new());
     for c in 1..=9 {
         let (Some(e), Some(g)) = (t.q_row(c, true, false), t.q_row(c, false, false)) else { continue };
         match (mean_of(&e.steps), mean_of(&g.steps)) {
-            (Some(se), Some(sg)) if se < sg => faster.push(c),
-            (Some(_), Some(_)) => slower.push(c),
-            (Some(_), None) => greedy_fail.push(c),
-            _ => {}
+            (Some(se), Some(sg)) => {
+                if se < sg { by_steps.0.push(c) } else { by_steps.1.push(c) }
+                let (ee, eg) = (mean_of(&e.episodes).unwrap_or(0.0), mean_of(&g.episodes).unwrap_or(0.0));
+                if ee < eg { by_episodes.0.push(c) } else { by_episodes.1.push(c) }
+            }
+            (Some(_), None) => only_eps.push(c),
+            (None, Some(_)) => only_greedy.push(c),
+            (None, None) => neither.push(c),
         }
     }
     let mean_rate = |eps: bool| {
         let v: Vec<f64> = (1..=9).filter_map(|c| t.q_row(c, eps, false)).map(|r| r.converged_rate).collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
+    let cases_or_none = |v: &[u32]| if v.is_empty() { "none".to_string() } else { format!("cases {}", list(v)) };
     let paper_faster = (0..9).filter(|&i| paper::TABLE3_SECONDS_EPS[i] < paper::TABLE4_SECONDS_GREEDY[i]).count();
+    let both = by_steps.0.len() + by_steps.1.len();
     out.push(format!(
         "**Epsilon-greedy against pure greedy (Tables 3-4).** The paper's tables have epsilon-greedy faster \
          in {paper_faster} of 9 cases (1048 s against 1802 s on average). Here, with fixed alpha and gamma, \
-         epsilon-greedy converges in fewer environment steps in {} of 9 cases ({}){}{}. Converged runs: \
-         {} with epsilon-greedy, {} without. {}",
-        faster.len(),
-        if faster.is_empty() { "none".into() } else { format!("cases {}", list(&faster)) },
-        if slower.is_empty() { String::new() } else { format!("; pure greedy is faster in cases {}", list(&slower)) },
-        if greedy_fail.is_empty() {
-            String::new()
-        } else {
-            format!("; pure greedy never converges in cases {}", list(&greedy_fail))
-        },
+         both variants converge in {both} cases. In environment steps (what wall time follows), \
+         epsilon-greedy is faster in {} and pure greedy in {}; in episodes, epsilon-greedy is faster in {} \
+         and pure greedy in {}. Only epsilon-greedy converges in {}, only pure greedy in {}, neither within \
+         {} episodes in {}. Converged runs: {} with epsilon-greedy, {} without. {}",
+        cases_or_none(&by_steps.0),
+        cases_or_none(&by_steps.1),
+        cases_or_none(&by_episodes.0),
+        cases_or_none(&by_episodes.1),
+        cases_or_none(&only_eps),
+        cases_or_none(&only_greedy),
+        t.q_episodes,
+        cases_or_none(&neither),
         pct(mean_rate(true)),
         pct(mean_rate(false)),
-        if faster.len() == 9 {
-            "This agrees with the paper.".to_string()
-        } else if faster.len() >= 5 {
-            "This agrees with the paper for most cases, not all.".to_string()
+        if both > 0 && by_steps.0.len() == both {
+            "In steps this agrees with the paper."
+        } else if by_steps.0.len() * 2 > both {
+            "In steps this agrees with the paper for most cases, not all."
         } else {
-            "This does not agree with the paper: on this maze, with an optimistic start (Q = 1), pure greedy \
-             explores systematically on its own."
-                .to_string()
+            "In steps this does not agree with the paper: with an optimistic start (Q = 1 everywhere) pure \
+             greedy already explores systematically, so random moves mostly add steps (they do make \
+             convergence take fewer, longer episodes)."
         }
     ));
     // The paper's prose contradicts its own tables for case 1.
     out.push(format!(
         "**The paper's text and tables disagree on case 1.** Section 3.1.2 says epsilon-greedy *raises* case 1's \
          time from 1127.50 s to 1803.50 s, but Table 3 gives 1127.50 s *with* epsilon and Table 4 gives \
-         1803.50 s *without*. The tables are what we compare with. Here case 1 takes {} steps with \
-         epsilon-greedy and {} without.",
-        fmt_stat(&t.q_row(1, true, false).and_then(|r| r.steps), 0),
-        fmt_stat(&t.q_row(1, false, false).and_then(|r| r.steps), 0),
+         1803.50 s *without*. The tables are what we compare with. Here case 1 {}.",
+        match (t.q_row(1, true, false), t.q_row(1, false, false)) {
+            (Some(e), Some(g)) if e.steps.is_some() || g.steps.is_some() => format!(
+                "takes {} steps with epsilon-greedy and {} without (converged: {} and {})",
+                fmt_stat(&e.steps, 0),
+                fmt_stat(&g.steps, 0),
+                pct(e.converged_rate),
+                pct(g.converged_rate)
+            ),
+            _ => format!("converges in neither variant within {} episodes (alpha 0.2, gamma 0.5)", t.q_episodes),
+        }
     ));
     // 2. Which cases converge fastest.
     let ours = ranking(t, |r| mean_of(&r.episodes));
     let mut by_paper: Vec<u32> = (1..=9).collect();
     by_paper.sort_by(|&a, &b| paper::TABLE3_SECONDS_EPS[a as usize - 1].total_cmp(&paper::TABLE3_SECONDS_EPS[b as usize - 1]));
+    let never: Vec<u32> =
+        (1..=9).filter(|&c| t.q_row(c, true, false).is_some_and(|r| r.converged_rate == 0.0)).collect();
+    let ours: Vec<u32> = ours.into_iter().filter(|c| !never.contains(c)).collect();
     let ours_top: Vec<u32> = ours.iter().take(3).copied().collect();
+    let alpha_of = |c: u32| paper::CASE_ALPHA[c as usize - 1];
+    let never_text = match never.first() {
+        None => String::new(),
+        Some(&c0) if never.iter().all(|&c| alpha_of(c) == alpha_of(c0)) => format!(
+            " Cases {} never converge within {} episodes; all have alpha = {}, the slowest learning rate.",
+            list(&never),
+            t.q_episodes,
+            alpha_of(c0)
+        ),
+        Some(_) => format!(" Cases {} never converge within {} episodes.", list(&never), t.q_episodes),
+    };
     let paper_top: Vec<u32> = by_paper.iter().take(3).copied().collect();
     let common = ours_top.iter().filter(|c| paper_top.contains(c)).count();
     let gamma_of = |c: u32| paper::CASE_GAMMA[c as usize - 1];
     out.push(format!(
         "**Fastest cases with epsilon-greedy.** By episodes to convergence our order is {} (fastest first); by \
          Table 3's times it is {}, and the paper's text names cases 8 and 7 as best. Our three fastest \
-         ({}) share {common} of Table 3's three fastest ({}). Our fastest three have gamma {}: {}",
+         ({}) share {common} of Table 3's three fastest ({}).{never_text} Our fastest three have gamma {}: {}",
         list(&ours),
         list(&by_paper),
         list(&ours_top),
@@ -338,6 +367,12 @@ pub fn findings(t: &Tables) -> Vec<String> {
             _ => {}
         }
     }
+    let stopped: Vec<u32> = (1..=9)
+        .filter(|&c| {
+            t.q_row(c, true, false).is_some_and(|f| f.converged_rate > 0.0)
+                && t.q_row(c, true, true).is_some_and(|a| a.converged_rate == 0.0)
+        })
+        .collect();
     let lost: Vec<String> = (1..=9)
         .filter_map(|c| t.q_row(c, true, true).map(|r| (c, r)))
         .filter(|(_, r)| r.success_rate + 1e-9 < r.converged_rate)
@@ -345,11 +380,22 @@ pub fn findings(t: &Tables) -> Vec<String> {
         .collect();
     out.push(format!(
         "**Adaptive alpha and gamma (section 3.1).** With epsilon-greedy, switching the adaptive rules on \
-         makes convergence faster (fewer steps) in {} of 9 cases{} and slower in {}{}. {}",
+         makes convergence faster (fewer steps) in {} of 9 cases{} and slower in {}{}{}. The paper presents \
+         the rules as speeding convergence; {} {}",
         adaptive_faster.len(),
         if adaptive_faster.is_empty() { String::new() } else { format!(" ({})", list(&adaptive_faster)) },
         adaptive_slower.len(),
         if adaptive_slower.is_empty() { String::new() } else { format!(" ({})", list(&adaptive_slower)) },
+        if stopped.is_empty() {
+            String::new()
+        } else {
+            format!("; with them on, {} no longer converge at all", cases_or_none(&stopped))
+        },
+        if adaptive_faster.len() > adaptive_slower.len() + stopped.len() {
+            "here they mostly do."
+        } else {
+            "here, with the rates of examples/paper-q.toml, they do not."
+        },
         if lost.is_empty() {
             "Every adaptive run that converged still ends on a path to the goal.".to_string()
         } else {
