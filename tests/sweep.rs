@@ -145,7 +145,10 @@ fn paper_dqn_example_is_table_5s_nine_widths() {
     assert_eq!(widths, [20, 20, 15, 10, 25, 5, 30, 18, 15]);
     for c in &spec.configs {
         let s = c.settings.as_dqn().unwrap();
-        assert_eq!((s.iterations, s.maze.as_str(), s.encoding.as_str()), (2000, "mazes/paper-61x21.txt", "onehot"));
+        assert_eq!(
+            (s.iterations, s.maze.as_str(), s.encoding.as_str()),
+            (2000, "mazes/paper-61x21.txt", "onehot")
+        );
     }
     assert_eq!(spec.total_runs(), 9 * spec.repeats);
 }
@@ -227,7 +230,10 @@ fn dqn_spec_errors_name_the_key() {
         ("algorithm = \"dqn\"\n[fixed]\nhidden = 65", "invalid hidden: 65 must be between 1 and 64"),
         ("algorithm = \"dqn\"\n[fixed]\nencoding = \"pixels\"", "invalid encoding: 'pixels'"),
         ("algorithm = \"dqn\"\n[fixed]\noptimizer = \"rmsprop\"", "invalid optimizer"),
-        ("algorithm = \"dqn\"\n[fixed]\nepsilon_fixed = true\nepsilon_linear = 100", "epsilon_fixed/epsilon_linear"),
+        (
+            "algorithm = \"dqn\"\n[fixed]\nepsilon_fixed = true\nepsilon_linear = 100",
+            "epsilon_fixed/epsilon_linear",
+        ),
         ("algorithm = \"dqn\"\n[fixed]\nbatch_size = 0", "invalid batch_size"),
         ("algorithm = \"dqn\"\n[grid]\nhidden = [10, 0]", "(configuration 1: hidden = 0)"),
         ("algorithm = \"dqn\"\n[fixed]\nfixed_start = true\nalternate_starts = true", "alternate_starts"),

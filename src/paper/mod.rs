@@ -143,10 +143,7 @@ pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) ->
             times.backend = r.backend.clone();
         }
         let secs = t.elapsed().as_secs_f64();
-        log(&format!(
-            "  {} trained now, {} found done, in {secs:.1} s",
-            r.trained, r.done_before
-        ));
+        log(&format!("  {} trained now, {} found done, in {secs:.1} s", r.trained, r.done_before));
         Ok(secs)
     };
     times.q_seconds = run_one(&q, "q", "Q-learning (Tables 3-4)", log)?;

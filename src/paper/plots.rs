@@ -89,7 +89,13 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
             legend: Legend::Outside,
             ..Default::default()
         };
-        pics.push(save(out, "q_curves", "q", "Q-learning curves per case (epsilon-greedy, fixed alpha/gamma)", &chart)?);
+        pics.push(save(
+            out,
+            "q_curves",
+            "q",
+            "Q-learning curves per case (epsilon-greedy, fixed alpha/gamma)",
+            &chart,
+        )?);
     }
     // With and without epsilon: episodes to convergence per case.
     let bars = |eps: bool, adaptive: bool, name: &str| {
@@ -105,24 +111,25 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         groups: vec![bars(true, false, "epsilon-greedy"), bars(false, false, "pure greedy")],
         ..Default::default()
     };
-    if let Ok(p) = save(out, "q_epsilon_bars", "q", "Episodes to convergence with and without epsilon-greedy", &chart) {
+    if let Ok(p) =
+        save(out, "q_epsilon_bars", "q", "Episodes to convergence with and without epsilon-greedy", &chart)
+    {
         pics.push(p);
     }
     // Heat map: case x (exploration, adaptive).
     let variants = [(true, false), (false, false), (true, true), (false, true)];
     let values: Vec<Vec<Option<f64>>> = (1..=9)
         .map(|c| {
-            variants
-                .iter()
-                .map(|&(e, a)| t.q_row(c, e, a).and_then(|r| r.episodes.map(|s| s.mean)))
-                .collect()
+            variants.iter().map(|&(e, a)| t.q_row(c, e, a).and_then(|r| r.episodes.map(|s| s.mean))).collect()
         })
         .collect();
     let chart = Heatmap {
         title: "Q-learning: mean episodes to convergence".into(),
         x_label: "exploration, alpha/gamma".into(),
         y_label: "case".into(),
-        x_ticks: ["eps, fixed", "greedy, fixed", "eps, adaptive", "greedy, adaptive"].map(String::from).to_vec(),
+        x_ticks: ["eps, fixed", "greedy, fixed", "eps, adaptive", "greedy, adaptive"]
+            .map(String::from)
+            .to_vec(),
         y_ticks: (0..9)
             .map(|i| format!("{}: a{} g{}", i + 1, paper::CASE_ALPHA[i], paper::CASE_GAMMA[i]))
             .collect(),
@@ -185,7 +192,13 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         legend: Legend::BottomRight,
         ..Default::default()
     };
-    pics.push(save(out, "dqn_r2", "dqn", "Hidden width against regression quality (R² below -1 cut off)", &chart)?);
+    pics.push(save(
+        out,
+        "dqn_r2",
+        "dqn",
+        "Hidden width against regression quality (R² below -1 cut off)",
+        &chart,
+    )?);
     let curves: Vec<Series> = by_width
         .iter()
         .map(|(&h, rs)| {

@@ -147,7 +147,8 @@ fn dqn_rows(dir: &Path) -> Result<Vec<DqnRow>> {
             converged_rate: rate(rs, |r| r.metrics.converged()),
             success_rate: rate(rs, |r| r.metrics.final_path_len().is_some()),
             optimal_rate: rate(rs, |r| {
-                r.metrics.final_path_len().is_some() && r.metrics.final_path_len() == r.metrics.shortest_path()
+                r.metrics.final_path_len().is_some()
+                    && r.metrics.final_path_len() == r.metrics.shortest_path()
             }),
             seconds: stat_of(rs, |r| r.timing.agent_seconds),
             r2_targets: stat_of(rs, |r| d(r)?.r2_targets),
@@ -245,6 +246,15 @@ fn list(cases: &[u32]) -> String {
     cases.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", ")
 }
 
+/// "none", "case 4" or "cases 2, 3".
+fn cases_or_none(v: &[u32]) -> String {
+    match v.len() {
+        0 => "none".into(),
+        1 => format!("case {}", v[0]),
+        _ => format!("cases {}", list(v)),
+    }
+}
+
 /// Each of the paper's claims, checked against our measurements, one paragraph each.
 pub fn findings(t: &Tables) -> Vec<String> {
     let mut out = Vec::new();
@@ -256,9 +266,17 @@ pub fn findings(t: &Tables) -> Vec<String> {
         let (Some(e), Some(g)) = (t.q_row(c, true, false), t.q_row(c, false, false)) else { continue };
         match (mean_of(&e.steps), mean_of(&g.steps)) {
             (Some(se), Some(sg)) => {
-                if se < sg { by_steps.0.push(c) } else { by_steps.1.push(c) }
+                if se < sg {
+                    by_steps.0.push(c)
+                } else {
+                    by_steps.1.push(c)
+                }
                 let (ee, eg) = (mean_of(&e.episodes).unwrap_or(0.0), mean_of(&g.episodes).unwrap_or(0.0));
-                if ee < eg { by_episodes.0.push(c) } else { by_episodes.1.push(c) }
+                if ee < eg {
+                    by_episodes.0.push(c)
+                } else {
+                    by_episodes.1.push(c)
+                }
             }
             (Some(_), None) => only_eps.push(c),
             (None, Some(_)) => only_greedy.push(c),
@@ -269,8 +287,9 @@ pub fn findings(t: &Tables) -> Vec<String> {
         let v: Vec<f64> = (1..=9).filter_map(|c| t.q_row(c, eps, false)).map(|r| r.converged_rate).collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
-    let cases_or_none = |v: &[u32]| if v.is_empty() { "none".to_string() } else { format!("cases {}", list(v)) };
-    let paper_faster = (0..9).filter(|&i| paper::TABLE3_SECONDS_EPS[i] < paper::TABLE4_SECONDS_GREEDY[i]).count();
+
+    let paper_faster =
+        (0..9).filter(|&i| paper::TABLE3_SECONDS_EPS[i] < paper::TABLE4_SECONDS_GREEDY[i]).count();
     let both = by_steps.0.len() + by_steps.1.len();
     out.push(format!(
         "**Epsilon-greedy against pure greedy (Tables 3-4).** The paper's tables have epsilon-greedy faster \
@@ -318,7 +337,9 @@ pub fn findings(t: &Tables) -> Vec<String> {
     // 2. Which cases converge fastest.
     let ours = ranking(t, |r| mean_of(&r.episodes));
     let mut by_paper: Vec<u32> = (1..=9).collect();
-    by_paper.sort_by(|&a, &b| paper::TABLE3_SECONDS_EPS[a as usize - 1].total_cmp(&paper::TABLE3_SECONDS_EPS[b as usize - 1]));
+    by_paper.sort_by(|&a, &b| {
+        paper::TABLE3_SECONDS_EPS[a as usize - 1].total_cmp(&paper::TABLE3_SECONDS_EPS[b as usize - 1])
+    });
     let never: Vec<u32> =
         (1..=9).filter(|&c| t.q_row(c, true, false).is_some_and(|r| r.converged_rate == 0.0)).collect();
     let ours: Vec<u32> = ours.into_iter().filter(|c| !never.contains(c)).collect();
@@ -376,7 +397,13 @@ pub fn findings(t: &Tables) -> Vec<String> {
     let lost: Vec<String> = (1..=9)
         .filter_map(|c| t.q_row(c, true, true).map(|r| (c, r)))
         .filter(|(_, r)| r.success_rate + 1e-9 < r.converged_rate)
-        .map(|(c, r)| format!("case {c}: {} converged, {} end on a path to the goal", pct(r.converged_rate), pct(r.success_rate)))
+        .map(|(c, r)| {
+            format!(
+                "case {c}: {} converged, {} end on a path to the goal",
+                pct(r.converged_rate),
+                pct(r.success_rate)
+            )
+        })
         .collect();
     out.push(format!(
         "**Adaptive alpha and gamma (section 3.1).** With epsilon-greedy, switching the adaptive rules on \
@@ -389,7 +416,11 @@ pub fn findings(t: &Tables) -> Vec<String> {
         if stopped.is_empty() {
             String::new()
         } else {
-            format!("; with them on, {} no longer converge at all", cases_or_none(&stopped))
+            format!(
+                "; with them on, {} no longer {} at all",
+                cases_or_none(&stopped),
+                if stopped.len() == 1 { "converges" } else { "converge" }
+            )
         },
         if adaptive_faster.len() > adaptive_slower.len() + stopped.len() {
             "here they mostly do."
@@ -410,10 +441,7 @@ pub fn findings(t: &Tables) -> Vec<String> {
     let widths: Vec<f64> = t.dqn.iter().map(|r| r.hidden as f64).collect();
     let secs: Vec<f64> = t.dqn.iter().filter_map(|r| mean_of(&r.seconds)).collect();
     let rho_t = (secs.len() == widths.len()).then(|| spearman(&widths, &secs)).flatten();
-    let rho_paper_t = spearman(
-        &paper::TABLE5_HIDDEN.map(f64::from),
-        &paper::TABLE5_SECONDS,
-    );
+    let rho_paper_t = spearman(&paper::TABLE5_HIDDEN.map(f64::from), &paper::TABLE5_SECONDS);
     out.push(match rho_t {
         Some(rho) => format!(
             "**Width against time (Table 5).** Wider networks take longer, as in the paper: Spearman's rank \
@@ -560,7 +588,12 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
     store::write_atomic(&out.join("table5.csv"), t5.as_bytes())
 }
 
-fn markdown(t: &Tables, opts: &PaperOptions, times: &PaperTimes, pictures: &[super::plots::Picture]) -> String {
+fn markdown(
+    t: &Tables,
+    opts: &PaperOptions,
+    times: &PaperTimes,
+    pictures: &[super::plots::Picture],
+) -> String {
     let m = &t.maze;
     let mut md = String::new();
     let _ = writeln!(
@@ -595,14 +628,24 @@ fn markdown(t: &Tables, opts: &PaperOptions, times: &PaperTimes, pictures: &[sup
     let _ = writeln!(md, "\n## Table 2: the maze\n");
     let _ = writeln!(md, "| metric | ours | paper (Table 2) |\n|---|---:|---:|");
     let _ = writeln!(md, "| branching factor | {:.4} | ~{} |", m.branching_factor, paper::TABLE2_BRANCHING);
-    let _ = writeln!(md, "| obstacle density | {:.2}% | ~{:.0}% |", 100.0 * m.wall_density, 100.0 * paper::TABLE2_WALL_DENSITY);
+    let _ = writeln!(
+        md,
+        "| obstacle density | {:.2}% | ~{:.0}% |",
+        100.0 * m.wall_density,
+        100.0 * paper::TABLE2_WALL_DENSITY
+    );
     let _ = writeln!(
         md,
         "| shortest path | {} steps | ~{} steps |",
         m.shortest_path.map_or("none".into(), |s| s.to_string()),
         paper::TABLE2_SHORTEST_PATH
     );
-    let _ = writeln!(md, "| open space ratio | {:.2}% | ~{:.0}% |\n", 100.0 * m.open_ratio, 100.0 * paper::TABLE2_OPEN_RATIO);
+    let _ = writeln!(
+        md,
+        "| open space ratio | {:.2}% | ~{:.0}% |\n",
+        100.0 * m.open_ratio,
+        100.0 * paper::TABLE2_OPEN_RATIO
+    );
     for p in pictures.iter().filter(|p| p.section == "maze") {
         let _ = writeln!(md, "![{}]({})\n", p.caption, p.png);
     }

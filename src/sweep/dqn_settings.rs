@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::settings::{boolean, float, int, optional, spec_names, type_error, BatchKey, PAPER_MAZE_PATH};
-use crate::dqn::{DqnBatchConfig, DqnConfig, Encoding, LrDecay, Loss, Optimizer, TargetUpdate};
+use crate::dqn::{DqnBatchConfig, DqnConfig, Encoding, Loss, LrDecay, Optimizer, TargetUpdate};
 use crate::env::{Rewards, StartMode};
 use crate::error::{Error, Result};
 use crate::qlearn::EpsilonSchedule;
@@ -258,7 +258,9 @@ impl DqnSettings {
             "onehot" | "one-hot" => Ok(Encoding::OneHot),
             "coords" => Ok(Encoding::Coords),
             "sensors" => Ok(Encoding::Sensors),
-            other => Err(Error::setting("encoding", format!("'{other}' is not one of onehot, coords, sensors"))),
+            other => {
+                Err(Error::setting("encoding", format!("'{other}' is not one of onehot, coords, sensors")))
+            }
         }
     }
 
@@ -311,13 +313,19 @@ impl DqnSettings {
     /// Validated; errors name the spec key (`train dqn` renames them back to its flags).
     pub fn dqn_config(&self, seed: u32, stream: u32, maze_count: u32) -> Result<DqnConfig> {
         if self.tau.is_some() && self.target_update != DqnSettings::default().target_update {
-            return Err(Error::setting("tau", "soft (tau) and hard (target_update) target updates exclude each other; keep one"));
+            return Err(Error::setting(
+                "tau",
+                "soft (tau) and hard (target_update) target updates exclude each other; keep one",
+            ));
         }
         if self.mse && self.huber != DqnSettings::default().huber {
             return Err(Error::setting("mse", "the loss is either mse or huber; keep one"));
         }
         if self.fixed_start && self.alternate_starts {
-            return Err(Error::setting("alternate_starts", "alternates fixed and random starts, so it excludes fixed_start"));
+            return Err(Error::setting(
+                "alternate_starts",
+                "alternates fixed and random starts, so it excludes fixed_start",
+            ));
         }
         let config = DqnConfig {
             hidden: self.hidden,
@@ -325,7 +333,8 @@ impl DqnSettings {
             epsilon: self.epsilon,
             epsilon_schedule: self.schedule()?,
             lr: self.lr,
-            lr_decay: (self.lr_decay_steps > 0).then_some(LrDecay { min: self.lr_min, steps: self.lr_decay_steps }),
+            lr_decay: (self.lr_decay_steps > 0)
+                .then_some(LrDecay { min: self.lr_min, steps: self.lr_decay_steps }),
             optimizer: self.optimizer()?,
             loss: if self.mse { Loss::Mse } else { Loss::Huber { delta: self.huber } },
             grad_clip: self.grad_clip,
@@ -336,7 +345,9 @@ impl DqnSettings {
             learn_start: self.learn_start,
             train_every: self.train_every,
             updates_per_step: self.updates_per_step,
-            target: self.tau.map_or(TargetUpdate::Hard { every: self.target_update }, |tau| TargetUpdate::Soft { tau }),
+            target: self
+                .tau
+                .map_or(TargetUpdate::Hard { every: self.target_update }, |tau| TargetUpdate::Soft { tau }),
             double_q: !self.no_double,
             n_step: self.n_step,
             q_init: self.q_init,

@@ -6,17 +6,17 @@
 //! Both learners: `algorithm = "q"` (settings in [`QSettings`]) and `"dqn"` ([`DqnSettings`]).
 
 pub mod cli;
+pub mod dqn_settings;
 pub mod merge;
 pub mod runner;
-pub mod dqn_settings;
 pub mod settings;
 pub mod shard;
 pub mod spec;
 pub mod store;
 pub mod summary;
 
-pub use runner::{run_sweep, RunOptions, RunReport};
 pub use dqn_settings::DqnSettings;
+pub use runner::{run_sweep, RunOptions, RunReport};
 pub use settings::{Algorithm, QSettings, Settings};
 pub use shard::Shard;
 pub use spec::{run_seed, Config, Run, Spec};

@@ -12,9 +12,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use super::settings::BatchKey;
+use super::settings::{Algorithm, Settings};
 use super::shard::Shard;
 use super::spec::{run_seed, Spec};
-use super::settings::{Algorithm, Settings};
 use super::store::{self, Curve, DqnMetrics, Manifest, Metrics, QMetrics, RunRecord, RunsWriter, Timing};
 use crate::backend::{self, BackendRequest};
 use crate::dqn::{self, DqnBatchData, DqnConfig};
@@ -193,16 +193,22 @@ pub fn run_sweep(
     let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1);
     let per_run = match spec.algorithm {
         Algorithm::Q => qlearn::bytes_per_agent(cells, qlearn::BatchConfig::default().curve_len) + 256,
-        Algorithm::Dqn => (0..spec.configs.len())
-            .filter_map(|c| spec.configs[c].settings.as_dqn())
-            .filter_map(|s| {
-                let enc = s.encoding().ok()?;
-                let cfg = s.dqn_config(0, 0, 1).ok()?;
-                Some(dqn::bytes_per_agent(enc.in_dim(cells as u32), &cfg, dqn::DqnBatchConfig::default().curve_len))
-            })
-            .max()
-            .unwrap_or(1)
-            + 512,
+        Algorithm::Dqn => {
+            (0..spec.configs.len())
+                .filter_map(|c| spec.configs[c].settings.as_dqn())
+                .filter_map(|s| {
+                    let enc = s.encoding().ok()?;
+                    let cfg = s.dqn_config(0, 0, 1).ok()?;
+                    Some(dqn::bytes_per_agent(
+                        enc.in_dim(cells as u32),
+                        &cfg,
+                        dqn::DqnBatchConfig::default().curve_len,
+                    ))
+                })
+                .max()
+                .unwrap_or(1)
+                + 512
+        }
     };
     // Half the available memory at most, so the host keeps room for everything else.
     let fit = crate::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
@@ -288,20 +294,21 @@ fn train_q_batch(
         .iter()
         .zip(&result.rows)
         .map(|(&id, row)| {
-            let curve = Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, None)), false);
+            let curve =
+                Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, None)), false);
             let metrics = Metrics::Q(QMetrics {
-                    episodes: row.episodes,
-                    goals: row.goals,
-                    steps: row.steps,
-                    steps_to_first_goal: row.steps_to_first_goal,
-                    converged: row.converged,
-                    converged_episode: row.converged_episode,
-                    converged_steps: row.converged_steps,
-                    final_path_len: row.final_path_len,
-                    shortest_path: shortest,
-                    final_alpha: row.final_alpha,
-                    final_gamma: row.final_gamma,
-                    final_epsilon: row.final_epsilon,
+                episodes: row.episodes,
+                goals: row.goals,
+                steps: row.steps,
+                steps_to_first_goal: row.steps_to_first_goal,
+                converged: row.converged,
+                converged_episode: row.converged_episode,
+                converged_steps: row.converged_steps,
+                final_path_len: row.final_path_len,
+                shortest_path: shortest,
+                final_alpha: row.final_alpha,
+                final_gamma: row.final_gamma,
+                final_epsilon: row.final_epsilon,
             });
             let timing = Timing {
                 backend: result.backend.clone(),
@@ -336,9 +343,10 @@ fn train_dqn_batch(
     let mazes = std::slice::from_ref(&maze.maze);
     let data = DqnBatchData::new(mazes, &configs, &first.batch_config()?)?;
     let mut batch = dqn::new_dqn_batch(selected.gpu.as_ref(), data.clone())?;
-    let result = dqn::train(batch.as_mut(), &data, mazes, &configs, &[], 0, selected.is_software(), stop, |p| {
-        progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
-    })?;
+    let result =
+        dqn::train(batch.as_mut(), &data, mazes, &configs, &[], 0, selected.is_software(), stop, |p| {
+            progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
+        })?;
     if result.interrupted {
         return Ok(None);
     }

@@ -133,7 +133,11 @@ pub(super) fn boolean(key: &str, v: &toml::Value) -> Result<bool> {
 }
 
 /// An option that is off (`false`) or has a value.
-pub(super) fn optional<T>(key: &str, v: &toml::Value, parse: fn(&str, &toml::Value) -> Result<T>) -> Result<Option<T>> {
+pub(super) fn optional<T>(
+    key: &str,
+    v: &toml::Value,
+    parse: fn(&str, &toml::Value) -> Result<T>,
+) -> Result<Option<T>> {
     match v {
         toml::Value::Boolean(false) => Ok(None),
         toml::Value::Boolean(true) => {

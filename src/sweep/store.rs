@@ -163,7 +163,11 @@ pub const CURVE_WINDOWS: u32 = 50;
 
 impl Curve {
     /// Thins `points` (episode, steps, loss) of a run of `episodes` episodes.
-    pub fn thin(episodes: u32, points: impl Iterator<Item = (u32, u32, Option<f32>)>, with_loss: bool) -> Self {
+    pub fn thin(
+        episodes: u32,
+        points: impl Iterator<Item = (u32, u32, Option<f32>)>,
+        with_loss: bool,
+    ) -> Self {
         let every = episodes.div_ceil(CURVE_WINDOWS).max(1);
         let n = episodes.div_ceil(every).max(1) as usize;
         let mut steps = vec![(0.0f64, 0u32); n];
