@@ -221,6 +221,9 @@ fn dqn_sweeps_learn_do_not_depend_on_batching_and_shard_cleanly() {
     assert_eq!(code, 0, "{text}");
     let md = std::fs::read_to_string(whole.join("summary.md")).unwrap();
     assert!(md.contains("R² vs V*") && md.contains("| hidden | lr |"), "{md}");
+    for stem in ["curves", "heatmap", "width_time", "width_r2"] {
+        assert_plot(&whole, stem);
+    }
 }
 
 #[test]
@@ -625,5 +628,22 @@ fn summary_csv_has_a_row_per_configuration_with_its_rates() {
     }
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("All 12 runs") && md.lines().filter(|l| l.starts_with("| ")).count() == 5, "{md}");
+    // Case and no_epsilon vary: learning curves, a heat map over them, with/without-epsilon bars.
+    for stem in ["curves", "heatmap", "epsilon_bars"] {
+        assert_plot(&out, stem);
+        assert!(md.contains(&format!("({stem}.png)")), "summary.md does not show {stem}:\n{md}");
+    }
+    assert!(!out.join("width_time.png").exists(), "a Q-learning sweep has no widths");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `stem.png` decodes to a picture of a sensible size and `stem.svg` is a whole SVG document.
+fn assert_plot(dir: &Path, stem: &str) {
+    let png = dir.join(format!("{stem}.png"));
+    let file = std::fs::File::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
+    let reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+    let (w, h) = (reader.info().width, reader.info().height);
+    assert!(w >= 400 && h >= 300, "{stem}.png is {w}x{h}");
+    let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}.svg");
 }

@@ -15,6 +15,7 @@ use super::{PaperOptions, PaperTimes};
 use crate::error::Result;
 use crate::maze::Metrics as MazeMetrics;
 use crate::sweep::store::{self, Metrics, RunRecord};
+pub use crate::sweep::summary::mean_curve;
 use crate::sweep::summary::{stats, Stats};
 use crate::sweep::Spec;
 
@@ -70,23 +71,6 @@ pub struct Tables {
     pub dqn_seeds: u32,
     pub dqn_iterations: u32,
     pub q_episodes: u32,
-}
-
-/// The mean per window over curves of equal layout (windows no run reached stay `None`).
-pub fn mean_curve<'a>(curves: impl Iterator<Item = &'a [Option<f64>]>) -> Vec<Option<f64>> {
-    let mut sum: Vec<(f64, u32)> = Vec::new();
-    for c in curves {
-        if sum.len() < c.len() {
-            sum.resize(c.len(), (0.0, 0));
-        }
-        for (s, v) in sum.iter_mut().zip(c) {
-            if let Some(v) = v {
-                s.0 += v;
-                s.1 += 1;
-            }
-        }
-    }
-    sum.into_iter().map(|(s, n)| (n > 0).then(|| s / n as f64)).collect()
 }
 
 fn rate(rs: &[&RunRecord], f: impl Fn(&RunRecord) -> bool) -> f64 {

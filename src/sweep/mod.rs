@@ -8,6 +8,7 @@
 pub mod cli;
 pub mod dqn_settings;
 pub mod merge;
+pub mod plots;
 pub mod runner;
 pub mod settings;
 pub mod shard;

@@ -146,6 +146,9 @@ pub struct Row {
     /// Runs whose final greedy path reaches a goal.
     pub success_rate: f64,
     pub metrics: Vec<Option<Stats>>,
+    /// Mean steps per episode over the runs, per learning-curve window of `curve_every` episodes.
+    pub curve: Vec<Option<f64>>,
+    pub curve_every: u32,
 }
 
 /// The summary of a sweep folder.
@@ -202,6 +205,8 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
                     .iter()
                     .map(|(_, get)| stats(&rs.iter().filter_map(|r| get(r)).collect::<Vec<_>>()))
                     .collect(),
+                curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
+                curve_every: rs[0].curve.every,
             }
         })
         .collect();
@@ -214,6 +219,23 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
         varying,
         rows,
     })
+}
+
+/// The mean per window over curves of one layout (windows no run reached stay `None`).
+pub fn mean_curve<'a>(curves: impl Iterator<Item = &'a [Option<f64>]>) -> Vec<Option<f64>> {
+    let mut sum: Vec<(f64, u32)> = Vec::new();
+    for c in curves {
+        if sum.len() < c.len() {
+            sum.resize(c.len(), (0.0, 0));
+        }
+        for (s, v) in sum.iter_mut().zip(c) {
+            if let Some(v) = v {
+                s.0 += v;
+                s.1 += 1;
+            }
+        }
+    }
+    sum.into_iter().map(|(s, n)| (n > 0).then(|| s / n as f64)).collect()
 }
 
 /// One CSV field, quoted when RFC 4180 needs it.
@@ -332,10 +354,18 @@ fn md_stat(s: &Stats, digits: usize) -> String {
     format!("{:.digits$}{half} ({:.digits$})", s.mean, s.median)
 }
 
-/// Writes `summary.csv` and `summary.md` into `dir`.
+/// Writes `summary.csv`, `summary.md` and the plots of [`super::plots`] into `dir`.
 pub fn write(dir: &Path) -> Result<Summary> {
     let s = summarize(dir)?;
+    let plots = super::plots::draw(&s, dir)?;
+    let mut md = s.markdown();
+    if !plots.is_empty() {
+        md.push_str("\n## Plots\n\n");
+        for p in &plots {
+            md.push_str(&format!("![{}]({p}.png)\n\n[SVG]({p}.svg)\n\n", p.replace('_', " ")));
+        }
+    }
     store::write_atomic(&dir.join("summary.csv"), s.csv().as_bytes())?;
-    store::write_atomic(&dir.join("summary.md"), s.markdown().as_bytes())?;
+    store::write_atomic(&dir.join("summary.md"), md.as_bytes())?;
     Ok(s)
 }
