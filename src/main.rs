@@ -919,6 +919,10 @@ fn paper(a: PaperArgs) -> Result<()> {
     };
     let stop = stop_on_ctrl_c();
     let t = mazerl::paper::run(&opts, &stop, &mut |line| eprintln!("{line}"))?;
+    if let Some(why) = t.interrupted {
+        eprintln!("mazerl: {why}");
+        std::process::exit(130);
+    }
     eprintln!(
         "paper reproduction in {:.1} s (Q-learning {:.1} s, DQN {:.1} s): open {}",
         t.total_seconds,

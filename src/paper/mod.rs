@@ -51,6 +51,8 @@ pub struct PaperTimes {
     pub report_seconds: f64,
     pub total_seconds: f64,
     pub backend: String,
+    /// Set when `stop` ended the run early: what is saved and how to resume. No report is written.
+    pub interrupted: Option<String>,
 }
 
 /// Replaces the value of a top-level `key = value` line of a spec (the value must be there).
@@ -106,7 +108,7 @@ pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) ->
     let q = q_spec(opts)?;
     let d = dqn_spec(opts)?;
     let mut times = PaperTimes::default();
-    let mut run_one = |spec: &Spec, sub: &str, what: &str, log: &mut dyn FnMut(&str)| -> Result<f64> {
+    for (spec, sub, what) in [(&q, "q", "Q-learning (Tables 3-4)"), (&d, "dqn", "DQN (Table 5)")] {
         let t = Instant::now();
         log(&format!(
             "{what}: {} configurations x {} repeats = {} runs -> {}",
@@ -129,25 +131,25 @@ pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) ->
             log,
         )?;
         if r.interrupted {
-            return Err(Error::setting(
-                "paper",
-                format!(
-                    "stopped: {} of {} {what} runs are saved in {}; run the same command again to resume",
-                    r.done_before + r.trained,
-                    r.expected,
-                    opts.out.join(sub).display()
-                ),
+            times.interrupted = Some(format!(
+                "stopped: {} of {} {what} runs are saved in {}; run the same command again to resume",
+                r.done_before + r.trained,
+                r.expected,
+                opts.out.join(sub).display()
             ));
+            return Ok(times);
         }
         if !r.backend.is_empty() {
             times.backend = r.backend.clone();
         }
         let secs = t.elapsed().as_secs_f64();
         log(&format!("  {} trained now, {} found done, in {secs:.1} s", r.trained, r.done_before));
-        Ok(secs)
-    };
-    times.q_seconds = run_one(&q, "q", "Q-learning (Tables 3-4)", log)?;
-    times.dqn_seconds = run_one(&d, "dqn", "DQN (Table 5)", log)?;
+        if sub == "q" {
+            times.q_seconds = secs;
+        } else {
+            times.dqn_seconds = secs;
+        }
+    }
     let t = Instant::now();
     sweep::summary::write(&opts.out.join("q"))?;
     sweep::summary::write(&opts.out.join("dqn"))?;
