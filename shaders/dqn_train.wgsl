@@ -27,6 +27,8 @@
 const ENC_ONEHOT: u32 = 0u;
 const OPT_ADAM: u32 = 1u;
 const LOSS_HUBER: u32 = 1u;
+const FLAG_DOUBLE_Q: u32 = 1u;
+const FLAG_STOP_CONVERGED: u32 = 2u;
 const HMAX: u32 = 64u;
 const REPLAY_WORDS: u32 = 3u;
 const ENTRY_LAST: u32 = 0x20000000u;
@@ -184,7 +186,7 @@ fn td_target(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, idx: u32, lid: u32
             let maze = ap.maze + (replay[REPLAY_WORDS * (ro + cur)] >> 26u);
             let next = entry & ENTRY_CELL;
             var qn: f32;
-            if (ap.double_q != 0u) {
+            if ((ap.flags & FLAG_DOUBLE_Q) != 0u) {
                 forward(on, l, maze, next, lid);
                 let best = argmax_first(q_out());
                 forward(on + pn, l, maze, next, lid);
@@ -363,6 +365,9 @@ fn end_episode(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, 
         if ((*s).greedy_len == home.shortest) {
             (*s).conv_episode = (*s).episodes;
             (*s).conv_step = (*s).clock;
+            if ((ap.flags & FLAG_STOP_CONVERGED) != 0u) {
+                (*s).done = 1u;
+            }
         }
     }
     if ((*s).episodes >= ap.episodes) {

@@ -229,8 +229,8 @@ pub struct DqnAgentParams {
     pub grad_clip: f32,
     /// L2 weight decay (added to the gradient).
     pub weight_decay: f32,
-    /// 1: double DQN targets.
-    pub double_q: u32,
+    /// `FLAG_*` bits in [`crate::dqn`]: double DQN targets, stop training once converged.
+    pub flags: u32,
     /// `1 / batch`, computed on the host.
     pub inv_batch: f32,
     pub max_steps: u32,

@@ -352,6 +352,10 @@ struct TrainDqnArgs {
     /// Plain DQN targets (default: double DQN, the online network picks the bootstrap action).
     #[arg(long)]
     no_double: bool,
+    /// Early stopping: end a network's training at the first check (--check-every) whose greedy
+    /// path is a shortest path, keeping the network as it was then.
+    #[arg(long)]
+    stop_at_converged: bool,
     /// n-step targets: sum this many rewards before bootstrapping (1 = classic DQN).
     #[arg(long, default_value_t = DqnConfig::default().n_step)]
     n_step: u32,
@@ -1054,6 +1058,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         target_update: a.target_update,
         tau: a.tau,
         no_double: a.no_double,
+        stop_at_converged: a.stop_at_converged,
         n_step: a.n_step,
         q_init: a.q_init,
         reward_goal: a.rewards.reward_goal,

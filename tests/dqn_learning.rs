@@ -266,3 +266,39 @@ fn weights_export_as_safetensors_the_network_computes() {
         );
     }
 }
+
+#[test]
+fn stop_at_converged_keeps_the_network_of_the_converged_check() {
+    let maze = small_maze(3);
+    let base = DqnConfig {
+        hidden: 16,
+        episodes: 300,
+        gamma: 0.95,
+        epsilon_schedule: EpsilonSchedule::Decay { decay: 1e-4, min: 0.05 },
+        lr: 1e-3,
+        loss: mazerl::dqn::Loss::Mse,
+        batch_size: 16,
+        buffer: 10_000,
+        target: mazerl::dqn::TargetUpdate::Hard { every: 200 },
+        double_q: false,
+        max_steps: 500,
+        ..DqnConfig::default()
+    };
+    let cfgs: Vec<DqnConfig> =
+        (0..4).map(|i| DqnConfig { stream: i, stop_at_converged: i % 2 == 0, ..base }).collect();
+    let fixed = DqnBatchConfig { start: mazerl::env::StartMode::Fixed, ..DqnBatchConfig::default() };
+    let (r, _, _) = train(std::slice::from_ref(&maze), &cfgs, &fixed, &[]);
+    let stopped: Vec<_> =
+        r.rows.iter().filter(|row| cfgs[row.agent].stop_at_converged && row.converged).collect();
+    assert!(!stopped.is_empty(), "no early-stopping network converged: {:?}", r.rows);
+    for row in &stopped {
+        // Training ended at the check that found the path, and that network is what was kept.
+        assert_eq!(Some(row.episodes), row.converged_episode, "{row:?}");
+        assert_eq!(row.final_path_len, Some(26), "{row:?}");
+        assert!(row.episodes < 300);
+    }
+    // The same streams without the flag train on to the budget, unchanged up to the check.
+    for row in r.rows.iter().filter(|row| !cfgs[row.agent].stop_at_converged) {
+        assert_eq!(row.episodes, 300, "{row:?}");
+    }
+}

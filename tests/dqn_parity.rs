@@ -42,6 +42,7 @@ fn configs(n: usize, sgd: bool, maze_count: u32) -> Vec<DqnConfig> {
                     TargetUpdate::Hard { every: 7 }
                 },
                 double_q: i % 2 == 1,
+                stop_at_converged: i % 7 == 2,
                 n_step: [1, 3, 8][i % 3],
                 updates_per_step: [1, 1, 2, 1][i % 4],
                 loss: if i % 3 == 2 { Loss::Huber { delta: 0.3 } } else { Loss::Mse },
@@ -164,4 +165,54 @@ fn sgd_onehot_alternate_starts() {
     assert_eq!(cs, gs);
     assert!(cs.iter().any(|s| s.episodes > 3), "episodes must end to alternate");
     assert_eq!(first_diff(&cpu.replay().unwrap(), &gpu.replay().unwrap()), None);
+}
+
+/// Early stopping: networks that find the shortest path stop there, on both backends alike.
+#[test]
+fn stop_at_converged_ends_training_at_the_check_on_both_backends() {
+    let Some(ctx) = common::gpu() else { return };
+    let maze = common::ascii(&["S..#.", ".#...", "...#G"]);
+    let cfgs: Vec<DqnConfig> = (0..8)
+        .map(|i| DqnConfig {
+            hidden: 8,
+            gamma: 0.9,
+            lr: 3e-3,
+            epsilon_schedule: EpsilonSchedule::Decay { decay: 2e-3, min: 0.05 },
+            batch_size: 8,
+            buffer: 2000,
+            learn_start: 16,
+            target: TargetUpdate::Hard { every: 50 },
+            stop_at_converged: true,
+            max_steps: 40,
+            episodes: 150,
+            seed: 11,
+            stream: i,
+            ..DqnConfig::default()
+        })
+        .collect();
+    let batch = DqnBatchConfig { check_every: 2, ..DqnBatchConfig::default() };
+    let data = DqnBatchData::new(std::slice::from_ref(&maze), &cfgs, &batch).unwrap();
+    let mut cpu = CpuDqnBatch::new(data.clone());
+    let mut gpu = GpuDqnBatch::new(ctx, data.clone()).unwrap();
+    run(&mut cpu, 6000, 500);
+    run(&mut gpu, 6000, 300);
+    let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
+    for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
+        assert_eq!(c, g, "agent {i} state");
+    }
+    let stopped: Vec<&_> = cs.iter().filter(|s| s.done != 0 && s.episodes < 150).collect();
+    assert!(
+        !stopped.is_empty(),
+        "no network stopped early: {:?}",
+        cs.iter().map(|s| s.episodes).collect::<Vec<_>>()
+    );
+    for s in &stopped {
+        // Stopped at the check that converged: its episode count is that check's.
+        assert_eq!(s.conv_episode, s.episodes, "{s:?}");
+        assert_eq!(s.greedy_len, 6, "{s:?}");
+    }
+    let (cn, gn) = (cpu.nets().unwrap(), gpu.nets().unwrap());
+    for (i, (c, g)) in cn.iter().zip(&gn).enumerate() {
+        assert!((c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7, "network word {i}: cpu {c} gpu {g}");
+    }
 }

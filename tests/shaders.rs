@@ -147,7 +147,7 @@ fn dqn_structs_match_rust_layout() {
         members,
         fields!(DqnAgentParams: hidden, batch, capacity, holdout, learn_start, train_every, target_every,
             tau, gamma, epsilon, eps_mode, eps_param, eps_min, lr, optimizer, beta1, beta2, adam_eps, loss,
-            huber_delta, grad_clip, weight_decay, double_q, inv_batch, max_steps, episodes, seed, stream,
+            huber_delta, grad_clip, weight_decay, flags, inv_batch, max_steps, episodes, seed, stream,
             maze, maze_count, net_offset, replay_offset, n_step, updates_per_step, lr_min, lr_slope)
     );
     let (members, span) = struct_offsets(&m, "DqnAgentState");
@@ -232,6 +232,8 @@ fn wgsl_constants_match_rust() {
     assert_eq!(dget("ENC_ONEHOT"), mazerl::dqn::ENC_ONEHOT);
     assert_eq!(dget("OPT_ADAM"), mazerl::dqn::OPT_ADAM);
     assert_eq!(dget("LOSS_HUBER"), mazerl::dqn::LOSS_HUBER);
+    assert_eq!(dget("FLAG_DOUBLE_Q"), mazerl::dqn::FLAG_DOUBLE_Q);
+    assert_eq!(dget("FLAG_STOP_CONVERGED"), mazerl::dqn::FLAG_STOP_CONVERGED);
     assert_eq!(dget("HMAX") as usize, mazerl::dqn::HMAX);
     assert_eq!(dget("REPLAY_WORDS") as usize, mazerl::dqn::REPLAY_WORDS);
     assert_eq!(dget("ENTRY_LAST"), mazerl::dqn::ENTRY_LAST);

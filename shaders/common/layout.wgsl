@@ -139,7 +139,7 @@ struct DqnAgentParams {
     huber_delta: f32,
     grad_clip: f32,
     weight_decay: f32,
-    double_q: u32,
+    flags: u32,
     inv_batch: f32,
     max_steps: u32,
     episodes: u32,

@@ -17,8 +17,8 @@
 use rayon::prelude::*;
 
 use crate::dqn::{
-    NetLayout, ENC_ONEHOT, ENTRY_LAST, HMAX, LOSS_HUBER, OPT_ADAM, PARAM_ALTERNATE_START, REPLAY_WORDS,
-    SAMPLE_DRAW,
+    NetLayout, ENC_ONEHOT, ENTRY_LAST, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, HMAX, LOSS_HUBER, OPT_ADAM,
+    PARAM_ALTERNATE_START, REPLAY_WORDS, SAMPLE_DRAW,
 };
 use crate::env::{episode_start, reward_of, MazeSet, ENTRY_CELL, ENTRY_GOAL, PARAM_RANDOM_START};
 use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams, MazeDesc};
@@ -450,7 +450,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.act[i] = ((rec >> 24) & 3) as usize;
     }
     forward_batch(&net[pn..2 * pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot);
-    if ap.double_q != 0 {
+    if ap.flags & FLAG_DOUBLE_Q != 0 {
         forward_batch(&net[..pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot_on);
     }
     forward_batch(&net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
@@ -460,7 +460,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             None => sc.ret[i],
             Some(bi) => {
                 let qt = q4(&sc.boot.q[bi]);
-                let qn = if ap.double_q != 0 {
+                let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
                     qt[argmax_first(q4(&sc.boot_on.q[bi])) as usize]
                 } else {
                     max4(qt)
@@ -638,6 +638,9 @@ fn end_episode(
         if s.greedy_len == home.shortest {
             s.conv_episode = s.episodes;
             s.conv_step = s.clock;
+            if ap.flags & FLAG_STOP_CONVERGED != 0 {
+                s.done = 1;
+            }
         }
     }
     if s.episodes >= ap.episodes {

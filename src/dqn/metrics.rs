@@ -140,7 +140,7 @@ impl<'a> Oracle<'a> {
                 let x = input(p, self.feat, maze, entry & ENTRY_CELL);
                 forward(target, l, x, &mut acts);
                 let qt = acts.q;
-                let qn = if ap.double_q != 0 {
+                let qn = if ap.flags & super::FLAG_DOUBLE_Q != 0 {
                     forward(online, l, x, &mut acts);
                     qt[argmax_first(acts.q) as usize]
                 } else {

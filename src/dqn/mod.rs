@@ -75,6 +75,12 @@ pub const OPT_ADAM: u32 = 1;
 pub const LOSS_MSE: u32 = 0;
 pub const LOSS_HUBER: u32 = 1;
 
+/// `DqnAgentParams::flags`: double DQN targets.
+pub const FLAG_DOUBLE_Q: u32 = 1;
+/// `DqnAgentParams::flags`: end training at the first check whose greedy path is a shortest path
+/// (early stopping; the network is kept as it was at that check).
+pub const FLAG_STOP_CONVERGED: u32 = 2;
+
 /// What the network sees of a cell.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Encoding {
@@ -222,6 +228,8 @@ pub struct DqnConfig {
     pub updates_per_step: u32,
     pub target: TargetUpdate,
     pub double_q: bool,
+    /// End training at the first check that finds the shortest path (early stopping).
+    pub stop_at_converged: bool,
     /// Steps of reward before bootstrapping (1 = the classic one-step target).
     pub n_step: u32,
     /// Initial bias of the Q outputs.
@@ -258,6 +266,7 @@ impl Default for DqnConfig {
             updates_per_step: 1,
             target: TargetUpdate::Hard { every: 250 },
             double_q: true,
+            stop_at_converged: false,
             n_step: 1,
             q_init: 0.0,
             max_steps: 300,
@@ -387,7 +396,8 @@ impl DqnConfig {
             huber_delta,
             grad_clip: self.grad_clip.unwrap_or(0.0),
             weight_decay: self.weight_decay,
-            double_q: self.double_q as u32,
+            flags: if self.double_q { FLAG_DOUBLE_Q } else { 0 }
+                | if self.stop_at_converged { FLAG_STOP_CONVERGED } else { 0 },
             inv_batch: (1.0 / self.batch_size as f64) as f32,
             max_steps: self.max_steps,
             episodes: self.episodes,

@@ -47,6 +47,7 @@ pub const DQN_KEYS: &[&str] = &[
     "target_update",
     "tau",
     "no_double",
+    "stop_at_converged",
     "n_step",
     "q_init",
     "reward_goal",
@@ -99,6 +100,9 @@ pub struct DqnSettings {
     pub target_update: u32,
     pub tau: Option<f32>,
     pub no_double: bool,
+    /// End training at the first check that finds the shortest path (early stopping).
+    #[serde(default)]
+    pub stop_at_converged: bool,
     pub n_step: u32,
     pub q_init: f32,
     pub reward_goal: f32,
@@ -165,6 +169,7 @@ impl Default for DqnSettings {
                 TargetUpdate::Hard { .. } => None,
             },
             no_double: !c.double_q,
+            stop_at_converged: c.stop_at_converged,
             n_step: c.n_step,
             q_init: c.q_init,
             reward_goal: b.rewards.goal,
@@ -236,6 +241,7 @@ impl DqnSettings {
             "target_update" => self.target_update = int(key, v)?,
             "tau" => self.tau = optional(key, v, float)?,
             "no_double" => self.no_double = boolean(key, v)?,
+            "stop_at_converged" => self.stop_at_converged = boolean(key, v)?,
             "n_step" => self.n_step = int(key, v)?,
             "q_init" => self.q_init = float(key, v)?,
             "reward_goal" => self.reward_goal = float(key, v)?,
@@ -349,6 +355,7 @@ impl DqnSettings {
                 .tau
                 .map_or(TargetUpdate::Hard { every: self.target_update }, |tau| TargetUpdate::Soft { tau }),
             double_q: !self.no_double,
+            stop_at_converged: self.stop_at_converged,
             n_step: self.n_step,
             q_init: self.q_init,
             max_steps: self.max_steps,
