@@ -31,13 +31,9 @@ fn train(
     (r, data, nets)
 }
 
-#[test]
-fn learns_a_small_maze_in_seconds() {
-    let maze = small_maze(3);
-    assert_eq!(maze.metrics().shortest_path, Some(26));
-    // The defaults are sized for the 61x21 paper maze (epsilon decays over ~500k steps); a maze of
-    // 134 open cells wants faster decay, a smaller minibatch, and fixed starts.
-    let small = DqnConfig {
+/// Settings for the 21 x 11 maze (the defaults are sized for the paper maze).
+fn small_config() -> DqnConfig {
+    DqnConfig {
         hidden: 16,
         episodes: 300,
         gamma: 0.95,
@@ -50,7 +46,16 @@ fn learns_a_small_maze_in_seconds() {
         double_q: false,
         max_steps: 500,
         ..DqnConfig::default()
-    };
+    }
+}
+
+#[test]
+fn learns_a_small_maze_in_seconds() {
+    let maze = small_maze(3);
+    assert_eq!(maze.metrics().shortest_path, Some(26));
+    // The defaults are sized for the 61x21 paper maze (epsilon decays over ~500k steps); a maze of
+    // 134 open cells wants faster decay, a smaller minibatch, and fixed starts.
+    let small = small_config();
     let cfgs: Vec<DqnConfig> = (0..4).map(|i| DqnConfig { stream: i, ..small }).collect();
     let fixed = DqnBatchConfig { start: mazerl::env::StartMode::Fixed, ..DqnBatchConfig::default() };
     let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &fixed, &[]);
@@ -270,20 +275,7 @@ fn weights_export_as_safetensors_the_network_computes() {
 #[test]
 fn stop_at_converged_keeps_the_network_of_the_converged_check() {
     let maze = small_maze(3);
-    let base = DqnConfig {
-        hidden: 16,
-        episodes: 300,
-        gamma: 0.95,
-        epsilon_schedule: EpsilonSchedule::Decay { decay: 1e-4, min: 0.05 },
-        lr: 1e-3,
-        loss: mazerl::dqn::Loss::Mse,
-        batch_size: 16,
-        buffer: 10_000,
-        target: mazerl::dqn::TargetUpdate::Hard { every: 200 },
-        double_q: false,
-        max_steps: 500,
-        ..DqnConfig::default()
-    };
+    let base = small_config();
     let cfgs: Vec<DqnConfig> =
         (0..4).map(|i| DqnConfig { stream: i, stop_at_converged: i % 2 == 0, ..base }).collect();
     let fixed = DqnBatchConfig { start: mazerl::env::StartMode::Fixed, ..DqnBatchConfig::default() };

@@ -6,7 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::settings::{boolean, float, int, optional, spec_names, type_error, BatchKey, PAPER_MAZE_PATH};
+use super::settings::{
+    at_most_one_schedule, boolean, float, int, optional, spec_names, type_error, BatchKey, PAPER_MAZE_PATH,
+};
 use crate::dqn::{DqnBatchConfig, DqnConfig, Encoding, Loss, LrDecay, Optimizer, TargetUpdate};
 use crate::env::{Rewards, StartMode};
 use crate::error::{Error, Result};
@@ -272,23 +274,13 @@ impl DqnSettings {
 
     /// The epsilon schedule; more than one schedule option is an error, as on the command line.
     pub fn schedule(&self) -> Result<EpsilonSchedule> {
-        let set: Vec<&str> = [
+        at_most_one_schedule(&[
             ("no_epsilon", self.no_epsilon),
             ("epsilon_fixed", self.epsilon_fixed),
             ("epsilon_decay", self.epsilon_decay.is_some()),
             ("epsilon_linear", self.epsilon_linear.is_some()),
             ("adaptive_epsilon", self.adaptive_epsilon.is_some()),
-        ]
-        .iter()
-        .filter(|(_, on)| *on)
-        .map(|(k, _)| *k)
-        .collect();
-        if set.len() > 1 {
-            return Err(Error::setting(
-                set.join("/"),
-                format!("{} are all set, but a run has one epsilon schedule; keep one", set.join(", ")),
-            ));
-        }
+        ])?;
         let min = self.epsilon_min;
         let default_decay = match DqnConfig::default().epsilon_schedule {
             EpsilonSchedule::Decay { decay, .. } => decay,

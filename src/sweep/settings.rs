@@ -187,25 +187,13 @@ impl QSettings {
 
     /// The epsilon schedule; more than one schedule option is an error, as on the command line.
     pub fn schedule(&self) -> Result<EpsilonSchedule> {
-        let set: Vec<&str> = [
+        let set = [
             ("no_epsilon", self.no_epsilon),
             ("epsilon_decay", self.epsilon_decay.is_some()),
             ("epsilon_linear", self.epsilon_linear.is_some()),
             ("adaptive_epsilon", self.adaptive_epsilon.is_some()),
-        ]
-        .iter()
-        .filter(|(_, on)| *on)
-        .map(|(k, _)| *k)
-        .collect();
-        if set.len() > 1 {
-            return Err(Error::setting(
-                set.join("/"),
-                format!(
-                    "{} are all set, but a run has one epsilon schedule; turn all but one off",
-                    set.join(", ")
-                ),
-            ));
-        }
+        ];
+        at_most_one_schedule(&set)?;
         let min = self.epsilon_min;
         Ok(if self.no_epsilon {
             EpsilonSchedule::None
@@ -270,6 +258,21 @@ impl QSettings {
             self.episodes
         ))
     }
+}
+
+/// An error when more than one of the named epsilon-schedule options is on: a run has one.
+pub(super) fn at_most_one_schedule(options: &[(&str, bool)]) -> Result<()> {
+    let set: Vec<&str> = options.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect();
+    if set.len() > 1 {
+        return Err(Error::setting(
+            set.join("/"),
+            format!(
+                "{} are all set, but a run has one epsilon schedule; turn all but one off",
+                set.join(", ")
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The learner a sweep trains.
