@@ -249,6 +249,22 @@ enum TrainCmd {
     Dqn(Box<TrainDqnArgs>),
 }
 
+/// The floor of the default DQN epsilon schedule.
+fn dqn_epsilon_min() -> f32 {
+    match DqnConfig::default().epsilon_schedule {
+        mazerl::qlearn::EpsilonSchedule::Decay { min, .. } => min,
+        _ => 0.1,
+    }
+}
+
+/// The default hard target-copy period.
+fn dqn_target_every() -> u32 {
+    match DqnConfig::default().target {
+        mazerl::dqn::TargetUpdate::Hard { every } => every,
+        mazerl::dqn::TargetUpdate::Soft { .. } => 250,
+    }
+}
+
 #[derive(Args, Debug)]
 struct TrainDqnArgs {
     /// Maze file; give it several times (or comma-separated) to train every network on all of them,
@@ -293,7 +309,7 @@ struct TrainDqnArgs {
     /// Adapt epsilon per episode with this rate.
     #[arg(long)]
     adaptive_epsilon: Option<f32>,
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = dqn_epsilon_min())]
     epsilon_min: f32,
     /// Learning rate.
     #[arg(long, default_value_t = DqnConfig::default().lr, allow_negative_numbers = true)]
@@ -344,7 +360,7 @@ struct TrainDqnArgs {
     #[arg(long, default_value_t = DqnConfig::default().updates_per_step)]
     updates_per_step: u32,
     /// Copy the online network to the target network every this many gradient steps.
-    #[arg(long, default_value_t = 250, conflicts_with = "tau")]
+    #[arg(long, default_value_t = dqn_target_every(), conflicts_with = "tau")]
     target_update: u32,
     /// Soft target updates: target += TAU (online - target) every gradient step.
     #[arg(long)]

@@ -284,7 +284,7 @@ impl DqnSettings {
         let min = self.epsilon_min;
         let default_decay = match DqnConfig::default().epsilon_schedule {
             EpsilonSchedule::Decay { decay, .. } => decay,
-            _ => 5e-6,
+            _ => 1e-5,
         };
         Ok(if self.no_epsilon {
             EpsilonSchedule::None
