@@ -44,6 +44,9 @@ fn small_config() -> DqnConfig {
         buffer: 10_000,
         target: mazerl::dqn::TargetUpdate::Hard { every: 200 },
         double_q: false,
+        // One-step targets: with epsilon still 0.05 at the end, n-step returns would estimate the
+        // epsilon-greedy values, below V*, and this test measures R^2 against V*.
+        n_step: 1,
         max_steps: 500,
         ..DqnConfig::default()
     }
@@ -57,7 +60,9 @@ fn learns_a_small_maze_in_seconds() {
     // 134 open cells wants faster decay, a smaller minibatch, and fixed starts.
     let small = small_config();
     let cfgs: Vec<DqnConfig> = (0..4).map(|i| DqnConfig { stream: i, ..small }).collect();
-    let fixed = DqnBatchConfig { start: mazerl::env::StartMode::Fixed, ..DqnBatchConfig::default() };
+    // Checked every 10 iterations, so the convergence episodes below fall on checks.
+    let fixed =
+        DqnBatchConfig { start: mazerl::env::StartMode::Fixed, check_every: 10, ..DqnBatchConfig::default() };
     let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &fixed, &[]);
     assert_eq!(r.rows.len(), 4);
     assert!(r.optimal_fraction >= 0.75, "{:?}", r.rows.iter().map(|r| r.final_path_len).collect::<Vec<_>>());
