@@ -16,6 +16,9 @@ use crate::layout::{DqnAgentState, DqnParams};
 /// Environment steps per dispatch at most (each step may be a gradient step of a whole minibatch).
 pub const MAX_STEPS_PER_DISPATCH: u32 = 256;
 
+/// Loop iterations a software-adapter dispatch may plan for (llvmpipe stops at about 65535).
+const SOFTWARE_LOOP_BUDGET: u64 = 30_000;
+
 struct Chunk {
     n: usize,
     params: wgpu::Buffer,
@@ -166,8 +169,11 @@ impl GpuDqnBatch {
             .map(|ap| loop_cost(&p, ap.hidden, ap.batch * ap.updates_per_step, ap.n_step, walk))
             .max()
             .unwrap_or(1);
+        // Half the limit: `loop_cost` is an estimate, and it was measured to undercount by about 20%
+        // (two-step targets, hidden 8, batch 8: results went wrong from ~75 steps per dispatch
+        // where it allowed 82; `tests/dqn_parity.rs` stop_at_converged catches it).
         let steps_cap = if ctx.is_software() {
-            (60_000 / worst.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32
+            (SOFTWARE_LOOP_BUDGET / worst.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32
         } else {
             MAX_STEPS_PER_DISPATCH
         };
