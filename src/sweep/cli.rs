@@ -49,7 +49,8 @@ pub struct RunArgs {
     /// Shard count for `--shard auto` under a Kubernetes Indexed Job (else MAZERL_SHARD_COUNT).
     #[arg(long)]
     pub shards: Option<u32>,
-    /// Most runs trained side by side in one batch (default 256 on the CPU, 65536 on a GPU).
+    /// Most runs trained side by side in one batch (default: Q-learning 256 on the CPU, 65536 on a
+    /// GPU; DQN 64 on the CPU, 4096 on a GPU).
     #[arg(long)]
     pub batch: Option<usize>,
 }
