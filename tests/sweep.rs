@@ -167,6 +167,7 @@ maze = "{maze}"
 iterations = 100
 max_steps = 50
 gamma = 0.9
+n_step = 1 # one-step targets: this 5x5 setting was tuned with them
 epsilon_decay = 0.002
 epsilon_min = 0.05
 buffer = 2000
