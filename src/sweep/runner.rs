@@ -249,6 +249,26 @@ fn train_batch(
 }
 
 /// A record's fields that come from the spec alone.
+/// A run's [`Timing`]: its batch's device `(backend, adapter, software)`, size and wall time, and
+/// its own times.
+fn batch_timing(
+    (backend, adapter, software_adapter): (&str, &str, bool),
+    runs: usize,
+    seconds: f64,
+    converged_seconds: Option<f64>,
+    agent_seconds: Option<f64>,
+) -> Timing {
+    Timing {
+        backend: backend.into(),
+        adapter: adapter.into(),
+        software_adapter,
+        batch_runs: runs as u32,
+        batch_seconds: seconds,
+        converged_seconds,
+        agent_seconds,
+    }
+}
+
 fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) -> RunRecord {
     let run = spec.run(id);
     RunRecord {
@@ -310,15 +330,8 @@ fn train_q_batch(
                 final_gamma: row.final_gamma,
                 final_epsilon: row.final_epsilon,
             });
-            let timing = Timing {
-                backend: result.backend.clone(),
-                adapter: result.adapter.clone(),
-                software_adapter: result.software_adapter,
-                batch_runs: ids.len() as u32,
-                batch_seconds: result.wall_seconds,
-                converged_seconds: row.converged_seconds,
-                agent_seconds: None,
-            };
+            let batch = (result.backend.as_str(), result.adapter.as_str(), result.software_adapter);
+            let timing = batch_timing(batch, ids.len(), result.wall_seconds, row.converged_seconds, None);
             record(spec, id, metrics, curve, timing)
         })
         .collect();
@@ -373,15 +386,9 @@ fn train_dqn_batch(
                 r2_targets: row.r2_targets,
                 r2_vstar: row.r2_vstar,
             });
-            let timing = Timing {
-                backend: result.backend.clone(),
-                adapter: result.adapter.clone(),
-                software_adapter: result.software_adapter,
-                batch_runs: ids.len() as u32,
-                batch_seconds: result.wall_seconds,
-                converged_seconds: row.converged_seconds,
-                agent_seconds: row.agent_seconds,
-            };
+            let batch = (result.backend.as_str(), result.adapter.as_str(), result.software_adapter);
+            let timing =
+                batch_timing(batch, ids.len(), result.wall_seconds, row.converged_seconds, row.agent_seconds);
             record(spec, id, metrics, curve, timing)
         })
         .collect();
