@@ -4,6 +4,8 @@
 //! `mazerl::bench::dqn_workload`, the one `mazerl bench` times. `MAZERL_BENCH_QUICK=1` keeps
 //! to 1 and 64 networks for a smoke run.
 
+mod common;
+
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -52,19 +54,7 @@ fn bench_backend(c: &mut Criterion, name: &str, gpu: Option<&Arc<GpuContext>>) {
 }
 
 fn dqn(c: &mut Criterion) {
-    bench_backend(c, "cpu", None);
-    match GpuContext::new(true) {
-        Ok(ctx) => {
-            let label = if ctx.is_software() { "gpu-software" } else { "gpu" };
-            eprintln!(
-                "GPU adapter: {}{}",
-                ctx.adapter.name,
-                if ctx.is_software() { " (software: not a speed figure)" } else { "" }
-            );
-            bench_backend(c, label, Some(&Arc::new(ctx)));
-        }
-        Err(e) => eprintln!("no GPU benchmark: {e}"),
-    }
+    common::each_backend(|label, gpu| bench_backend(c, label, gpu));
 }
 
 criterion_group!(benches, dqn);

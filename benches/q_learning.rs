@@ -3,6 +3,8 @@
 //! when an adapter exists (a software adapter is labelled so). `MAZERL_BENCH_QUICK=1` shrinks the
 //! sizes for a smoke run.
 
+mod common;
+
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -48,19 +50,7 @@ fn bench_backend(c: &mut Criterion, name: &str, gpu: Option<&Arc<GpuContext>>) {
 }
 
 fn q_learning(c: &mut Criterion) {
-    bench_backend(c, "cpu", None);
-    match GpuContext::new(true) {
-        Ok(ctx) => {
-            let label = if ctx.is_software() { "gpu-software" } else { "gpu" };
-            eprintln!(
-                "GPU adapter: {}{}",
-                ctx.adapter.name,
-                if ctx.is_software() { " (software: not a speed figure)" } else { "" }
-            );
-            bench_backend(c, label, Some(&Arc::new(ctx)));
-        }
-        Err(e) => eprintln!("no GPU benchmark: {e}"),
-    }
+    common::each_backend(|label, gpu| bench_backend(c, label, gpu));
 }
 
 criterion_group!(benches, q_learning);
