@@ -95,10 +95,9 @@ fn group(records: &[RunRecord]) -> BTreeMap<u32, Vec<&RunRecord>> {
     by
 }
 
-fn q_rows(dir: &Path) -> Result<Vec<QRow>> {
-    let (records, _) = store::read_runs(dir, false)?;
+fn q_rows(records: &[RunRecord]) -> Vec<QRow> {
     let mut rows = Vec::new();
-    for rs in group(&records).values() {
+    for rs in group(records).values() {
         let Some(s) = rs[0].settings.as_q() else { continue };
         let q = |r: &RunRecord| match &r.metrics {
             Metrics::Q(m) => Some(m.clone()),
@@ -118,13 +117,12 @@ fn q_rows(dir: &Path) -> Result<Vec<QRow>> {
             curve_every: rs[0].curve.every,
         });
     }
-    Ok(rows)
+    rows
 }
 
-fn dqn_rows(dir: &Path) -> Result<Vec<DqnRow>> {
-    let (records, _) = store::read_runs(dir, false)?;
+fn dqn_rows(records: &[RunRecord]) -> Vec<DqnRow> {
     let mut rows = Vec::new();
-    for rs in group(&records).values() {
+    for rs in group(records).values() {
         let Some(s) = rs[0].settings.as_dqn() else { continue };
         let d = |r: &RunRecord| match &r.metrics {
             Metrics::Dqn(m) => Some(m.clone()),
@@ -149,7 +147,7 @@ fn dqn_rows(dir: &Path) -> Result<Vec<DqnRow>> {
             curve_every: rs[0].curve.every,
         });
     }
-    Ok(rows)
+    rows
 }
 
 impl Tables {
@@ -158,10 +156,11 @@ impl Tables {
         let maze = q.mazes.values().next().map(|m| m.maze.metrics()).expect("the paper spec names a maze");
         let q_episodes = q.configs.first().and_then(|c| c.settings.as_q()).map_or(0, |s| s.episodes);
         let dqn_iterations = d.configs.first().and_then(|c| c.settings.as_dqn()).map_or(0, |s| s.iterations);
+        let runs = [store::read_runs(&out.join("q"), false)?.0, store::read_runs(&out.join("dqn"), false)?.0];
         let mut devices = Vec::new();
         let mut train = [0.0f64; 2];
-        for (k, sub) in ["q", "dqn"].into_iter().enumerate() {
-            for r in store::read_runs(&out.join(sub), false)?.0 {
+        for (k, records) in runs.iter().enumerate() {
+            for r in records {
                 train[k] += r.timing.batch_seconds / r.timing.batch_runs.max(1) as f64;
                 let d = format!(
                     "{} ({}{})",
@@ -183,8 +182,8 @@ impl Tables {
             q_train_seconds: train[0],
             dqn_train_seconds: train[1],
             maze,
-            q: q_rows(&out.join("q"))?,
-            dqn: dqn_rows(&out.join("dqn"))?,
+            q: q_rows(&runs[0]),
+            dqn: dqn_rows(&runs[1]),
             q_repeats: q.repeats,
             dqn_seeds: d.repeats,
             dqn_iterations,
