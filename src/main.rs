@@ -375,8 +375,9 @@ struct TrainDqnArgs {
     /// n-step targets: sum this many rewards before bootstrapping (1 = classic DQN).
     #[arg(long, default_value_t = DqnConfig::default().n_step)]
     n_step: u32,
-    /// Initial bias of the Q outputs.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    /// Initial bias of the Q outputs: every Q starts here (the default is mildly optimistic far
+    /// from the goal of the paper maze, where V* is 0.16 at the start).
+    #[arg(long, default_value_t = DqnConfig::default().q_init, allow_negative_numbers = true)]
     q_init: f32,
     #[arg(long, default_value_t = 0)]
     seed: u32,

@@ -47,6 +47,9 @@ fn small_config() -> DqnConfig {
         // One-step targets: with epsilon still 0.05 at the end, n-step returns would estimate the
         // epsilon-greedy values, below V*, and this test measures R^2 against V*.
         n_step: 1,
+        // Q starts at 0, as this setting was tuned (the default's mild optimism is sized for the
+        // paper maze's values).
+        q_init: 0.0,
         max_steps: 500,
         ..DqnConfig::default()
     }

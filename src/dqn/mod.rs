@@ -232,7 +232,7 @@ pub struct DqnConfig {
     pub stop_at_converged: bool,
     /// Steps of reward before bootstrapping (1 = the classic one-step target).
     pub n_step: u32,
-    /// Initial bias of the Q outputs.
+    /// Initial bias of the Q outputs: with the zero output layer, every Q starts at this value.
     pub q_init: f32,
     pub max_steps: u32,
     /// Iterations: training episodes.
@@ -268,7 +268,7 @@ impl Default for DqnConfig {
             double_q: true,
             stop_at_converged: false,
             n_step: 2,
-            q_init: 0.0,
+            q_init: 0.3,
             max_steps: 300,
             episodes: 2000,
             seed: 0,
