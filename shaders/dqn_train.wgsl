@@ -66,8 +66,9 @@ fn net_layout(d: u32, h: u32) -> Layout {
     return Layout(h, 0u, b1, w2, b2, w3, b3, b3 + 4u);
 }
 
-fn random_start(mode: u32, episode: u32) -> bool {
-    return (mode & PARAM_RANDOM_START) != 0u || ((mode & PARAM_ALTERNATE_START) != 0u && episode % 2u == 1u);
+fn random_start(mode: u32, episode: u32, fixed_from: u32) -> bool {
+    return episode < fixed_from
+        && ((mode & PARAM_RANDOM_START) != 0u || ((mode & PARAM_ALTERNATE_START) != 0u && episode % 2u == 1u));
 }
 
 fn relu(z: f32) -> f32 {
@@ -356,7 +357,7 @@ fn end_episode(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, 
     (*s).loss_sum = 0.0;
     (*s).ep_updates = 0u;
     (*s).maze_cur = ap.maze + (*s).episodes % ap.maze_count;
-    (*s).pos = episode_start(descs[(*s).maze_cur], random_start(params.mode, (*s).episodes), ap.seed, ap.stream,
+    (*s).pos = episode_start(descs[(*s).maze_cur], random_start(params.mode, (*s).episodes, ap.fixed_from), ap.seed, ap.stream,
                              (*s).episodes);
     let home = descs[ap.maze];
     if (params.check_every > 0u && ap.maze_count == 1u && home.shortest != NEVER && (*s).conv_episode == NEVER

@@ -254,8 +254,11 @@ pub struct DqnAgentParams {
     /// `max(lr_min, lr - lr_slope * updates)`.
     pub lr_min: f32,
     pub lr_slope: f32,
+    /// Episodes from this one on start on the maze's start cell, whatever the batch's start mode
+    /// (`NEVER`: none); the host computes it from [`crate::dqn::DqnConfig::fixed_tail`].
+    pub fixed_from: u32,
 }
-const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 144);
+const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 148);
 
 /// One DQN agent's running state and results.
 // SYNC: shaders/common/layout.wgsl (struct DqnAgentState)

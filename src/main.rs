@@ -388,6 +388,10 @@ struct TrainDqnArgs {
     /// Alternate the starts: even iterations on the start cell, odd ones on a random open cell.
     #[arg(long, conflicts_with = "fixed_start")]
     alternate_starts: bool,
+    /// The last fraction of the iterations starts on the maze's start cell even with exploring
+    /// starts, so training ends on the states of the path it is judged on (0: never).
+    #[arg(long, default_value_t = DqnConfig::default().fixed_tail)]
+    fixed_tail: f32,
     /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
     #[arg(long, default_value_t = DqnBatchConfig::default().check_every)]
     check_every: u32,
@@ -1078,6 +1082,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         stop_at_converged: a.stop_at_converged,
         n_step: a.n_step,
         q_init: a.q_init,
+        fixed_tail: a.fixed_tail,
         reward_goal: a.rewards.reward_goal,
         reward_step: a.rewards.reward_step,
         reward_wall: a.rewards.reward_wall,

@@ -185,6 +185,8 @@ fn nonsense_settings_are_errors_naming_the_option() {
         (DqnConfig { lr: 0.0, ..DqnConfig::default() }, "--lr"),
         (DqnConfig { lr: f32::NAN, ..DqnConfig::default() }, "--lr"),
         (DqnConfig { gamma: 1.5, ..DqnConfig::default() }, "--gamma"),
+        (DqnConfig { fixed_tail: 1.5, ..DqnConfig::default() }, "--fixed-tail"),
+        (DqnConfig { fixed_tail: f32::NAN, ..DqnConfig::default() }, "--fixed-tail"),
         (DqnConfig { buffer: 0, ..DqnConfig::default() }, "--buffer"),
         (DqnConfig { learn_start: 0, ..DqnConfig::default() }, "--learn-start"),
         (DqnConfig { train_every: 0, ..DqnConfig::default() }, "--train-every"),
@@ -220,6 +222,45 @@ fn nonsense_settings_are_errors_naming_the_option() {
             .to_string();
         assert!(err.contains(name), "{name}: {err}");
     }
+}
+
+/// The fixed tail: with exploring starts, the last `fixed_tail` of the iterations start on the
+/// maze's start cell, and the rest do not.
+#[test]
+fn fixed_tail_starts_the_last_iterations_on_the_start_cell() {
+    use mazerl::cpu::dqn_train::random_start;
+    use mazerl::env::PARAM_RANDOM_START;
+    let at = |tail: f32, episodes: u32| {
+        DqnConfig { fixed_tail: tail, episodes, ..DqnConfig::default() }.fixed_from()
+    };
+    assert_eq!(at(0.1, 2000), 1800);
+    assert_eq!(at(0.0, 2000), u32::MAX, "no tail");
+    assert_eq!(at(1.0, 2000), 0, "all fixed");
+    assert_eq!(at(0.1, 4), u32::MAX, "rounds to no episode");
+    assert_eq!(at(0.1, 5), 4, "rounds half up");
+    assert!(random_start(PARAM_RANDOM_START, 1799, 1800) && !random_start(PARAM_RANDOM_START, 1800, 1800));
+    assert!(!random_start(0, 3, u32::MAX), "fixed starts stay fixed");
+
+    // Trained with exploring starts: the tail's episodes all start on the start cell, the others
+    // on random open cells (of 134, so hardly ever the start cell).
+    let maze = small_maze(3);
+    let start = maze.start() as u32;
+    let cfg = DqnConfig { hidden: 8, episodes: 60, fixed_tail: 0.25, max_steps: 200, ..DqnConfig::default() };
+    let data = DqnBatchData::new(std::slice::from_ref(&maze), &[cfg], &DqnBatchConfig::default()).unwrap();
+    let mut b = CpuDqnBatch::new(data);
+    let mut starts = vec![b.states().unwrap()[0].pos];
+    let mut episodes = 0;
+    while b.states().unwrap()[0].done == 0 {
+        b.run(1).unwrap();
+        let s = b.states().unwrap()[0];
+        if s.episodes != episodes && s.done == 0 {
+            starts.push(s.pos);
+            episodes = s.episodes;
+        }
+    }
+    assert_eq!(starts.len(), 60);
+    assert!(starts[45..].iter().all(|&p| p == start), "{:?}", &starts[45..]);
+    assert!(starts[..45].iter().filter(|&&p| p != start).count() >= 40, "{:?}", &starts[..45]);
 }
 
 #[test]

@@ -58,6 +58,8 @@ fn configs(n: usize, sgd: bool, maze_count: u32) -> Vec<DqnConfig> {
                     EpsilonSchedule::None,
                 ][i % 5],
                 q_init: [0.0, 0.5][i % 2],
+                // No fixed tail, fixed from episode 1 on, from the start, from episode 900.
+                fixed_tail: [0.0, 0.999, 1.0, 0.1][i % 4],
                 max_steps: [40, 400][i % 2],
                 episodes: 1000,
                 seed: 3,

@@ -148,7 +148,7 @@ fn dqn_structs_match_rust_layout() {
         fields!(DqnAgentParams: hidden, batch, capacity, holdout, learn_start, train_every, target_every,
             tau, gamma, epsilon, eps_mode, eps_param, eps_min, lr, optimizer, beta1, beta2, adam_eps, loss,
             huber_delta, grad_clip, weight_decay, flags, inv_batch, max_steps, episodes, seed, stream,
-            maze, maze_count, net_offset, replay_offset, n_step, updates_per_step, lr_min, lr_slope)
+            maze, maze_count, net_offset, replay_offset, n_step, updates_per_step, lr_min, lr_slope, fixed_from)
     );
     let (members, span) = struct_offsets(&m, "DqnAgentState");
     assert_eq!(span as usize, std::mem::size_of::<DqnAgentState>());

@@ -153,6 +153,7 @@ struct DqnAgentParams {
     updates_per_step: u32,
     lr_min: f32,
     lr_slope: f32,
+    fixed_from: u32,
 }
 
 struct DqnAgentState {

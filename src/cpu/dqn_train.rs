@@ -156,11 +156,13 @@ pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
 }
 
 /// Whether episode `episode` starts on a random open cell: always with
-/// [`PARAM_RANDOM_START`], every odd episode with [`PARAM_ALTERNATE_START`].
+/// [`PARAM_RANDOM_START`], every odd episode with [`PARAM_ALTERNATE_START`], and never from
+/// episode `fixed_from` on (the fixed tail of training, see [`crate::dqn::DqnConfig::fixed_tail`]).
 // SYNC: shaders/dqn_train.wgsl (random_start)
 #[inline(always)]
-pub fn random_start(mode: u32, episode: u32) -> bool {
-    mode & PARAM_RANDOM_START != 0 || (mode & PARAM_ALTERNATE_START != 0 && episode % 2 == 1)
+pub fn random_start(mode: u32, episode: u32, fixed_from: u32) -> bool {
+    episode < fixed_from
+        && (mode & PARAM_RANDOM_START != 0 || (mode & PARAM_ALTERNATE_START != 0 && episode % 2 == 1))
 }
 
 /// Everything an agent's step reads besides its own state and buffers.
@@ -625,8 +627,14 @@ fn end_episode(
     s.ep_updates = 0;
     s.maze_cur = ap.maze + s.episodes % ap.maze_count;
     let desc: &MazeDesc = &cx.set.descs[s.maze_cur as usize];
-    s.pos =
-        episode_start(&cx.set.open, desc, random_start(p.mode, s.episodes), ap.seed, ap.stream, s.episodes);
+    s.pos = episode_start(
+        &cx.set.open,
+        desc,
+        random_start(p.mode, s.episodes, ap.fixed_from),
+        ap.seed,
+        ap.stream,
+        s.episodes,
+    );
     let home = &cx.set.descs[ap.maze as usize];
     if p.check_every > 0
         && ap.maze_count == 1

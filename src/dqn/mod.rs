@@ -234,6 +234,10 @@ pub struct DqnConfig {
     pub n_step: u32,
     /// Initial bias of the Q outputs: with the zero output layer, every Q starts at this value.
     pub q_init: f32,
+    /// The fraction of the iterations, at the end of training, whose episodes start on the maze's
+    /// start cell even with exploring starts: the last stretch trains on the states the greedy
+    /// path from the start visits, where exploring starts leave the data thinnest.
+    pub fixed_tail: f32,
     pub max_steps: u32,
     /// Iterations: training episodes.
     pub episodes: u32,
@@ -269,6 +273,7 @@ impl Default for DqnConfig {
             stop_at_converged: false,
             n_step: 2,
             q_init: 0.3,
+            fixed_tail: 0.1,
             max_steps: 300,
             episodes: 2000,
             seed: 0,
@@ -293,6 +298,7 @@ impl DqnConfig {
             format!("{} must be between 1 and {HMAX}", self.hidden)
         })?;
         check(unit(self.gamma), w, "--gamma", || format!("{} must be in [0, 1]", self.gamma))?;
+        check(unit(self.fixed_tail), w, "--fixed-tail", || format!("{} must be in [0, 1]", self.fixed_tail))?;
         check(unit(self.epsilon), w, "--epsilon", || format!("{} must be in [0, 1]", self.epsilon))?;
         validate_schedule(self.epsilon, self.epsilon_schedule, w)?;
         check(positive(self.lr) && self.lr <= 10.0, w, "--lr", || format!("{} must be in (0, 10]", self.lr))?;
@@ -411,6 +417,17 @@ impl DqnConfig {
             updates_per_step: self.updates_per_step,
             lr_min: self.lr_decay.map_or(self.lr, |d| d.min),
             lr_slope: self.lr_decay.map_or(0.0, |d| ((self.lr - d.min) as f64 / d.steps as f64) as f32),
+            fixed_from: self.fixed_from(),
+        }
+    }
+
+    /// The first episode of the fixed tail ([`Self::fixed_tail`]), or `NEVER` when it is empty.
+    pub fn fixed_from(&self) -> u32 {
+        let tail = (self.fixed_tail as f64 * self.episodes as f64).round() as u32;
+        if tail == 0 {
+            NEVER
+        } else {
+            self.episodes - tail.min(self.episodes)
         }
     }
 }
@@ -656,7 +673,7 @@ impl DqnBatchData {
                 pos: crate::env::episode_start(
                     &set.open,
                     desc,
-                    batch.start == StartMode::RandomOpen,
+                    crate::cpu::dqn_train::random_start(params.mode, 0, c.fixed_from()),
                     c.seed,
                     c.stream,
                     0,

@@ -52,6 +52,7 @@ pub const DQN_KEYS: &[&str] = &[
     "stop_at_converged",
     "n_step",
     "q_init",
+    "fixed_tail",
     "reward_goal",
     "reward_step",
     "reward_wall",
@@ -107,6 +108,10 @@ pub struct DqnSettings {
     pub stop_at_converged: bool,
     pub n_step: u32,
     pub q_init: f32,
+    /// The last fraction of the iterations starts on the start cell (0 in records written before
+    /// it existed, which is how those runs trained).
+    #[serde(default)]
+    pub fixed_tail: f32,
     pub reward_goal: f32,
     pub reward_step: f32,
     pub reward_wall: f32,
@@ -174,6 +179,7 @@ impl Default for DqnSettings {
             stop_at_converged: c.stop_at_converged,
             n_step: c.n_step,
             q_init: c.q_init,
+            fixed_tail: c.fixed_tail,
             reward_goal: b.rewards.goal,
             reward_step: b.rewards.step,
             reward_wall: b.rewards.wall,
@@ -246,6 +252,7 @@ impl DqnSettings {
             "stop_at_converged" => self.stop_at_converged = boolean(key, v)?,
             "n_step" => self.n_step = int(key, v)?,
             "q_init" => self.q_init = float(key, v)?,
+            "fixed_tail" => self.fixed_tail = float(key, v)?,
             "reward_goal" => self.reward_goal = float(key, v)?,
             "reward_step" => self.reward_step = float(key, v)?,
             "reward_wall" => self.reward_wall = float(key, v)?,
@@ -350,6 +357,7 @@ impl DqnSettings {
             stop_at_converged: self.stop_at_converged,
             n_step: self.n_step,
             q_init: self.q_init,
+            fixed_tail: self.fixed_tail,
             max_steps: self.max_steps,
             episodes: self.iterations,
             seed,
