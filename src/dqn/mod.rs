@@ -273,7 +273,7 @@ impl Default for DqnConfig {
             stop_at_converged: false,
             n_step: 2,
             q_init: 0.3,
-            fixed_tail: 0.1,
+            fixed_tail: 0.25,
             max_steps: 300,
             episodes: 2000,
             seed: 0,
