@@ -146,8 +146,8 @@ fn paper_dqn_example_is_table_5s_nine_widths() {
     for c in &spec.configs {
         let s = c.settings.as_dqn().unwrap();
         assert_eq!(
-            (s.iterations, s.maze.as_str(), s.encoding.as_str()),
-            (2000, "mazes/paper-61x21.txt", "onehot")
+            (s.iterations, s.maze.as_str(), s.encoding.as_str(), s.fixed_tail),
+            (2000, "mazes/paper-61x21.txt", "onehot", 0.0)
         );
     }
     assert_eq!(spec.total_runs(), 9 * spec.repeats);

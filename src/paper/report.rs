@@ -720,7 +720,8 @@ fn markdown(
     let _ = writeln!(
         md,
         "Each network: input (one-hot cell) -> h ReLU -> h ReLU -> 4 linear outputs, trained with the documented \
-         `mazerl train dqn` defaults (docs/dqn.md). Seconds: each network's own compute time on the CPU backend. \
+         `mazerl train dqn` defaults (docs/dqn.md) but exploring starts throughout (`fixed_tail = 0`, as \
+         examples/paper-dqn.toml explains). Seconds: each network's own compute time on the CPU backend. \
          R^2 (targets): Q(s, a) against one-step TD targets on held-out transitions, the paper's \"regression\". \
          R^2 (V*): max_a Q against value iteration's exact values over every open cell.\n"
     );
