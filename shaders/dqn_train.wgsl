@@ -357,8 +357,8 @@ fn end_episode(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, 
     (*s).loss_sum = 0.0;
     (*s).ep_updates = 0u;
     (*s).maze_cur = ap.maze + (*s).episodes % ap.maze_count;
-    (*s).pos = episode_start(descs[(*s).maze_cur], random_start(params.mode, (*s).episodes, ap.fixed_from), ap.seed, ap.stream,
-                             (*s).episodes);
+    let random = random_start(params.mode, (*s).episodes, ap.fixed_from);
+    (*s).pos = episode_start(descs[(*s).maze_cur], random, ap.seed, ap.stream, (*s).episodes);
     let home = descs[ap.maze];
     if (params.check_every > 0u && ap.maze_count == 1u && home.shortest != NEVER && (*s).conv_episode == NEVER
         && ((*s).episodes % params.check_every == 0u || (*s).episodes >= ap.episodes)) {
