@@ -2,15 +2,15 @@
 // layer); up to k_steps environment steps per dispatch: act on the online network, store the
 // transition, and a minibatch gradient step every train_every steps. Networks, optimiser state,
 // replay memory and learning curves stay in device memory; the host reads back 96 bytes per agent.
-// Mirror: src/cpu/dqn_train.rs (read its module docs and src/dqn/mod.rs for the rules).
+// Mirror: src/kernels/cpu/dqn_train.rs (read its module docs and src/dqn/mod.rs for the rules).
 //
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
 // broadcast; thread 0 alone writes the state, replay and curve. Every sum runs serially in one
 // thread, in the CPU mirror's order: no float atomics, no tree reductions, so results do not depend
 // on scheduling.
-// Prepended by the shader table: common/rng.wgsl, common/layout.wgsl, common/env.wgsl,
-// common/policy.wgsl.
+// Prepended by the kernel table (src/kernels/table.rs): common/layout.wgsl, common/rng.wgsl,
+// common/env.wgsl, common/policy.wgsl.
 
 @group(0) @binding(0) var<uniform> params: DqnParams;
 @group(0) @binding(1) var<storage, read> descs: array<MazeDesc>;
@@ -23,16 +23,7 @@
 @group(0) @binding(8) var<storage, read_write> replay: array<u32>;
 @group(0) @binding(9) var<storage, read_write> curve: array<vec4<u32>>;
 
-// SYNC: src/dqn/mod.rs
-const ENC_ONEHOT: u32 = 0u;
-const OPT_ADAM: u32 = 1u;
-const LOSS_HUBER: u32 = 1u;
-const FLAG_DOUBLE_Q: u32 = 1u;
-const FLAG_STOP_CONVERGED: u32 = 2u;
-const HMAX: u32 = 64u;
-const REPLAY_WORDS: u32 = 3u;
-const ENTRY_LAST: u32 = 0x20000000u;
-const PARAM_ALTERNATE_START: u32 = 8u;
+// SYNC: src/kernels/cpu/dqn_train.rs
 
 // Activations of the last forward pass, and the backward pass's dz2.
 var<workgroup> z1: array<f32, 64>;

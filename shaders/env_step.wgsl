@@ -1,8 +1,8 @@
 // env_step: one invocation per environment, k_steps steps in a loop, state kept in registers and
 // written back once. Actions are drawn from the counter RNG or read from a step-major buffer
-// (actions[k * n_envs + i]). Mirror: src/cpu/env_step.rs.
-// Prepended by the shader table (src/gpu/shaders.rs): common/rng.wgsl, common/layout.wgsl,
-// common/env.wgsl.
+// (actions[k * n_envs + i]). Prepended by the kernel table (src/kernels/table.rs):
+// common/layout.wgsl, common/rng.wgsl, common/env.wgsl.
+// SYNC: src/kernels/cpu/env_step.rs
 
 @group(0) @binding(0) var<uniform> params: EnvParams;
 @group(0) @binding(1) var<storage, read> descs: array<MazeDesc>;

@@ -1,8 +1,8 @@
 // q_learn: one invocation per agent; up to k_steps Q-learning steps in a loop (fewer once the
 // agent's episode budget is spent). The agent's state is loaded once and stored once; its Q-table
-// and learning curve stay in device memory. Mirror: src/cpu/q_learn.rs.
-// Prepended by the shader table: common/rng.wgsl, common/layout.wgsl, common/env.wgsl,
-// common/qlearn.wgsl.
+// and learning curve stay in device memory. Prepended by the kernel table (src/kernels/table.rs):
+// common/layout.wgsl, common/rng.wgsl, common/env.wgsl, common/policy.wgsl, common/qlearn.wgsl.
+// SYNC: src/kernels/cpu/q_learn.rs
 
 @group(0) @binding(0) var<uniform> params: QParams;
 @group(0) @binding(1) var<storage, read> descs: array<MazeDesc>;

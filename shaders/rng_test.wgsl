@@ -1,17 +1,7 @@
 // rng_test: out[i] = rng_hash(seed, stream0 + i / draws, counter, i % draws) and, in the second
 // half of `out`, rng_below(word, n) for the same word. Used only by the RNG parity test.
-// Mirror: src/cpu/rng_test.rs.
-
-struct RngTestParams {
-    count: u32,
-    seed: u32,
-    counter: u32,
-    draws: u32,
-    n: u32,
-    row_width: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
+// Prepended by the kernel table: common/layout.wgsl, common/rng.wgsl.
+// SYNC: src/kernels/cpu/rng_test.rs
 
 @group(0) @binding(0) var<uniform> params: RngTestParams;
 @group(0) @binding(1) var<storage, read_write> out: array<u32>;

@@ -6,11 +6,15 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::batch::{new_batch, Actions};
-use crate::env::{EnvConfig, MazeSet};
+use crate::dqn::DqnBatch;
+use crate::env::{Actions, EnvBatch, EnvConfig, MazeSet};
 use crate::error::Result;
-use crate::gpu::GpuContext;
+use crate::kernels::Device;
 use crate::maze::Maze;
+use crate::qlearn::QBatch;
+use crate::settings::dqn::DqnRun;
+use crate::settings::q::QRun;
+use crate::settings::{DqnSettings, QSettings};
 
 /// One line of the benchmark table.
 #[derive(Clone, Debug, Serialize)]
@@ -35,20 +39,12 @@ pub struct BenchRow {
 }
 
 impl BenchRow {
-    fn new(
-        workload: &str,
-        backend: &str,
-        adapter: String,
-        gpu: Option<&std::sync::Arc<GpuContext>>,
-        n: usize,
-        steps: u64,
-        seconds: f64,
-    ) -> Self {
+    fn new(workload: &str, device: &Device, n: usize, steps: u64, seconds: f64) -> Self {
         Self {
             workload: workload.into(),
-            backend: backend.into(),
-            adapter,
-            software: gpu.is_some_and(|g| g.is_software()),
+            backend: device.kind().into(),
+            adapter: device.name(),
+            software: device.is_software(),
             n,
             steps,
             seconds,
@@ -92,6 +88,7 @@ fn measure_from(
 /// How long one measurement must last (growing the work until it does).
 #[derive(Clone, Copy, Debug)]
 pub struct BenchOptions {
+    /// The shortest a measurement may last.
     pub min_time: Duration,
     /// Upper bound on steps per environment in one measurement.
     pub max_steps: u32,
@@ -103,11 +100,11 @@ impl Default for BenchOptions {
     }
 }
 
-/// Random-action env stepping on `maze` for each `n` in `sizes`, on the CPU path (`gpu` None) or a
-/// GPU context. `progress` sees each row as it is measured.
+/// Random-action env stepping on `maze` for each `n` in `sizes`, on `device`. `progress` sees each
+/// row as it is measured.
 pub fn env_step_rows(
     maze: &Maze,
-    gpu: Option<&std::sync::Arc<GpuContext>>,
+    device: &Device,
     sizes: &[usize],
     opts: &BenchOptions,
     mut progress: impl FnMut(&BenchRow),
@@ -116,7 +113,7 @@ pub fn env_step_rows(
     let config = EnvConfig::default();
     let mut rows = Vec::new();
     for &n in sizes {
-        let mut batch = new_batch(gpu, set.clone(), crate::batch::replicate(n)?, config)?;
+        let mut batch = EnvBatch::new(device, set.clone(), crate::env::replicate(n)?, config)?;
         // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
         batch.run(Actions::Random, 64)?;
         batch.sync()?;
@@ -124,32 +121,38 @@ pub fn env_step_rows(
             batch.run(Actions::Random, k)?;
             batch.sync()
         })?;
-        let row = BenchRow::new("env_step", batch.backend(), batch.device_name(), gpu, n, steps, seconds);
+        let row = BenchRow::new("env_step", device, n, steps, seconds);
         progress(&row);
         rows.push(row);
     }
     Ok(rows)
 }
 
-/// The Q-learning benchmark's agents (also used by `benches/q_learning.rs`): the paper's case 8
+/// The Q-learning benchmark's settings (also used by `benches/q_learning.rs`): the paper's case 8
 /// (alpha 0.7, gamma 0.7, epsilon 0.3) with both adaptive rules on, starting optimistically as
 /// `train q` does, with budgets large enough that no agent finishes while timed.
-pub fn q_learn_workload(n: usize) -> Vec<crate::qlearn::AgentConfig> {
-    use crate::qlearn::{AdaptiveAlpha, AdaptiveGamma, AgentConfig};
-    (0..n)
-        .map(|i| AgentConfig {
-            alpha: 0.7,
-            gamma: 0.7,
-            epsilon: 0.3,
-            adaptive_alpha: Some(AdaptiveAlpha { beta: 0.1, min: 0.05 }),
-            adaptive_gamma: Some(AdaptiveGamma { eta: 0.001, min: 0.5, max: 0.99 }),
-            episodes: 400_000,
-            q_init: 1.0,
-            max_steps: 10_000,
-            stream: i as u32,
-            ..AgentConfig::default()
-        })
-        .collect()
+pub fn q_learn_workload() -> QSettings {
+    QSettings {
+        alpha: 0.7,
+        gamma: 0.7,
+        epsilon: 0.3,
+        adaptive_alpha: Some(0.1),
+        alpha_min: 0.05,
+        adaptive_gamma: Some(0.001),
+        gamma_min: 0.5,
+        gamma_max: 0.99,
+        episodes: 400_000,
+        q_init: Some(1.0),
+        max_steps: 10_000,
+        ..QSettings::default()
+    }
+}
+
+/// A batch of `n` agents of the Q-learning benchmark on `maze`, on `device`.
+pub fn q_learn_batch(maze: &Maze, device: &Device, n: usize) -> Result<QBatch> {
+    let s = q_learn_workload();
+    let runs: Vec<QRun<'_>> = (0..n).map(|i| QRun { settings: &s, seed: 0, stream: i as u32 }).collect();
+    QBatch::new(device, crate::settings::q::batch_data(MazeSet::single(maze)?, &runs)?)
 }
 
 /// Tabular Q-learning on `maze` for each `n` in `sizes`: the paper's case 8 (alpha 0.7, gamma
@@ -157,17 +160,14 @@ pub fn q_learn_workload(n: usize) -> Vec<crate::qlearn::AgentConfig> {
 /// large enough that no agent finishes while timed.
 pub fn q_learn_rows(
     maze: &Maze,
-    gpu: Option<&std::sync::Arc<GpuContext>>,
+    device: &Device,
     sizes: &[usize],
     opts: &BenchOptions,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>> {
-    use crate::qlearn::{new_q_batch, BatchConfig, QBatchData};
-    let set = MazeSet::single(maze)?;
     let mut rows = Vec::new();
     for &n in sizes {
-        let data = QBatchData::new(set.clone(), &q_learn_workload(n), &BatchConfig::default())?;
-        let mut batch = new_q_batch(gpu, data)?;
+        let mut batch = q_learn_batch(maze, device, n)?;
         batch.run(64)?;
         batch.states()?;
         let (steps, seconds) = measure(n, opts, |k| {
@@ -175,7 +175,7 @@ pub fn q_learn_rows(
             // A readback waits for the GPU; on the CPU it is a copy of 64 bytes per agent.
             batch.states().map(|_| ())
         })?;
-        let row = BenchRow::new("q_learn", batch.backend(), batch.device_name(), gpu, n, steps, seconds);
+        let row = BenchRow::new("q_learn", device, n, steps, seconds);
         progress(&row);
         rows.push(row);
     }
@@ -198,40 +198,41 @@ pub fn table(rows: &[BenchRow]) -> String {
     out
 }
 
-/// The DQN benchmark workload: `n` networks of width `hidden` with the default settings, except a
+/// The DQN benchmark's settings: networks of width `hidden` with the default settings, except a
 /// replay of 4096 that trains from the 64th transition on, so every timed step is a gradient step.
-pub fn dqn_workload(n: usize, hidden: u32) -> Vec<crate::dqn::DqnConfig> {
-    (0..n)
-        .map(|i| crate::dqn::DqnConfig {
-            hidden,
-            buffer: 4096,
-            holdout: 0,
-            learn_start: 64,
-            episodes: u32::MAX / 1024,
-            max_steps: 1000,
-            stream: i as u32,
-            ..crate::dqn::DqnConfig::default()
-        })
-        .collect()
+pub fn dqn_workload(hidden: u32) -> DqnSettings {
+    DqnSettings {
+        hidden,
+        buffer: 4096,
+        holdout: 0,
+        learn_start: 64,
+        iterations: u32::MAX / 1024,
+        max_steps: 1000,
+        ..DqnSettings::default()
+    }
+}
+
+/// A batch of `n` networks of the DQN benchmark of width `hidden` on `maze`, on `device`.
+pub fn dqn_batch(maze: &Maze, device: &Device, n: usize, hidden: u32) -> Result<DqnBatch> {
+    let s = dqn_workload(hidden);
+    let runs: Vec<DqnRun<'_>> = (0..n).map(|i| DqnRun { settings: &s, seed: 0, stream: i as u32 }).collect();
+    DqnBatch::new(device, crate::settings::dqn::batch_data(std::slice::from_ref(maze), &runs)?)
 }
 
 /// DQN training throughput in sample-gradients/s (minibatch samples x gradient steps per second)
 /// for each `n` in `sizes` and each width in `widths`.
 pub fn dqn_rows(
     maze: &Maze,
-    gpu: Option<&std::sync::Arc<GpuContext>>,
+    device: &Device,
     sizes: &[usize],
     widths: &[u32],
     opts: &BenchOptions,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>> {
-    use crate::dqn::{new_dqn_batch, DqnBatchConfig, DqnBatchData};
     let mut rows = Vec::new();
     for &hidden in widths {
         for &n in sizes {
-            let cfgs = dqn_workload(n, hidden);
-            let data = DqnBatchData::new(std::slice::from_ref(maze), &cfgs, &DqnBatchConfig::default())?;
-            let mut batch = new_dqn_batch(gpu, data)?;
+            let mut batch = dqn_batch(maze, device, n, hidden)?;
             batch.run(80)?;
             batch.states()?;
             let k0 = (4096 / n as u64).clamp(4, 256) as u32;
@@ -239,10 +240,8 @@ pub fn dqn_rows(
                 batch.run(k)?;
                 batch.states().map(|_| ())
             })?;
-            let samples = steps * cfgs[0].batch_size as u64;
-            let workload = format!("dqn_h{hidden}");
-            let row =
-                BenchRow::new(&workload, batch.backend(), batch.device_name(), gpu, n, samples, seconds);
+            let samples = steps * dqn_workload(hidden).batch_size as u64;
+            let row = BenchRow::new(&format!("dqn_h{hidden}"), device, n, samples, seconds);
             progress(&row);
             rows.push(row);
         }

@@ -1,21 +1,20 @@
 #![doc = include_str!("../README.md")]
 
-pub mod backend;
-pub mod batch;
 pub mod bench;
-pub mod cpu;
 pub mod dqn;
 pub mod env;
 pub mod error;
-pub mod gpu;
-pub mod layout;
+pub mod io;
+pub mod kernels;
+pub mod learn;
 pub mod maze;
-pub mod mem;
-pub mod npy;
 pub mod paper;
+pub mod progress;
 pub mod qlearn;
 pub mod report;
 pub mod rng;
+pub mod settings;
 pub mod sweep;
 
 pub use error::{Error, Result};
+pub use kernels::{Device, DeviceRequest};

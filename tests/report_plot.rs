@@ -431,7 +431,7 @@ fn charts_without_data_name_themselves() {
     for (chart, name) in cases {
         for err in [chart.to_svg().unwrap_err(), chart.to_png().unwrap_err()] {
             match &err {
-                Error::InvalidSetting { name: n, .. } => assert!(n.contains(name), "{err}"),
+                Error::InvalidSetting { key: n, .. } => assert!(n.contains(name), "{err}"),
                 other => panic!("expected InvalidSetting for {name}, got {other}"),
             }
         }

@@ -1,20 +1,11 @@
-// Environment rules, the mirror of src/env.rs (step_one, episode_start, random_action).
-// Needs rng.wgsl and layout.wgsl before it, and the including kernel must declare the storage
+// Environment rules, the mirror of src/kernels/cpu/common/env.rs (step_one, episode_start,
+// random_action).
+// Needs layout.wgsl and rng.wgsl, and the including kernel must declare the storage
 // bindings `open_cells: array<u32>` and `trans: array<u32>` (the MazeSet tables).
-// SYNC: src/env.rs
+// SYNC: src/kernels/cpu/common/env.rs
 
-const ENTRY_CELL: u32 = 0x00ffffffu;
-const ENTRY_GOAL: u32 = 0x80000000u;
-const ENTRY_BUMP: u32 = 0x40000000u;
 
-const FLAG_TERMINATED: u32 = 1u;
-const FLAG_TRUNCATED: u32 = 2u;
-const FLAG_BUMPED: u32 = 4u;
-const FLAG_NEEDS_RESET: u32 = 8u;
 
-const PARAM_RANDOM_START: u32 = 1u;
-const PARAM_SAME_STEP: u32 = 2u;
-const PARAM_SUPPLIED_ACTIONS: u32 = 4u;
 
 struct EnvLocal {
     pos: u32,

@@ -1,5 +1,67 @@
-// Structs shared with the host. Field order, types and sizes match src/layout.rs exactly.
-// SYNC: src/layout.rs
+// Everything shared with the host: the structs (field order, types and sizes match
+// src/kernels/layout.rs exactly) and every device constant (each has a twin of the same value in
+// DEVICE_CONSTANTS there; a test compares them both ways). No other shader file declares a const.
+// SYNC: src/kernels/layout.rs
+
+// Transition-table entries (cell * 4 + action).
+const ENTRY_CELL: u32 = 0x00ffffffu;
+const ENTRY_GOAL: u32 = 0x80000000u;
+const ENTRY_BUMP: u32 = 0x40000000u;
+const ENTRY_LAST: u32 = 0x20000000u;   // a stored DQN transition ended its episode by truncation
+
+// Env step flags.
+const FLAG_TERMINATED: u32 = 1u;
+const FLAG_TRUNCATED: u32 = 2u;
+const FLAG_BUMPED: u32 = 4u;
+const FLAG_NEEDS_RESET: u32 = 8u;
+
+// mode bits of the per-dispatch parameters.
+const PARAM_RANDOM_START: u32 = 1u;
+const PARAM_SAME_STEP: u32 = 2u;
+const PARAM_SUPPLIED_ACTIONS: u32 = 4u;
+const PARAM_ALTERNATE_START: u32 = 8u;
+
+// Env state is structure-of-arrays in one u32 buffer: field f of env i at f * n_envs + i.
+const FIELD_POS: u32 = 0u;
+const FIELD_T: u32 = 1u;
+const FIELD_CLOCK: u32 = 2u;
+const FIELD_EPISODES: u32 = 3u;
+const FIELD_GOALS: u32 = 4u;
+const FIELD_FLAGS: u32 = 5u;
+const FIELD_RET: u32 = 6u;       // f32 bits
+const FIELD_LAST_RET: u32 = 7u;  // f32 bits
+const FIELD_REWARD: u32 = 8u;    // f32 bits
+const N_FIELDS: u32 = 9u;
+
+// Epsilon schedules.
+const EPS_FIXED: u32 = 0u;
+const EPS_NONE: u32 = 1u;
+const EPS_DECAY: u32 = 2u;
+const EPS_LINEAR: u32 = 3u;
+const EPS_ADAPTIVE: u32 = 4u;
+
+const NEVER: u32 = 0xffffffffu;
+
+// DQN codes.
+const HMAX: u32 = 64u;
+const REPLAY_WORDS: u32 = 3u;
+const ENC_ONEHOT: u32 = 0u;
+const ENC_COORDS: u32 = 1u;
+const ENC_SENSORS: u32 = 2u;
+const OPT_SGD: u32 = 0u;
+const OPT_ADAM: u32 = 1u;
+const LOSS_MSE: u32 = 0u;
+const LOSS_HUBER: u32 = 1u;
+const FLAG_DOUBLE_Q: u32 = 1u;
+const FLAG_STOP_CONVERGED: u32 = 2u;
+
+// RNG draw slots (src/rng.rs names them in its draw module).
+const DRAW_ACTION: u32 = 0u;
+const DRAW_START: u32 = 1u;
+const DRAW_EXPLORE: u32 = 3u;
+const DRAW_TIE: u32 = 5u;
+const DRAW_INIT: u32 = 6u;
+const DRAW_SAMPLE: u32 = 64u;
 
 struct MazeDesc {
     trans_offset: u32,
@@ -26,19 +88,6 @@ struct EnvParams {
     _pad0: u32,
     _pad1: u32,
 }
-
-// Env state is structure-of-arrays in one u32 buffer: field f of env i at f * n_envs + i.
-// SYNC: src/env.rs (FIELD_* constants)
-const FIELD_POS: u32 = 0u;
-const FIELD_T: u32 = 1u;
-const FIELD_CLOCK: u32 = 2u;
-const FIELD_EPISODES: u32 = 3u;
-const FIELD_GOALS: u32 = 4u;
-const FIELD_FLAGS: u32 = 5u;
-const FIELD_RET: u32 = 6u;       // f32 bits
-const FIELD_LAST_RET: u32 = 7u;  // f32 bits
-const FIELD_REWARD: u32 = 8u;    // f32 bits
-const N_FIELDS: u32 = 9u;
 
 struct QParams {
     n_agents: u32,
@@ -181,4 +230,15 @@ struct DqnAgentState {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
+}
+
+struct RngTestParams {
+    count: u32,
+    seed: u32,
+    counter: u32,
+    draws: u32,
+    n: u32,
+    row_width: u32,
+    _pad0: u32,
+    _pad1: u32,
 }

@@ -1,15 +1,9 @@
 // What both learners share: the epsilon-schedule codes, the contraction barrier mulb, the greedy
-// choices and the learning-curve slots. Mirror: src/qlearn/rules.rs (read its module docs for why
+// choices and the learning-curve slots. Mirror: src/kernels/cpu/common/policy.rs (read its module docs for why
 // no product is ever fused into an add). The including kernel must declare a uniform `params`
 // with a `zero: u32` field (always 0).
-// SYNC: src/qlearn/rules.rs
+// SYNC: src/kernels/cpu/common/policy.rs
 
-const EPS_FIXED: u32 = 0u;
-const EPS_NONE: u32 = 1u;
-const EPS_DECAY: u32 = 2u;
-const EPS_LINEAR: u32 = 3u;
-const EPS_ADAPTIVE: u32 = 4u;
-const NEVER: u32 = 0xffffffffu;
 
 // The product rounded on its own: params.zero is 0 at run time, but the compiler cannot know it,
 // so it cannot contract the product into a following add.

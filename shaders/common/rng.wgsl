@@ -3,14 +3,6 @@
 // integer-only, first output word through the lowbias32 finalizer (see src/rng.rs for why). u32 arithmetic in WGSL wraps, as the Rust side spells out.
 // SYNC: src/rng.rs
 
-const DRAW_ACTION: u32 = 0u;
-const DRAW_START: u32 = 1u;
-const DRAW_HOST: u32 = 2u;
-const DRAW_EXPLORE: u32 = 3u;
-const DRAW_EXPLORE_ACTION: u32 = 4u;
-const DRAW_TIE: u32 = 5u;
-const DRAW_INIT: u32 = 6u;
-const DRAW_SAMPLE: u32 = 64u;
 
 fn pcg4d(key: vec4<u32>) -> vec4<u32> {
     var v = key * 1664525u + 1013904223u;

@@ -12,14 +12,16 @@
 
 use std::collections::HashMap;
 
-use super::{Encoding, NetLayout};
-use crate::cpu::dqn_train::{forward, greedy_walk, input, Acts, DqnCtx};
-use crate::env::{reward_of, MazeSet, Rewards, ENTRY_CELL, ENTRY_GOAL};
+use super::Encoding;
 use crate::error::{Error, Result};
-use crate::layout::{DqnAgentParams, DqnAgentState, DqnParams};
-use crate::maze::SolveOptions;
-use crate::maze::{Cell, Maze};
-use crate::qlearn::rules::{argmax_first, max4, NEVER};
+use crate::kernels::cpu::common::env::reward_of;
+use crate::kernels::cpu::common::policy::{argmax_first, max4};
+use crate::kernels::cpu::dqn_train::{forward, greedy_walk, input, Acts, DqnCtx, NetLayout, REPLAY_WORDS};
+use crate::kernels::layout::{
+    DqnAgentParams, DqnAgentState, DqnParams, ENTRY_CELL, ENTRY_GOAL, FLAG_DOUBLE_Q, NEVER,
+};
+use crate::kernels::MazeSet;
+use crate::maze::{Cell, Maze, Rewards, SolveOptions};
 
 /// `1 - SS_res / SS_tot` (`None` for fewer than two points or constant targets).
 pub fn r2(pred: &[f64], target: &[f64]) -> Option<f64> {
@@ -71,9 +73,10 @@ pub struct Oracle<'a> {
 }
 
 impl<'a> Oracle<'a> {
+    /// The oracle of `agents` (each agent's maze and gamma) on the batch's `mazes`.
     pub fn new(
         mazes: &[Maze],
-        configs: &[super::DqnConfig],
+        configs: &[DqnAgentParams],
         set: &'a MazeSet,
         p: &DqnParams,
         feat: &'a [f32],
@@ -112,7 +115,7 @@ impl<'a> Oracle<'a> {
     ) -> Measured {
         let p = &self.p;
         let (online, target) = (&net[..l.len], &net[l.len..2 * l.len]);
-        let cx = DqnCtx { p, ap, set: self.set, feat: self.feat, l: *l };
+        let cx = DqnCtx { p, ap, set: self.set.tables(), feat: self.feat, l: *l };
         let mut acts = Acts::default();
         let path_len = greedy_walk(online, &cx, ap.maze, ap.max_steps, &mut acts);
         let r2_vstar = self.vstar.get(&(ap.maze, ap.gamma.to_bits())).and_then(|cells| {
@@ -130,8 +133,8 @@ impl<'a> Oracle<'a> {
         let mut pred = Vec::with_capacity(held);
         let mut want = Vec::with_capacity(held);
         for i in 0..held {
-            let rec = replay[super::REPLAY_WORDS * (base + i)];
-            let entry = replay[super::REPLAY_WORDS * (base + i) + 1];
+            let rec = replay[REPLAY_WORDS * (base + i)];
+            let entry = replay[REPLAY_WORDS * (base + i) + 1];
             let maze = ap.maze + (rec >> 26);
             let r = reward_of(entry, self.rewards.goal, self.rewards.step, self.rewards.wall);
             let y = if entry & ENTRY_GOAL != 0 {
@@ -140,7 +143,7 @@ impl<'a> Oracle<'a> {
                 let x = input(p, self.feat, maze, entry & ENTRY_CELL);
                 forward(target, l, x, &mut acts);
                 let qt = acts.q;
-                let qn = if ap.flags & super::FLAG_DOUBLE_Q != 0 {
+                let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
                     forward(online, l, x, &mut acts);
                     qt[argmax_first(acts.q) as usize]
                 } else {
@@ -174,9 +177,9 @@ impl EvalSet {
         if let Some(m) = mazes.iter().find(|m| m.len() as u32 > p.cells) {
             if enc == Encoding::OneHot {
                 return Err(Error::setting(
-                    "--eval-mazes",
+                    "eval_mazes",
                     format!(
-                        "an evaluation maze has {} cells, the one-hot networks only {} inputs; use --encoding sensors \
+                        "an evaluation maze has {} cells, the one-hot networks only {} inputs; use the sensors encoding \
                          (one-hot networks cannot carry to another maze anyway)",
                         m.len(),
                         p.cells
@@ -196,7 +199,7 @@ impl EvalSet {
         let cells = self.set.descs.iter().map(|d| d.cells).max().unwrap_or(1).max(p.cells);
         let p = DqnParams { cells, ..*p };
         let ap = DqnAgentParams::default();
-        let cx = DqnCtx { p: &p, ap: &ap, set: &self.set, feat: &self.feat, l: *l };
+        let cx = DqnCtx { p: &p, ap: &ap, set: self.set.tables(), feat: &self.feat, l: *l };
         let mut acts = Acts::default();
         let reached = (0..self.set.len() as u32)
             .filter(|&m| greedy_walk(&net[..l.len], &cx, m, u32::MAX, &mut acts) != NEVER)

@@ -6,13 +6,12 @@ use std::sync::atomic::AtomicBool;
 use serde::Serialize;
 
 use super::metrics::{self, Oracle};
-use super::{DqnBackend, DqnBatchData, DqnConfig, NetLayout};
+use super::DqnBatch;
 use crate::error::Result;
-use crate::layout::DqnAgentState;
+use crate::kernels::cpu::dqn_train::{net_region_len, NetLayout};
+use crate::kernels::layout::{DqnAgentState, NEVER};
+use crate::learn::{dispatch_loop, mean, opt, seconds_at, CurveLayout, Progress};
 use crate::maze::Maze;
-use crate::qlearn::rules::NEVER;
-use crate::qlearn::train::{curve_slots, dispatch_loop, seconds_at};
-use crate::qlearn::Progress;
 
 /// One point of a DQN learning curve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -97,33 +96,20 @@ pub struct DqnTrainResult {
     pub rows: Vec<DqnAgentResult>,
 }
 
-fn opt(v: u32) -> Option<u32> {
-    (v != NEVER).then_some(v)
-}
-
-fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    (n > 0).then(|| s / n as f64)
-}
-
-/// Trains `batch` (built from `data`, whose host copy gives the layout) to the end of every
-/// agent's budget. `mazes` are the batch's mazes, `eval` the evaluation mazes (may be empty).
-/// `steps_per_dispatch` 0 chooses dispatches of about 0.2 s. `stop` ends training early, after the
-/// dispatch in flight; `progress` sees every dispatch.
-pub fn train(
-    batch: &mut dyn DqnBackend,
-    data: &DqnBatchData,
+/// Trains `batch` and measures it (see [`DqnBatch::train`]).
+pub(super) fn train(
+    batch: &mut DqnBatch,
     mazes: &[Maze],
-    configs: &[DqnConfig],
     eval: &[Maze],
     steps_per_dispatch: u32,
-    software_adapter: bool,
     stop: &AtomicBool,
     mut progress: impl FnMut(&Progress),
 ) -> Result<DqnTrainResult> {
-    let n = configs.len();
+    let data = batch.layout.clone();
+    let agents = &data.agents;
+    let n = agents.len();
     let p = &data.params;
-    let episodes_total: u64 = configs.iter().map(|c| c.episodes as u64).sum();
+    let episodes_total: u64 = agents.iter().map(|c| c.episodes as u64).sum();
     let d = dispatch_loop(
         |k| {
             batch.run(k)?;
@@ -147,38 +133,39 @@ pub fn train(
     let replay = batch.replay()?;
     let curves = batch.curves()?;
     let agent_seconds = batch.agent_seconds();
-    let oracle = Oracle::new(mazes, configs, &data.set, p, &data.feat)?;
+    let oracle = Oracle::new(mazes, agents, &data.set, p, &data.feat)?;
     let eval_set = metrics::EvalSet::new(eval, p)?;
     let curve_len = p.curve_len as usize;
+    let layout = CurveLayout { len: p.curve_len, full: p.curve_full, stride: p.curve_stride };
     let rows: Vec<DqnAgentResult> = (0..n)
         .map(|i| {
-            let (s, c, ap) = (&states[i], &configs[i], &data.agents[i]);
+            let (s, ap) = (&states[i], &agents[i]);
             let l = NetLayout::new(p.in_dim, ap.hidden);
-            let region = &nets[ap.net_offset as usize..][..crate::dqn::net_region_len(p, ap)];
+            let region = &nets[ap.net_offset as usize..][..net_region_len(p, ap)];
             let m = oracle.measure(region, &l, ap, s, &replay);
             let converged_steps = opt(s.conv_step);
             let converged_seconds = converged_steps.and_then(|cs| seconds_at(&marks, cs));
-            let curve: Vec<DqnCurvePoint> =
-                curve_slots(s.episodes, p.curve_full, p.curve_stride, p.curve_len)
-                    .map(|(slot, episode)| {
-                        let [steps, ret, loss, updates] = curves[i * curve_len + slot];
-                        DqnCurvePoint {
-                            episode,
-                            steps,
-                            ret: f32::from_bits(ret),
-                            loss: (updates > 0).then(|| f32::from_bits(loss) / updates as f32),
-                        }
-                    })
-                    .collect();
-            let shortest = data.set.descs[c.maze as usize].shortest;
+            let curve: Vec<DqnCurvePoint> = layout
+                .slots(s.episodes)
+                .map(|(slot, episode)| {
+                    let [steps, ret, loss, updates] = curves[i * curve_len + slot];
+                    DqnCurvePoint {
+                        episode,
+                        steps,
+                        ret: f32::from_bits(ret),
+                        loss: (updates > 0).then(|| f32::from_bits(loss) / updates as f32),
+                    }
+                })
+                .collect();
+            let shortest = data.set.descs[ap.maze as usize].shortest;
             DqnAgentResult {
                 agent: i,
-                seed: c.seed,
-                stream: c.stream,
-                hidden: c.hidden,
-                gamma: c.gamma,
-                lr: c.lr,
-                batch_size: c.batch_size,
+                seed: ap.seed,
+                stream: ap.stream,
+                hidden: ap.hidden,
+                gamma: ap.gamma,
+                lr: ap.lr,
+                batch_size: ap.batch,
                 episodes: s.episodes,
                 goals: s.goals,
                 steps: s.clock,
@@ -203,14 +190,14 @@ pub fn train(
         .collect();
     let total_steps: u64 = states.iter().map(|s| s.clock as u64).sum();
     let total_updates: u64 = states.iter().map(|s| s.updates as u64).sum();
-    let samples: u64 = states.iter().zip(configs).map(|(s, c)| s.updates as u64 * c.batch_size as u64).sum();
+    let samples: u64 = states.iter().zip(agents).map(|(s, c)| s.updates as u64 * c.batch as u64).sum();
     let max_episodes = states.iter().map(|s| s.episodes).max().unwrap_or(0).max(1);
     let frac = |f: &dyn Fn(&DqnAgentResult) -> bool| rows.iter().filter(|r| f(r)).count() as f64 / n as f64;
     Ok(DqnTrainResult {
         agents: n,
-        backend: batch.backend().to_string(),
-        adapter: batch.device_name(),
-        software_adapter,
+        backend: batch.device().kind().to_string(),
+        adapter: batch.device().name(),
+        software_adapter: batch.device().is_software(),
         encoding: super::Encoding::from_code(p.encoding).name().to_string(),
         total_steps,
         total_updates,
@@ -228,4 +215,35 @@ pub fn train(
         interrupted,
         rows,
     })
+}
+
+/// One row of `curves.csv`.
+#[derive(Serialize)]
+struct CurveRow {
+    agent: usize,
+    episode: u32,
+    steps: u32,
+    #[serde(rename = "return")]
+    ret: f32,
+    loss: Option<f32>,
+}
+
+impl DqnTrainResult {
+    /// Writes `agents.csv` (one row per network), `curves.csv` (agent, episode, steps, return,
+    /// loss) and `summary.json` (this result with its rows) into `dir`, making it if needed.
+    pub fn write_outputs(&self, dir: &std::path::Path) -> Result<()> {
+        crate::io::make_dir(dir)?;
+        crate::io::write_csv(&dir.join("agents.csv"), &self.rows)?;
+        let curves = self.rows.iter().flat_map(|r| {
+            r.curve.iter().map(|p| CurveRow {
+                agent: r.agent,
+                episode: p.episode,
+                steps: p.steps,
+                ret: p.ret,
+                loss: p.loss,
+            })
+        });
+        crate::io::write_csv(&dir.join("curves.csv"), curves)?;
+        crate::io::write_json(&dir.join("summary.json"), self)
+    }
 }

@@ -8,11 +8,12 @@
 
 use std::collections::BTreeMap;
 
-use super::{DqnBatchData, Encoding, NetLayout};
+use super::{BatchLayout, Encoding};
 use crate::error::{Error, Result};
+use crate::kernels::cpu::dqn_train::NetLayout;
 
 /// The online networks of `data`'s agents, read from the network buffer `nets`.
-pub fn safetensors(nets: &[f32], data: &DqnBatchData) -> Result<Vec<u8>> {
+pub fn safetensors(nets: &[f32], data: &BatchLayout) -> Result<Vec<u8>> {
     let p = &data.params;
     let mut header = serde_json::Map::new();
     let mut body: Vec<u8> = Vec::new();
@@ -23,7 +24,7 @@ pub fn safetensors(nets: &[f32], data: &DqnBatchData) -> Result<Vec<u8>> {
     for (i, ap) in data.agents.iter().enumerate() {
         let l = NetLayout::new(p.in_dim, ap.hidden);
         let th = nets.get(ap.net_offset as usize..ap.net_offset as usize + l.len).ok_or_else(|| {
-            Error::setting("weights", "the network buffer is shorter than the batch's layout")
+            Error::invalid("weights", "the network buffer is shorter than the batch's layout")
         })?;
         meta.insert(format!("agent{i}.hidden"), ap.hidden.to_string());
         let (d, h) = (l.d, l.h);
@@ -47,7 +48,7 @@ pub fn safetensors(nets: &[f32], data: &DqnBatchData) -> Result<Vec<u8>> {
         }
     }
     header.insert("__metadata__".to_string(), serde_json::to_value(meta).unwrap_or_default());
-    let mut text = serde_json::to_string(&header).map_err(|e| Error::setting("weights", e.to_string()))?;
+    let mut text = serde_json::to_string(&header).map_err(|e| Error::invalid("weights", e.to_string()))?;
     // The data starts 8-byte aligned.
     while (8 + text.len()) % 8 != 0 {
         text.push(' ');

@@ -58,7 +58,7 @@ impl GenOptions {
 
     /// Errors for options that make no sense, naming the flag.
     pub fn validate(&self) -> Result<(), MazeError> {
-        for (name, v) in [("--width", self.width), ("--height", self.height)] {
+        for (name, v) in [("width", self.width), ("height", self.height)] {
             if v < 3 || v % 2 == 0 {
                 return Err(MazeError::option(
                     name,
@@ -70,9 +70,9 @@ impl GenOptions {
             return Err(MazeError::new(MazeErrorKind::TooLarge { width: self.width, height: self.height }));
         }
         if self.width == 3 && self.height == 3 {
-            return Err(MazeError::option("--width", "a 3x3 maze has room for one cell; use 5x3 or larger"));
+            return Err(MazeError::option("width", "a 3x3 maze has room for one cell; use 5x3 or larger"));
         }
-        for (name, v) in [("--wall-density", self.wall_density), ("--braid", self.braid)] {
+        for (name, v) in [("wall_density", self.wall_density), ("braid", self.braid)] {
             if let Some(v) = v {
                 if !(0.0..=1.0).contains(&v) {
                     return Err(MazeError::option(name, format!("{v} must be in [0, 1]")));
@@ -81,11 +81,11 @@ impl GenOptions {
         }
         if let Some(b) = self.branching {
             if !(0.0..=4.0).contains(&b) {
-                return Err(MazeError::option("--branching", format!("{b} must be in [0, 4]")));
+                return Err(MazeError::option("branching", format!("{b} must be in [0, 4]")));
             }
         }
         if self.path_length == Some(0) {
-            return Err(MazeError::option("--path-length", "must be at least 1 (the goal is not the start)"));
+            return Err(MazeError::option("path_length", "must be at least 1 (the goal is not the start)"));
         }
         Ok(())
     }
@@ -303,7 +303,7 @@ fn open_to_targets(k: &mut Carver, rng: &mut Stream, opts: &GenOptions) -> Resul
             let border = 2 * (k.w + k.h) - 4;
             if t > k.walls {
                 return Err(MazeError::option(
-                    "--wall-density",
+                    "wall_density",
                     format!(
                         "{d} needs {t} walls but the maze starts with {} ({:.4}); the generator only opens walls",
                         k.walls,
@@ -313,7 +313,7 @@ fn open_to_targets(k: &mut Carver, rng: &mut Stream, opts: &GenOptions) -> Resul
             }
             if t < border {
                 return Err(MazeError::option(
-                    "--wall-density",
+                    "wall_density",
                     format!("{d} is below the border walls alone ({:.4})", border as f64 / cells as f64),
                 ));
             }
@@ -353,7 +353,7 @@ fn open_to_targets(k: &mut Carver, rng: &mut Stream, opts: &GenOptions) -> Resul
         let Some(i) = choice else {
             let reached = 2.0 * k.pairs as f64 / passable as f64;
             return Err(MazeError::option(
-                if opts.branching.is_some() { "--branching" } else { "--wall-density" },
+                if opts.branching.is_some() { "branching" } else { "wall_density" },
                 format!("target out of reach for {}x{} (stopped at branching {reached:.3})", k.w, k.h),
             ));
         };
@@ -383,7 +383,7 @@ impl Maze {
         let far = dist.iter().filter(|&&d| d != u32::MAX).max().copied().unwrap_or(0);
         let want = opts.path_length.map_or(far, |l| l.min(far));
         let goal = dist.iter().rposition(|&d| d == want).filter(|&g| g != start).ok_or_else(|| {
-            MazeError::option("--path-length", "the maze has no cell apart from the start to put a goal on")
+            MazeError::option("path_length", "the maze has no cell apart from the start to put a goal on")
         })?;
         k.cells[goal] = Cell::Goal;
         Maze::new(w, h, k.cells)

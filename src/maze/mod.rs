@@ -9,6 +9,7 @@ mod format;
 mod gen;
 mod metrics;
 pub mod render;
+mod rewards;
 mod solve;
 
 pub use error::{MazeError, MazeErrorKind};
@@ -16,6 +17,7 @@ pub use format::{detect_format, Format, ParseOptions};
 pub use gen::GenOptions;
 pub use metrics::Metrics;
 pub use render::Overlay;
+pub use rewards::{Rewards, MAX_REWARD, MIN_REWARD};
 pub use solve::{Solution, SolveOptions};
 
 /// Largest accepted width or height.

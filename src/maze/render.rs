@@ -162,7 +162,7 @@ pub fn to_png(maze: &Maze, overlay: Option<&Overlay>, cell_px: u32) -> Result<Ve
     let (iw, ih) = (maze.width() as u64 * px, maze.height() as u64 * px);
     if cell_px == 0 || iw.saturating_mul(ih) > MAX_PIXELS {
         return Err(MazeError::option(
-            "--cell-px",
+            "cell_px",
             format!("{cell_px} gives a {iw}x{ih} image; use 1 or more, and at most 2^28 pixels in all"),
         ));
     }

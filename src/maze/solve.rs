@@ -19,8 +19,8 @@
 //! With `gamma = 1` (allowed only when `step < 0` and `wall < 0`, so that every cycle loses),
 //! cells from which no goal can be reached have `v = -inf`.
 
+use super::Rewards;
 use super::{Action, Cell, Maze, MazeError};
-use crate::env::Rewards;
 
 /// Options of [`Maze::value_iteration`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,6 +48,28 @@ pub struct Solution {
     pub iterations: usize,
     /// Whether the policy stopped changing within `max_iterations`.
     pub converged: bool,
+}
+
+impl Solution {
+    /// The greedy path under the policy from `maze`'s start, as far as it goes (each cell at most
+    /// once), and whether it ends on a goal.
+    pub fn greedy_path(&self, maze: &Maze) -> (Vec<usize>, bool) {
+        let mut path = vec![maze.start()];
+        let mut seen = vec![false; maze.len()];
+        seen[maze.start()] = true;
+        let mut at = maze.start();
+        while maze.cells()[at] != Cell::Goal {
+            let Some(next) = self.policy[at].and_then(|act| maze.neighbor(at, act)) else { break };
+            if seen[next] {
+                break;
+            }
+            seen[next] = true;
+            path.push(next);
+            at = next;
+        }
+        let reached = maze.cells()[at] == Cell::Goal;
+        (path, reached)
+    }
 }
 
 /// Where an action leads: another non-goal cell, or a goal (the episode ends).
@@ -184,21 +206,21 @@ impl Maze {
         opts: &SolveOptions,
     ) -> Result<Solution, MazeError> {
         if !(0.0..=1.0).contains(&gamma) {
-            return Err(MazeError::option("--gamma", format!("{gamma} must be in [0, 1]")));
+            return Err(MazeError::option("gamma", format!("{gamma} must be in [0, 1]")));
         }
-        for (name, r) in [
-            ("--reward-goal", rewards.goal),
-            ("--reward-step", rewards.step),
-            ("--reward-wall", rewards.wall),
-        ] {
+        // Finite is all value iteration needs (f64); the kernels' magnitude limits are for
+        // `Rewards::validate`.
+        for (name, r) in
+            [("reward_goal", rewards.goal), ("reward_step", rewards.step), ("reward_wall", rewards.wall)]
+        {
             if !r.is_finite() {
                 return Err(MazeError::option(name, format!("{r} is not a finite number")));
             }
         }
         if gamma == 1.0 && !(rewards.step < 0.0 && rewards.wall < 0.0) {
             return Err(MazeError::option(
-                "--gamma",
-                "1 diverges unless every move costs (--reward-step and --reward-wall below 0); use gamma < 1",
+                "gamma",
+                "1 diverges unless every move costs (reward_step and reward_wall below 0); use gamma < 1",
             ));
         }
         let mdp = Mdp {

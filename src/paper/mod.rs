@@ -15,8 +15,8 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use crate::backend::BackendRequest;
 use crate::error::{Error, Result};
+use crate::kernels::DeviceRequest;
 use crate::sweep::{self, RunOptions, Spec};
 
 /// The two shipped specs, built in so `mazerl paper` runs from any folder.
@@ -34,7 +34,7 @@ pub struct PaperOptions {
     pub q_repeats: Option<u32>,
     /// DQN seeds per width (default [`DQN_SEEDS`], or 1 with `quick`).
     pub dqn_seeds: Option<u32>,
-    pub backend: BackendRequest,
+    pub backend: DeviceRequest,
     pub progress: bool,
 }
 
@@ -72,7 +72,7 @@ fn set_line(text: &str, key: &str, value: u32) -> Result<String> {
         })
         .collect();
     if !found {
-        return Err(Error::setting(key, "the built-in paper spec has no such line (a mazerl bug)"));
+        return Err(Error::invalid(key, "the built-in paper spec has no such line (a mazerl bug)"));
     }
     Ok(out.join("\n") + "\n")
 }
@@ -81,7 +81,7 @@ fn set_line(text: &str, key: &str, value: u32) -> Result<String> {
 pub fn q_spec(opts: &PaperOptions) -> Result<Spec> {
     let repeats = opts.q_repeats.or(opts.quick.then_some(QUICK_Q_REPEATS));
     let text = match repeats {
-        Some(0) => return Err(Error::setting("--repeats", "must be at least 1")),
+        Some(0) => return Err(Error::setting("repeats", "must be at least 1")),
         Some(r) => set_line(PAPER_Q_SPEC, "repeats", r)?,
         None => PAPER_Q_SPEC.to_string(),
     };
@@ -92,7 +92,7 @@ pub fn q_spec(opts: &PaperOptions) -> Result<Spec> {
 pub fn dqn_spec(opts: &PaperOptions) -> Result<Spec> {
     let seeds = opts.dqn_seeds.unwrap_or(if opts.quick { 1 } else { DQN_SEEDS });
     if seeds == 0 {
-        return Err(Error::setting("--dqn-seeds", "must be at least 1"));
+        return Err(Error::setting("dqn_seeds", "must be at least 1"));
     }
     let mut text = set_line(PAPER_DQN_SPEC, "repeats", seeds)?;
     if opts.quick {
@@ -151,8 +151,8 @@ pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) ->
         }
     }
     let t = Instant::now();
-    sweep::summary::write(&opts.out.join("q"))?;
-    sweep::summary::write(&opts.out.join("dqn"))?;
+    sweep::write_summary(&opts.out.join("q"))?;
+    sweep::write_summary(&opts.out.join("dqn"))?;
     times.report_seconds = t.elapsed().as_secs_f64();
     times.total_seconds = t0.elapsed().as_secs_f64();
     report::write(opts, &q, &d, &mut times, log)?;

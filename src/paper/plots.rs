@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::reference as paper;
 use super::report::{QRow, Tables};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::maze::{render, Maze, Overlay};
 use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series};
 use crate::sweep::summary::Stats;
@@ -52,9 +52,8 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
     let path = maze.shortest_path_cells();
     let overlay = Overlay { policy: None, path: path.as_deref() };
     let png = render::to_png(maze, Some(&overlay), 12)?;
-    std::fs::write(out.join("maze.png"), png).map_err(|e| Error::io(out.join("maze.png"), e))?;
-    std::fs::write(out.join("maze.svg"), render::to_svg(maze, Some(&overlay)))
-        .map_err(|e| Error::io(out.join("maze.svg"), e))?;
+    crate::io::write_file(&out.join("maze.png"), &png)?;
+    crate::io::write_file(&out.join("maze.svg"), render::to_svg(maze, Some(&overlay)).as_bytes())?;
     pics.push(Picture {
         section: "maze",
         caption: format!(

@@ -523,7 +523,7 @@ pub fn write(
     times.report_seconds += t0.elapsed().as_secs_f64();
     times.total_seconds += t0.elapsed().as_secs_f64();
     let md = markdown(&t, opts, times, &pictures);
-    store::write_atomic(&out.join("report.md"), md.as_bytes())?;
+    crate::io::write_file(&out.join("report.md"), md.as_bytes())?;
     log(&format!("wrote {}/report.md ({} plots, PNG and SVG)", out.display(), pictures.len()));
     Ok(())
 }
@@ -543,7 +543,7 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
         m.open_ratio,
         paper::TABLE2_OPEN_RATIO
     );
-    store::write_atomic(&out.join("table2.csv"), t2.as_bytes())?;
+    crate::io::write_file(&out.join("table2.csv"), t2.as_bytes())?;
     let num = |s: &Option<Stats>| s.map_or(String::new(), |s| s.mean.to_string());
     let mut t34 = String::from(
         "case,alpha,gamma,epsilon,epsilon_greedy,adaptive,runs,converged_rate,success_rate,episodes_mean,\
@@ -574,7 +574,7 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
             paper_s
         );
     }
-    store::write_atomic(&out.join("tables3_4.csv"), t34.as_bytes())?;
+    crate::io::write_file(&out.join("tables3_4.csv"), t34.as_bytes())?;
     let mut t5 = String::from(
         "case,hidden,runs,converged_rate,success_rate,optimal_rate,seconds_mean,r2_targets_mean,r2_vstar_mean,\
          paper_seconds,paper_regression\r\n",
@@ -597,7 +597,7 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
             paper::TABLE5_REGRESSION[i]
         );
     }
-    store::write_atomic(&out.join("table5.csv"), t5.as_bytes())
+    crate::io::write_file(&out.join("table5.csv"), t5.as_bytes())
 }
 
 fn markdown(

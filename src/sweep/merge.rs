@@ -30,10 +30,10 @@ pub struct MergeReport {
 /// Merges `dirs` into the new folder `out`.
 pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
     let Some(first_dir) = dirs.first() else {
-        return Err(Error::setting("DIR", "give one or more sweep folders to merge"));
+        return Err(Error::invalid("DIR", "give one or more sweep folders to merge"));
     };
     if store::read_manifest(out)?.is_some() || out.join(store::RUNS_FILE).exists() {
-        return Err(Error::setting(
+        return Err(Error::invalid(
             "OUT",
             format!("{} already holds a sweep; merge into a new folder", out.display()),
         ));
@@ -53,7 +53,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
     for dir in dirs {
         let m = store::require_manifest(dir)?;
         if m.spec_hash != first.spec_hash {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 dir.display().to_string(),
                 format!(
                     "holds results of another spec ({} with hash {}) than {} ({} with hash {}); merge only \
@@ -72,7 +72,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
         }
         for r in records {
             if r.id >= first.total_runs || r.seed != run_seed(first.seed, r.id) {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     dir.join(store::RUNS_FILE).display().to_string(),
                     format!("run {} with seed {} does not belong to this sweep", r.id, r.seed),
                 ));
@@ -86,7 +86,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
                     report.duplicates += 1;
                 }
                 Some((_, from)) => {
-                    return Err(Error::setting(
+                    return Err(Error::invalid(
                         "DIR",
                         format!(
                             "run {} differs between {} and {}: the same run of one spec must give the same result",

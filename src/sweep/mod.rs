@@ -3,10 +3,9 @@
 //! flight; resume, shards for clusters, merge and per-configuration summaries. See
 //! `docs/sweeps.md` (format) and `docs/cluster.md` (Slurm, Kubernetes).
 //!
-//! Both learners: `algorithm = "q"` (settings in [`QSettings`]) and `"dqn"` ([`DqnSettings`]).
+//! Both learners: `algorithm = "q"` (settings in [`crate::settings::QSettings`]) and `"dqn"`
+//! ([`crate::settings::DqnSettings`]).
 
-pub mod cli;
-pub mod dqn_settings;
 pub mod merge;
 pub mod plots;
 pub mod runner;
@@ -16,9 +15,24 @@ pub mod spec;
 pub mod store;
 pub mod summary;
 
-pub use dqn_settings::DqnSettings;
 pub use runner::{run_sweep, RunOptions, RunReport};
-pub use settings::{Algorithm, QSettings, Settings};
+pub use settings::{Algorithm, Settings};
 pub use shard::Shard;
 pub use spec::{run_seed, Config, Run, Spec};
 pub use store::RunRecord;
+
+/// `sweep summary`: writes `summary.csv`, `summary.md` and the plots of [`plots`] into `dir`.
+pub fn write_summary(dir: &std::path::Path) -> crate::Result<summary::Summary> {
+    let s = summary::summarize(dir)?;
+    let plots = plots::draw(&s, dir)?;
+    let mut md = s.markdown();
+    if !plots.is_empty() {
+        md.push_str("\n## Plots\n\n");
+        for p in &plots {
+            md.push_str(&format!("![{}]({p}.png)\n\n[SVG]({p}.svg)\n\n", p.replace('_', " ")));
+        }
+    }
+    crate::io::write_file(&dir.join("summary.csv"), s.csv().as_bytes())?;
+    crate::io::write_file(&dir.join("summary.md"), md.as_bytes())?;
+    Ok(s)
+}

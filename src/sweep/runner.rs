@@ -11,15 +11,18 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use super::settings::BatchKey;
 use super::settings::{Algorithm, Settings};
 use super::shard::Shard;
 use super::spec::{run_seed, Spec};
 use super::store::{self, Curve, DqnMetrics, Manifest, Metrics, QMetrics, RunRecord, RunsWriter, Timing};
-use crate::backend::{self, BackendRequest};
-use crate::dqn::{self, DqnBatchData, DqnConfig};
+use crate::dqn::{self, DqnBatch};
 use crate::error::{Error, Result};
-use crate::qlearn::{self, AgentConfig, QBatchData};
+use crate::kernels::{self, Device, DeviceRequest};
+use crate::learn::CurveLayout;
+use crate::progress::{rate, Bar};
+use crate::qlearn::{self, QBatch};
+use crate::settings::dqn::DqnRun;
+use crate::settings::q::QRun;
 
 /// Runs per batch when `--batch` is not given, on the CPU path (rayon spreads them over the cores;
 /// a smaller batch loses less to a crash and waits less for its slowest run).
@@ -35,13 +38,13 @@ pub const DEFAULT_BATCH_DQN_GPU: usize = 4096;
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     pub out: PathBuf,
-    pub backend: BackendRequest,
+    pub backend: DeviceRequest,
     /// Continue the sweep already in `out` (a folder without one starts fresh).
     pub resume: bool,
     pub shard: Shard,
     /// Most runs per batch (`None`: [`DEFAULT_BATCH_CPU`] or [`DEFAULT_BATCH_GPU`]).
     pub batch: Option<usize>,
-    /// Redraw a progress line on stderr (for a terminal).
+    /// Show a progress bar on stderr (drawn only when stderr is a terminal).
     pub progress: bool,
 }
 
@@ -71,7 +74,7 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
         Some(old) => {
             let (records, _) = store::read_runs(dir, false)?;
             if !opts.resume {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "--out",
                     format!(
                         "{} already holds a sweep ({} of {} runs done); pass --resume to continue it, or \
@@ -83,7 +86,7 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
                 ));
             }
             if old.spec_hash != manifest.spec_hash {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "--resume",
                     format!(
                         "{} holds results of another spec ({} with hash {}, this one is {} with hash {}); \
@@ -99,7 +102,7 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
             if old.shard != manifest.shard {
                 let name =
                     |s: Option<Shard>| s.map_or("the whole sweep".to_string(), |s| format!("shard {s}"));
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "--shard",
                     format!("{} holds {}, not {}", dir.display(), name(old.shard), name(manifest.shard)),
                 ));
@@ -110,13 +113,13 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
             }
             for r in records {
                 if !manifest.expected(r.id) || r.seed != run_seed(spec.seed, r.id) {
-                    return Err(Error::setting(
+                    return Err(Error::invalid(
                         store::RUNS_FILE,
                         format!("run {} with seed {} does not belong to this sweep or shard", r.id, r.seed),
                     ));
                 }
                 if std::mem::replace(&mut done[r.id as usize], true) {
-                    return Err(Error::setting(
+                    return Err(Error::invalid(
                         store::RUNS_FILE,
                         format!("run {} appears twice; remove one of its lines", r.id),
                     ));
@@ -125,7 +128,7 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
         }
         None => {
             if dir.join(store::RUNS_FILE).exists() {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "--out",
                     format!("{} has a runs.jsonl but no manifest.json; choose another --out", dir.display()),
                 ));
@@ -140,7 +143,7 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
 /// into batches of at most `size`.
 fn pack(spec: &Spec, todo: &[u32], size: usize) -> Vec<Vec<u32>> {
     let mut groups: Vec<Vec<u32>> = Vec::new();
-    let mut index: HashMap<BatchKey, usize> = HashMap::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
     for &id in todo {
         let g = *index.entry(spec.settings(id).batch_key()).or_insert_with(|| {
             groups.push(Vec::new());
@@ -177,10 +180,11 @@ pub fn run_sweep(
     if todo.is_empty() {
         return Ok(report);
     }
-    let selected = backend::select(opts.backend)?;
+    let selected = kernels::select(opts.backend)?;
     log(&selected.reason);
-    report.backend = selected.name().into();
-    let gpu = selected.gpu.is_some();
+    let device = selected.device;
+    report.backend = device.kind().into();
+    let gpu = device.gpu_context().is_some();
     let cap = opts.batch.unwrap_or(match (spec.algorithm, gpu) {
         (Algorithm::Q, false) => DEFAULT_BATCH_CPU,
         (Algorithm::Q, true) => DEFAULT_BATCH_GPU,
@@ -188,22 +192,18 @@ pub fn run_sweep(
         (Algorithm::Dqn, true) => DEFAULT_BATCH_DQN_GPU,
     });
     if cap == 0 {
-        return Err(Error::setting("--batch", "must be at least 1"));
+        return Err(Error::setting("batch", "must be at least 1"));
     }
     let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1);
     let per_run = match spec.algorithm {
-        Algorithm::Q => qlearn::bytes_per_agent(cells, qlearn::BatchConfig::default().curve_len) + 256,
+        Algorithm::Q => qlearn::bytes_per_agent(cells, CurveLayout::DEFAULT_LEN) + 256,
         Algorithm::Dqn => {
             (0..spec.configs.len())
                 .filter_map(|c| spec.configs[c].settings.as_dqn())
                 .filter_map(|s| {
                     let enc = s.encoding().ok()?;
-                    let cfg = s.dqn_config(0, 0, 1).ok()?;
-                    Some(dqn::bytes_per_agent(
-                        enc.in_dim(cells as u32),
-                        &cfg,
-                        dqn::DqnBatchConfig::default().curve_len,
-                    ))
+                    let ap = s.agent_params(0, 0, 0, 1);
+                    Some(dqn::bytes_per_agent(enc.in_dim(cells as u32), &ap, CurveLayout::DEFAULT_LEN))
                 })
                 .max()
                 .unwrap_or(1)
@@ -211,25 +211,30 @@ pub fn run_sweep(
         }
     };
     // Half the available memory at most, so the host keeps room for everything else.
-    let fit = crate::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
+    let fit = kernels::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
     let batches = pack(spec, &todo, cap.min(fit));
     let mut writer = RunsWriter::open(&opts.out)?;
-    let mut progress = Progress::new(opts.progress, done_before, expected);
+    let bar = if opts.progress { Bar::new(expected as u64, "runs") } else { Bar::hidden() };
+    let t_runs = Instant::now();
+    let mut done = done_before as f64;
     for ids in &batches {
-        let records =
-            match train_batch(spec, &selected, ids, stop, &mut |frac| progress.draw(ids.len(), frac))? {
-                Some(r) => r,
-                None => {
-                    report.interrupted = true;
-                    break;
-                }
-            };
+        let mut draw = |frac: f64| {
+            let now = done + frac * ids.len() as f64;
+            bar.set(now as u64, &rate(now - done_before as f64, t_runs.elapsed().as_secs_f64(), "runs"));
+        };
+        let records = match train_batch(spec, &device, ids, stop, &mut draw)? {
+            Some(r) => r,
+            None => {
+                report.interrupted = true;
+                break;
+            }
+        };
         writer.append(&records)?;
         report.trained += ids.len() as u32;
         report.batches += 1;
-        progress.finish_batch(ids.len());
+        done += ids.len() as f64;
     }
-    progress.end();
+    bar.clear();
     report.seconds = t0.elapsed().as_secs_f64();
     Ok(report)
 }
@@ -237,14 +242,14 @@ pub fn run_sweep(
 /// Trains one batch; `None` when `stop` cut it short.
 fn train_batch(
     spec: &Spec,
-    selected: &backend::Selected,
+    device: &Device,
     ids: &[u32],
     stop: &AtomicBool,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Option<Vec<RunRecord>>> {
     match spec.algorithm {
-        Algorithm::Q => train_q_batch(spec, selected, ids, stop, progress),
-        Algorithm::Dqn => train_dqn_batch(spec, selected, ids, stop, progress),
+        Algorithm::Q => train_q_batch(spec, device, ids, stop, progress),
+        Algorithm::Dqn => train_dqn_batch(spec, device, ids, stop, progress),
     }
 }
 
@@ -286,26 +291,25 @@ fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) 
 
 fn train_q_batch(
     spec: &Spec,
-    selected: &backend::Selected,
+    device: &Device,
     ids: &[u32],
     stop: &AtomicBool,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Option<Vec<RunRecord>>> {
     let q = |id: u32| match spec.settings(id) {
         Settings::Q(s) => Ok(s),
-        Settings::Dqn(_) => Err(Error::setting("algorithm", "a DQN run in a Q-learning sweep")),
+        Settings::Dqn(_) => Err(Error::invalid("algorithm", "a DQN run in a Q-learning sweep")),
     };
     let first = q(ids[0])?;
     let maze = &spec.mazes[&first.maze];
-    let configs: Vec<AgentConfig> =
-        ids.iter().map(|&id| q(id)?.agent_config(run_seed(spec.seed, id), id)).collect::<Result<_>>()?;
-    let data = QBatchData::new(maze.set.clone(), &configs, &first.batch_config())?;
-    let params = data.params;
-    let mut batch = qlearn::new_q_batch(selected.gpu.as_ref(), data)?;
+    let runs: Vec<QRun<'_>> = ids
+        .iter()
+        .map(|&id| Ok(QRun { settings: q(id)?, seed: run_seed(spec.seed, id), stream: id }))
+        .collect::<Result<_>>()?;
+    let data = crate::settings::q::batch_data(maze.set.clone(), &runs)?;
+    let mut batch = QBatch::new(device, data)?;
     let result =
-        qlearn::train(batch.as_mut(), &maze.set, &configs, &params, 0, selected.is_software(), stop, |p| {
-            progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
-        })?;
+        batch.train(0, stop, |p| progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64))?;
     if result.interrupted {
         return Ok(None);
     }
@@ -340,26 +344,26 @@ fn train_q_batch(
 
 fn train_dqn_batch(
     spec: &Spec,
-    selected: &backend::Selected,
+    device: &Device,
     ids: &[u32],
     stop: &AtomicBool,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Option<Vec<RunRecord>>> {
     let d = |id: u32| match spec.settings(id) {
         Settings::Dqn(s) => Ok(s),
-        Settings::Q(_) => Err(Error::setting("algorithm", "a Q-learning run in a DQN sweep")),
+        Settings::Q(_) => Err(Error::invalid("algorithm", "a Q-learning run in a DQN sweep")),
     };
     let first = d(ids[0])?;
     let maze = &spec.mazes[&first.maze];
-    let configs: Vec<DqnConfig> =
-        ids.iter().map(|&id| d(id)?.dqn_config(run_seed(spec.seed, id), id, 1)).collect::<Result<_>>()?;
+    let runs: Vec<DqnRun<'_>> = ids
+        .iter()
+        .map(|&id| Ok(DqnRun { settings: d(id)?, seed: run_seed(spec.seed, id), stream: id }))
+        .collect::<Result<_>>()?;
     let mazes = std::slice::from_ref(&maze.maze);
-    let data = DqnBatchData::new(mazes, &configs, &first.batch_config()?)?;
-    let mut batch = dqn::new_dqn_batch(selected.gpu.as_ref(), data.clone())?;
-    let result =
-        dqn::train(batch.as_mut(), &data, mazes, &configs, &[], 0, selected.is_software(), stop, |p| {
-            progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
-        })?;
+    let data = crate::settings::dqn::batch_data(mazes, &runs)?;
+    let mut batch = DqnBatch::new(device, data)?;
+    let result = batch
+        .train(mazes, &[], 0, stop, |p| progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64))?;
     if result.interrupted {
         return Ok(None);
     }
@@ -393,44 +397,4 @@ fn train_dqn_batch(
         })
         .collect();
     Ok(Some(records))
-}
-
-/// The progress line: runs done of the folder's total, runs/s over this invocation, time left.
-struct Progress {
-    show: bool,
-    t0: Instant,
-    done: u32,
-    at_start: u32,
-    total: u32,
-}
-
-impl Progress {
-    fn new(show: bool, done: u32, total: u32) -> Self {
-        Self { show, t0: Instant::now(), done, at_start: done, total }
-    }
-
-    /// Redraws with the batch in flight `frac` done.
-    fn draw(&self, batch: usize, frac: f64) {
-        if !self.show {
-            return;
-        }
-        let now = (self.done - self.at_start) as f64 + frac * batch as f64;
-        let secs = self.t0.elapsed().as_secs_f64();
-        let rate = now / secs.max(1e-9);
-        let left = (self.total - self.done) as f64 - frac * batch as f64;
-        let eta = if rate > 0.0 { format!("{:.0} s", left / rate) } else { "?".into() };
-        let shown = self.done as f64 + frac * batch as f64;
-        eprint!("\r  runs {shown:.0}/{}  {rate:.1} runs/s  ETA {eta}      ", self.total);
-    }
-
-    fn finish_batch(&mut self, n: usize) {
-        self.done += n as u32;
-        self.draw(0, 0.0);
-    }
-
-    fn end(&self) {
-        if self.show {
-            eprintln!();
-        }
-    }
 }

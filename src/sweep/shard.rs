@@ -25,7 +25,7 @@ impl Shard {
 
     pub fn new(index: u32, count: u32, what: &str) -> Result<Self> {
         if count == 0 || index >= count {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 "--shard",
                 format!("{what} gives shard {index} of {count}; the index must be in 0..count and count at least 1"),
             ));
@@ -44,7 +44,7 @@ impl Shard {
         if text.trim() == "auto" {
             return Self::auto(shards, var);
         }
-        let bad = || Error::setting("--shard", format!("`{text}` is neither k/n (like 0/4) nor auto"));
+        let bad = || Error::invalid("--shard", format!("`{text}` is neither k/n (like 0/4) nor auto"));
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let k: u32 = k.trim().parse().map_err(|_| bad())?;
         let n: u32 = n.trim().parse().map_err(|_| bad())?;
@@ -59,20 +59,20 @@ impl Shard {
             match var(name) {
                 None => Ok(None),
                 Some(v) => v.trim().parse().map(Some).map_err(|_| {
-                    Error::setting(name, format!("`{v}` is not a whole number (read for --shard auto)"))
+                    Error::invalid(name, format!("`{v}` is not a whole number (read for --shard auto)"))
                 }),
             }
         };
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
             let count = num("SLURM_ARRAY_TASK_COUNT")?.ok_or_else(|| {
-                Error::setting(
+                Error::invalid(
                     "SLURM_ARRAY_TASK_COUNT",
                     "is not set but SLURM_ARRAY_TASK_ID is (--shard auto)",
                 )
             })?;
             let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
             let index = id.checked_sub(min).ok_or_else(|| {
-                Error::setting("SLURM_ARRAY_TASK_ID", format!("{id} is below SLURM_ARRAY_TASK_MIN {min}"))
+                Error::invalid("SLURM_ARRAY_TASK_ID", format!("{id} is below SLURM_ARRAY_TASK_MIN {min}"))
             })?;
             return Self::new(
                 index,
@@ -84,7 +84,7 @@ impl Shard {
             let count = match shards {
                 Some(n) => n,
                 None => num("MAZERL_SHARD_COUNT")?.ok_or_else(|| {
-                    Error::setting(
+                    Error::invalid(
                         "--shards",
                         "JOB_COMPLETION_INDEX is set but not the shard count: pass --shards N (the Job's \
                          completions) or set MAZERL_SHARD_COUNT",
@@ -93,7 +93,7 @@ impl Shard {
             };
             return Self::new(index, count, "the Kubernetes Indexed Job");
         }
-        Err(Error::setting(
+        Err(Error::invalid(
             "--shard",
             "auto found neither SLURM_ARRAY_TASK_ID (Slurm job array) nor JOB_COMPLETION_INDEX \
              (Kubernetes Indexed Job); give --shard k/n instead",

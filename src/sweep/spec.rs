@@ -12,10 +12,11 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use super::settings::{show, Algorithm, Settings, PAPER_MAZE_PATH};
-use crate::env::MazeSet;
+use super::settings::{Algorithm, Settings};
 use crate::error::{Error, Result};
+use crate::kernels::MazeSet;
 use crate::maze::{Maze, ParseOptions};
+use crate::settings::{load_maze, show};
 
 /// The `draw` slot of run seeds: no kernel draws with it, so seeds share no bits with any other draw.
 pub const SEED_DRAW: u32 = 0x5357_4550;
@@ -25,8 +26,6 @@ pub const MAX_CONFIGS: u64 = 1_000_000;
 
 /// Most values one range may produce.
 const MAX_RANGE: u64 = 100_000;
-
-const PAPER_MAZE: &str = include_str!("../../mazes/paper-61x21.txt");
 
 /// One configuration: settings shared by its `repeats` runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -113,10 +112,10 @@ impl Spec {
 
     /// Parses and expands spec `text`; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::invalid(origin, e.to_string()))?;
         let algorithm = match table.get("algorithm") {
             None => {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "algorithm",
                     format!("{origin} sets none; add `algorithm = \"q\"` or `algorithm = \"dqn\"`"),
                 ))
@@ -124,15 +123,15 @@ impl Spec {
             Some(toml::Value::String(a)) if a == "q" => Algorithm::Q,
             Some(toml::Value::String(a)) if a == "dqn" => Algorithm::Dqn,
             Some(other) => {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     "algorithm",
                     format!("`{}` is not one of \"q\", \"dqn\"", show(other)),
                 ))
             }
         };
-        let raw: RawSpec = toml::from_str(text).map_err(|e| Error::setting(origin, e.to_string()))?;
+        let raw: RawSpec = toml::from_str(text).map_err(|e| Error::invalid(origin, e.to_string()))?;
         if raw.repeats == 0 {
-            return Err(Error::setting("repeats", "must be at least 1"));
+            return Err(Error::invalid("repeats", "must be at least 1"));
         }
         check_keys(algorithm, "fixed", &raw.fixed)?;
         let axes = raw.grid.iter().map(|(k, v)| axis(algorithm, k, v)).collect::<Result<Vec<_>>>()?;
@@ -146,13 +145,13 @@ impl Spec {
             n_configs = n_configs.saturating_mul(a.values.len() as u64);
         }
         if n_configs > MAX_CONFIGS {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 "grid",
                 format!("expands to {n_configs} configurations, more than {MAX_CONFIGS}; split the sweep"),
             ));
         }
         if n_configs * raw.repeats as u64 > u32::MAX as u64 {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 "repeats",
                 format!("{n_configs} configurations x {} repeats pass 2^32 runs", raw.repeats),
             ));
@@ -204,7 +203,7 @@ impl Spec {
 
 fn check_keys(algorithm: Algorithm, section: &str, table: &toml::Table) -> Result<()> {
     match table.keys().find(|k| !algorithm.keys().contains(&k.as_str())) {
-        Some(k) => Err(algorithm.unknown(&format!("{section}.{k}"))),
+        Some(k) => Err(unknown(algorithm, &format!("{section}.{k}"))),
         None => Ok(()),
     }
 }
@@ -229,34 +228,35 @@ fn config(
     case: Option<(u32, &toml::Table)>,
     index: usize,
 ) -> Result<Config> {
-    let mut s = algorithm.defaults();
+    let mut table = fixed.clone();
     let mut label = Vec::new();
-    for (k, v) in fixed {
-        s.set(k, v)?;
-    }
     for (axis, &i) in axes.iter().zip(point) {
-        for (k, v) in &axis.values[i] {
-            s.set(k, v)?;
-        }
+        table.extend(axis.values[i].iter().map(|(k, v)| (k.clone(), v.clone())));
         label.push(match axis.values[i].get(&axis.name) {
             Some(v) => format!("{} = {}", axis.name, show(v)),
             None => format!("{} #{}", axis.name, i + 1),
         });
     }
     if let Some((n, c)) = case {
-        for (k, v) in c {
-            s.set(k, v)?;
-        }
+        table.extend(c.iter().map(|(k, v)| (k.clone(), v.clone())));
         label.insert(0, format!("case {n}"));
     }
-    s.validate().map_err(|e| match e {
-        Error::InvalidSetting { name, message } => {
-            let at = if label.is_empty() { String::new() } else { format!(": {}", label.join(", ")) };
-            Error::setting(name, format!("{message} (configuration {index}{at})"))
-        }
-        other => other,
-    })?;
+    let context = if label.is_empty() {
+        format!("configuration {index}")
+    } else {
+        format!("configuration {index}: {}", label.join(", "))
+    };
+    let s = algorithm.settings(&table).map_err(|e| e.in_spec(""))?;
+    s.validate().map_err(|e| e.in_spec(&context))?;
     Ok(Config { case: case.map(|(n, _)| n), settings: s })
+}
+
+/// The error for a key this algorithm does not have, listing those it has.
+fn unknown(algorithm: Algorithm, at: &str) -> Error {
+    Error::invalid(
+        at,
+        format!("is not a {} setting; the settings are: {}", algorithm.title(), algorithm.keys().join(", ")),
+    )
 }
 
 /// A `[grid]` entry: a setting with a list or a range of values, or a named bundle whose values are
@@ -266,7 +266,7 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
     let is_setting = algorithm.keys().contains(&name);
     let values: Vec<toml::Table> = match v {
         toml::Value::Array(items) if items.is_empty() => {
-            return Err(Error::setting(at, "is an empty list: an axis with no values makes no runs"))
+            return Err(Error::invalid(at, "is an empty list: an axis with no values makes no runs"))
         }
         toml::Value::Array(items) if is_setting => {
             items.iter().map(|x| toml::Table::from_iter([(name.to_string(), x.clone())])).collect()
@@ -279,11 +279,11 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
             .enumerate()
             .map(|(i, x)| match x {
                 toml::Value::Table(t) => check_keys(algorithm, &format!("{at}[{i}]"), t).map(|_| t.clone()),
-                _ => Err(algorithm.unknown(&at)),
+                _ => Err(unknown(algorithm, &at)),
             })
             .collect::<Result<_>>()?,
         _ if is_setting => {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 at,
                 format!(
                     "`{}` is one value; give a list like [a, b] or a range, or move it to [fixed]",
@@ -291,7 +291,7 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
                 ),
             ))
         }
-        _ => return Err(algorithm.unknown(&at)),
+        _ => return Err(unknown(algorithm, &at)),
     };
     Ok(Axis { name: name.to_string(), values })
 }
@@ -300,7 +300,7 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
 /// both ends included). All-integer bounds and step give integers.
 fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
     if let Some(k) = t.keys().find(|k| !["start", "stop", "step", "count"].contains(&k.as_str())) {
-        return Err(Error::setting(
+        return Err(Error::invalid(
             format!("{at}.{k}"),
             "is not a range key; a range has start, stop and step or count",
         ));
@@ -310,9 +310,9 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
             Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
             Some(other) => {
-                Err(Error::setting(format!("{at}.{k}"), format!("`{}` is not a finite number", show(other))))
+                Err(Error::invalid(format!("{at}.{k}"), format!("`{}` is not a finite number", show(other))))
             }
-            None => Err(Error::setting(
+            None => Err(Error::invalid(
                 format!("{at}.{k}"),
                 "is missing; a range has start, stop and step or count",
             )),
@@ -322,12 +322,12 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
     let ints = ["start", "stop", "step"].iter().all(|k| !matches!(t.get(*k), Some(toml::Value::Float(_))));
     let values: Vec<f64> = match (t.get("step"), t.get("count")) {
         (Some(_), Some(_)) | (None, None) => {
-            return Err(Error::setting(at, "a range takes exactly one of step and count"));
+            return Err(Error::invalid(at, "a range takes exactly one of step and count"));
         }
         (Some(_), None) => {
             let step = num("step")?;
             if step == 0.0 || (stop - start) * step < 0.0 {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     format!("{at}.step"),
                     format!("{step} never goes from {start} to {stop}"),
                 ));
@@ -335,7 +335,7 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
             // A hair of slack so 0.1..0.5 by 0.1 includes 0.5 despite binary rounding.
             let n = ((stop - start) / step + 1e-9).floor() as u64 + 1;
             if n > MAX_RANGE {
-                return Err(Error::setting(at, format!("makes {n} values, more than {MAX_RANGE}")));
+                return Err(Error::invalid(at, format!("makes {n} values, more than {MAX_RANGE}")));
             }
             (0..n).map(|i| start + i as f64 * step).collect()
         }
@@ -343,7 +343,7 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
             let count = match c {
                 toml::Value::Integer(n) if (1..=MAX_RANGE as i64).contains(n) => *n as u64,
                 other => {
-                    return Err(Error::setting(
+                    return Err(Error::invalid(
                         format!("{at}.count"),
                         format!("`{}` must be a whole number in 1..={MAX_RANGE}", show(other)),
                     ))
@@ -372,13 +372,13 @@ fn cases(algorithm: Algorithm, v: &toml::Value) -> Result<Vec<toml::Table>> {
                 let n = v
                     .as_array()
                     .ok_or_else(|| {
-                        Error::setting(format!("cases.{k}"), format!("`{}` is not a list", show(v)))
+                        Error::invalid(format!("cases.{k}"), format!("`{}` is not a list", show(v)))
                     })?
                     .len();
                 match len {
                     None => len = Some((k, n)),
                     Some((k0, n0)) if n0 != n => {
-                        return Err(Error::setting(
+                        return Err(Error::invalid(
                             format!("cases.{k}"),
                             format!("has {n} values but cases.{k0} has {n0}; every case list needs one value per case"),
                         ))
@@ -398,21 +398,21 @@ fn cases(algorithm: Algorithm, v: &toml::Value) -> Result<Vec<toml::Table>> {
             .enumerate()
             .map(|(i, x)| match x {
                 toml::Value::Table(t) => check_keys(algorithm, &format!("cases[{i}]"), t).map(|_| t.clone()),
-                other => Err(Error::setting(
+                other => Err(Error::invalid(
                     format!("cases[{i}]"),
                     format!("`{}` is not a table of settings", show(other)),
                 )),
             })
             .collect::<Result<_>>()?,
         other => {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 "cases",
                 format!("`{}` is neither a table of lists nor a list of tables", show(other)),
             ))
         }
     };
     if list.is_empty() {
-        return Err(Error::setting("cases", "holds no case: remove it or give at least one"));
+        return Err(Error::invalid("cases", "holds no case: remove it or give at least one"));
     }
     Ok(list)
 }
@@ -422,7 +422,7 @@ fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> 
     let mut owner: BTreeMap<String, String> = BTreeMap::new();
     let mut claim = |key: &str, by: String| -> Result<()> {
         match owner.get(key) {
-            Some(first) if *first != by => Err(Error::setting(
+            Some(first) if *first != by => Err(Error::invalid(
                 key,
                 format!("is set by both {first} and {by}; set each setting in one place"),
             )),
@@ -450,13 +450,7 @@ fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
     let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze()).collect();
     let mut mazes = BTreeMap::new();
     for name in names {
-        let path = Path::new(name);
-        // The paper maze ships inside the binary, so a spec naming it runs from any folder.
-        let maze = if !path.exists() && name == PAPER_MAZE_PATH {
-            Maze::parse(PAPER_MAZE, &ParseOptions { allow_unreachable: false, file: Some(name.into()) })?
-        } else {
-            Maze::load(path, &ParseOptions::default())?
-        };
+        let maze = load_maze(name, &ParseOptions::default())?;
         let set = MazeSet::single(&maze)?;
         if set.descs[0].n_open == 0
             && configs.iter().any(|c| c.settings.maze() == name && c.settings.random_start())
@@ -465,7 +459,7 @@ fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
                 Algorithm::Q => "random_start",
                 Algorithm::Dqn => "fixed_start",
             };
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 key,
                 format!("maze {name} has no open non-goal cell to start on (random starts need one)"),
             ));

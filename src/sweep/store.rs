@@ -221,27 +221,7 @@ pub struct RunRecord {
 
 fn json_err(path: &Path, what: &str) -> impl Fn(serde_json::Error) -> Error {
     let (path, what) = (path.display().to_string(), what.to_string());
-    move |e| Error::setting(path.clone(), format!("{what}: {e}"))
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename, fsynced, so a crash leaves the
-/// old file or the new one, never half of one.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    let mut f = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
-    sync_dir(path)
-}
-
-fn sync_dir(path: &Path) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        // Makes the rename or the new file itself durable; not every platform can open a folder.
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    Ok(())
+    move |e| Error::invalid(path.clone(), format!("{what}: {e}"))
 }
 
 /// The manifest of `dir`, `None` when it has none.
@@ -251,7 +231,7 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
         Ok(text) => {
             let m: Manifest = serde_json::from_str(&text).map_err(json_err(&path, "not a sweep manifest"))?;
             if m.format != FORMAT {
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     path.display().to_string(),
                     format!("format {} is not {FORMAT}, the one this mazerl reads", m.format),
                 ));
@@ -266,7 +246,7 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
 /// The manifest of `dir`, which must be a sweep output folder.
 pub fn require_manifest(dir: &Path) -> Result<Manifest> {
     read_manifest(dir)?.ok_or_else(|| {
-        Error::setting(
+        Error::invalid(
             dir.display().to_string(),
             format!("has no {MANIFEST_FILE}: not a sweep output folder"),
         )
@@ -276,9 +256,9 @@ pub fn require_manifest(dir: &Path) -> Result<Manifest> {
 /// Writes the spec copy and the manifest of a new (or merged) folder.
 pub fn write_header(dir: &Path, manifest: &Manifest, spec_text: &str) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    write_atomic(&dir.join(SPEC_FILE), spec_text.as_bytes())?;
+    crate::io::write_file(&dir.join(SPEC_FILE), spec_text.as_bytes())?;
     let json = serde_json::to_string_pretty(manifest).map_err(json_err(dir, "manifest"))? + "\n";
-    write_atomic(&dir.join(MANIFEST_FILE), json.as_bytes())
+    crate::io::write_file(&dir.join(MANIFEST_FILE), json.as_bytes())
 }
 
 /// The lines of a runs file. `repair`: a torn last line (a crash mid-write: no final newline, or
@@ -318,7 +298,7 @@ pub fn read_runs(dir: &Path, repair: bool) -> Result<(Vec<RunRecord>, bool)> {
             (None, Some(_)) => {
                 let err =
                     serde_json::from_slice::<RunRecord>(line).err().map_or(String::new(), |e| e.to_string());
-                return Err(Error::setting(
+                return Err(Error::invalid(
                     format!("{}:{line_no}", path.display()),
                     format!("is not a run record ({err}); the file is damaged before its last line"),
                 ));
@@ -344,7 +324,7 @@ impl RunsWriter {
         let path = dir.join(RUNS_FILE);
         let file =
             OpenOptions::new().create(true).append(true).open(&path).map_err(|e| Error::io(&path, e))?;
-        sync_dir(&path)?;
+        crate::io::sync_dir(&path);
         Ok(Self { file, path })
     }
 

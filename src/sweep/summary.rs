@@ -353,19 +353,3 @@ fn md_stat(s: &Stats, digits: usize) -> String {
     let half = s.ci95.map_or(String::new(), |(lo, hi)| format!(" ± {:.digits$}", (hi - lo) / 2.0));
     format!("{:.digits$}{half} ({:.digits$})", s.mean, s.median)
 }
-
-/// Writes `summary.csv`, `summary.md` and the plots of [`super::plots`] into `dir`.
-pub fn write(dir: &Path) -> Result<Summary> {
-    let s = summarize(dir)?;
-    let plots = super::plots::draw(&s, dir)?;
-    let mut md = s.markdown();
-    if !plots.is_empty() {
-        md.push_str("\n## Plots\n\n");
-        for p in &plots {
-            md.push_str(&format!("![{}]({p}.png)\n\n[SVG]({p}.svg)\n\n", p.replace('_', " ")));
-        }
-    }
-    store::write_atomic(&dir.join("summary.csv"), s.csv().as_bytes())?;
-    store::write_atomic(&dir.join("summary.md"), md.as_bytes())?;
-    Ok(s)
-}

@@ -1,0 +1,154 @@
+//! `mazerl sweep run|summary|merge`: TOML sweeps with resume and shards, their statistics, and
+//! joining shard folders.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use mazerl::progress::interrupt_flag;
+use mazerl::sweep::{run_sweep, RunOptions, Shard, Spec};
+use mazerl::{Error, Result};
+
+#[derive(Subcommand, Debug)]
+pub enum SweepCmd {
+    /// Train every run of a TOML sweep spec (or one shard of it), appending results to DIR/runs.jsonl.
+    Run(RunArgs),
+    /// Statistics over seeds per configuration: DIR/summary.csv and DIR/summary.md.
+    Summary {
+        /// A sweep output folder.
+        dir: PathBuf,
+    },
+    /// Join the output folders of one sweep's shards into a new folder OUT.
+    Merge {
+        out: PathBuf,
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The sweep spec (TOML; see docs/sweeps.md).
+    pub spec: PathBuf,
+    /// Output folder: spec.toml, manifest.json, runs.jsonl.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu.
+    #[arg(long, env = "MAZERL_BACKEND", default_value = "auto")]
+    pub backend: String,
+    /// Continue the sweep in --out, skipping finished runs (starts fresh when --out has none).
+    #[arg(long)]
+    pub resume: bool,
+    /// Only the runs whose id % n == k (`k/n`), or `auto` from Slurm / Kubernetes variables.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Shard count for `--shard auto` under a Kubernetes Indexed Job (else MAZERL_SHARD_COUNT).
+    #[arg(long)]
+    pub shards: Option<u32>,
+    /// Most runs trained side by side in one batch (default: Q-learning 256 on the CPU, 65536 on a
+    /// GPU; DQN 64 on the CPU, 4096 on a GPU).
+    #[arg(long)]
+    pub batch: Option<usize>,
+}
+
+/// Runs one `mazerl sweep` subcommand.
+pub fn run(cmd: SweepCmd) -> Result<()> {
+    match cmd {
+        SweepCmd::Run(a) => run_cmd(a),
+        SweepCmd::Summary { dir } => {
+            let s = mazerl::sweep::write_summary(&dir)?;
+            eprintln!(
+                "{} configurations, {} of {} runs: wrote {}/summary.csv and summary.md",
+                s.rows.len(),
+                s.found,
+                s.expected,
+                dir.display()
+            );
+            Ok(())
+        }
+        SweepCmd::Merge { out, dirs } => {
+            let r = mazerl::sweep::merge::merge(&out, &dirs)?;
+            eprintln!(
+                "merged {} runs of {} from {} folders into {} ({} duplicate lines dropped)",
+                r.merged,
+                r.total_runs,
+                r.folders,
+                out.display(),
+                r.duplicates
+            );
+            for dir in &r.torn {
+                eprintln!(
+                    "note: {}/runs.jsonl ends in a torn line (a crash mid-write); it was skipped",
+                    dir.display()
+                );
+            }
+            if !r.missing.is_empty() {
+                let first: Vec<String> = r.missing.iter().take(10).map(u32::to_string).collect();
+                eprintln!(
+                    "missing {} runs (ids {}{}); `mazerl sweep run SPEC --out {} --resume` trains them",
+                    r.missing.len(),
+                    first.join(", "),
+                    if r.missing.len() > 10 { ", ..." } else { "" },
+                    out.display()
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+fn run_cmd(a: RunArgs) -> Result<()> {
+    let spec = Spec::load(&a.spec)?;
+    let shard = match &a.shard {
+        None => Shard::ALL,
+        Some(s) => Shard::parse(s, a.shards, |k| std::env::var(k).ok())?,
+    };
+    if a.shards.is_some() && a.shard.as_deref() != Some("auto") {
+        return Err(Error::invalid("--shards", "only goes with --shard auto"));
+    }
+    let opts = RunOptions {
+        out: a.out.clone(),
+        backend: a.backend.parse()?,
+        resume: a.resume,
+        shard,
+        batch: a.batch,
+        progress: std::io::stderr().is_terminal(),
+    };
+    eprintln!(
+        "sweep {}: {} configurations x {} repeats = {} runs{}",
+        spec.name,
+        spec.configs.len(),
+        spec.repeats,
+        spec.total_runs(),
+        if shard == Shard::ALL { String::new() } else { format!(", shard {shard}") }
+    );
+    // Ctrl-C: stop after the dispatch in flight; finished batches are already on disk.
+    let stop = interrupt_flag();
+    let r = run_sweep(&spec, &opts, &stop, &mut |line| eprintln!("{line}"))?;
+    let dir = a.out.display();
+    if r.interrupted {
+        eprintln!(
+            "stopped: {} of {} runs in {dir}/runs.jsonl; continue with `mazerl sweep run {} --out {dir} --resume`",
+            r.done_before + r.trained,
+            r.expected,
+            a.spec.display()
+        );
+        std::process::exit(130);
+    }
+    if r.trained == 0 {
+        eprintln!("nothing to do: all {} runs are in {dir}/runs.jsonl", r.expected);
+    } else {
+        eprintln!(
+            "trained {} runs in {} batches on {} in {:.2} s ({:.1} runs/s); {} of {} runs in {dir}/runs.jsonl",
+            r.trained,
+            r.batches,
+            r.backend,
+            r.seconds,
+            r.trained as f64 / r.seconds.max(1e-9),
+            r.done_before + r.trained,
+            r.expected
+        );
+    }
+    Ok(())
+}

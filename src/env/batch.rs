@@ -1,0 +1,177 @@
+//! [`EnvBatch`]: N environments stepped at once on a [`Device`], with bit-identical state on the CPU
+//! and on a GPU.
+//!
+//! Each environment points at one maze of a [`MazeSet`] (`env_maze[i]`), so a batch runs on one
+//! maze replicated or on thousands of different (even differently sized) mazes.
+
+use super::{EnvConfig, EnvState, MazeSet, StartMode};
+use crate::error::{Error, Result};
+use crate::kernels::env_step::EnvStep;
+use crate::kernels::Device;
+
+/// Where the actions of a multi-step run come from.
+#[derive(Clone, Copy, Debug)]
+pub enum Actions<'a> {
+    /// Uniform random actions from the counter RNG (`hash(seed, stream, clock / 16, DRAW_ACTION)`,
+    /// the stream being the environment's index in the batch).
+    Random,
+    /// Given actions, step-major: `actions[k * n + i]` is env `i`'s action at step `k`.
+    Supplied(&'a [u32]),
+}
+
+/// Most environments in one batch (their ids, the RNG streams, must fit u32).
+pub const MAX_ENVS: usize = u32::MAX as usize;
+
+/// Bytes of host memory a batch of `n` environments needs for its state (plus its maze tables).
+pub fn env_state_bytes(n: usize) -> u64 {
+    n as u64 * (super::N_FIELDS as u64 * 4 + 4)
+}
+
+/// The environment list of `n` environments on maze 0, refusing sizes the host cannot hold
+/// before allocating anything (the message gives the largest that would fit).
+pub fn replicate(n: usize) -> Result<Vec<u32>> {
+    if n == 0 || n > MAX_ENVS {
+        return Err(Error::setting("envs", format!("{n} must be between 1 and {MAX_ENVS}")));
+    }
+    crate::kernels::mem::check_host_memory(env_state_bytes(n), env_state_bytes(1), "environments")?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)
+        .map_err(|_| Error::TooLarge(format!("could not allocate {n} environments; use a smaller --envs")))?;
+    v.resize(n, 0);
+    Ok(v)
+}
+
+/// Checks a batch's construction arguments.
+fn check_batch(set: &MazeSet, env_maze: &[u32], config: &EnvConfig) -> Result<()> {
+    config.validate()?;
+    if env_maze.is_empty() {
+        return Err(Error::setting("envs", "at least one environment is needed"));
+    }
+    if env_maze.len() > MAX_ENVS {
+        return Err(Error::setting(
+            "envs",
+            format!("{} is more than the {MAX_ENVS} one batch can hold", env_maze.len()),
+        ));
+    }
+    if let Some((i, &m)) = env_maze.iter().enumerate().find(|(_, &m)| m as usize >= set.len()) {
+        return Err(Error::invalid(
+            "env_maze",
+            format!("environment {i} points at maze {m}, but the set has {} mazes", set.len()),
+        ));
+    }
+    if config.start == StartMode::RandomOpen {
+        if let Some(m) = set.descs.iter().position(|d| d.n_open == 0) {
+            return Err(Error::setting(
+                "random_start",
+                format!("maze {m} has no open non-goal cell to start on"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks supplied actions: `k * n` of them, each 0..=3.
+pub fn check_actions(actions: Actions<'_>, n: usize, k: u32) -> Result<()> {
+    if let Actions::Supplied(a) = actions {
+        if a.len() != n * k as usize {
+            return Err(Error::invalid(
+                "actions",
+                format!(
+                    "expected {} actions ({k} steps x {n} environments), got {}",
+                    n * k as usize,
+                    a.len()
+                ),
+            ));
+        }
+        if let Some(pos) = a.iter().position(|&x| x > 3) {
+            return Err(Error::invalid(
+                "actions",
+                format!(
+                    "action {} for environment {} at step {} is not one of 0 up, 1 down, 2 left, 3 right",
+                    a[pos],
+                    pos % n,
+                    pos / n
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A batch of environments on one device.
+#[derive(Debug)]
+pub struct EnvBatch {
+    set: MazeSet,
+    env_maze: Vec<u32>,
+    config: EnvConfig,
+    kernel: EnvStep,
+}
+
+impl EnvBatch {
+    /// Environment `i` on maze `env_maze[i]` of `set`, every one at the start of its episode 0.
+    pub fn new(device: &Device, set: MazeSet, env_maze: Vec<u32>, config: EnvConfig) -> Result<Self> {
+        Self::with_chunk_limit(device, set, env_maze, config, usize::MAX)
+    }
+
+    /// Like [`Self::new`], with at most `max_chunk` environments per GPU chunk (normally the
+    /// device's binding limit decides; tests use this to cross chunk boundaries with small batches).
+    pub fn with_chunk_limit(
+        device: &Device,
+        set: MazeSet,
+        env_maze: Vec<u32>,
+        config: EnvConfig,
+        max_chunk: usize,
+    ) -> Result<Self> {
+        check_batch(&set, &env_maze, &config)?;
+        let state = EnvState::initial(&set, &env_maze, &config, 0).to_words();
+        let params = config.params(env_maze.len() as u32, 0, false);
+        let kernel = EnvStep::new(device, &set, &env_maze, state, params, max_chunk)?;
+        Ok(Self { set, env_maze, config, kernel })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.env_maze.len()
+    }
+
+    /// True when the batch has no environments (never, for a constructed batch).
+    pub fn is_empty(&self) -> bool {
+        self.env_maze.is_empty()
+    }
+
+    /// The device it runs on.
+    pub fn device(&self) -> &Device {
+        self.kernel.device()
+    }
+
+    /// Puts every environment at the start of its episode 0 with `seed`, all counters zero.
+    pub fn reset(&mut self, seed: u32) -> Result<()> {
+        self.config.seed = seed;
+        let state = EnvState::initial(&self.set, &self.env_maze, &self.config, 0).to_words();
+        self.kernel.reset(&state, self.config.params(self.len() as u32, 0, false))
+    }
+
+    /// Takes `k` steps in every environment.
+    pub fn run(&mut self, actions: Actions<'_>, k: u32) -> Result<()> {
+        check_actions(actions, self.len(), k)?;
+        match actions {
+            Actions::Random => self.kernel.run(None, k),
+            Actions::Supplied(a) => self.kernel.run(Some(a), k),
+        }
+    }
+
+    /// One step with one action per environment.
+    pub fn step(&mut self, actions: &[u32]) -> Result<()> {
+        self.run(Actions::Supplied(actions), 1)
+    }
+
+    /// The current state (a readback on a GPU).
+    pub fn state(&self) -> Result<EnvState> {
+        Ok(EnvState::from_words(&self.kernel.state()?))
+    }
+
+    /// Blocks until all submitted steps have run (a no-op on the CPU, where `run` is synchronous).
+    pub fn sync(&self) -> Result<()> {
+        self.device().wait()
+    }
+}

@@ -1,0 +1,834 @@
+//! CPU mirror of `shaders/dqn_train.wgsl`: DQN agents, each running up to `k_steps` environment
+//! steps (acting, storing the transition, and a minibatch gradient step every `train_every` steps),
+//! as one workgroup does on the GPU. Rayon spreads agents over threads.
+//!
+//! Written to match the WGSL operation for operation, so that with SGD the two give the same
+//! bits (Adam's `sqrt` and division are not exact on GPUs; see the DQN parity tests):
+//! - every sum runs in one fixed order: `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (the GPU's
+//!   thread `j` runs this loop serially; here the loop over `k` is outside so the compiler can
+//!   vectorise over `j`, which keeps each `z[j]`'s order);
+//! - products that feed an add go through [`mulb`], never fused (see [`super::common::policy`]);
+//! - ReLU is `select(0, z, z > 0)`, so `-0` never leaks out of `max`.
+//!
+//! The network: `x -> W1,b1 -> ReLU -> W2,b2 -> ReLU -> W3,b3 -> Q[4]`, weights input-major
+//! (`W[k][j]` at `k * out + j`), see [`NetLayout`]. With the one-hot encoding `x` is never built:
+//! layer 1 reads row `cell` of `W1`, and only the rows of sampled cells get gradients and updates.
+// SYNC: shaders/dqn_train.wgsl
+
+use rayon::prelude::*;
+
+use super::common::env::{episode_start, reward_of};
+use super::common::policy::{
+    argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, walk_len,
+};
+use super::{params, CpuArgs, Tables};
+use crate::kernels::layout::{
+    DqnAgentParams, DqnAgentState, DqnParams, MazeDesc, DRAW_EXPLORE, DRAW_SAMPLE, ENC_ONEHOT, ENTRY_CELL,
+    ENTRY_GOAL, ENTRY_LAST, EPS_NONE, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, LOSS_HUBER, MAX_BATCH, NEVER,
+    OPT_ADAM, PARAM_ALTERNATE_START, PARAM_RANDOM_START,
+};
+use crate::rng;
+
+/// Widest hidden layer ([`crate::kernels::layout::HMAX`]), as an array length.
+pub const HMAX: usize = crate::kernels::layout::HMAX as usize;
+/// Words per stored transition ([`crate::kernels::layout::REPLAY_WORDS`]), as an index stride.
+pub const REPLAY_WORDS: usize = crate::kernels::layout::REPLAY_WORDS as usize;
+
+/// Offsets (in f32s) of the parameters of a network with `d` inputs and `h` hidden neurons.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NetLayout {
+    /// Inputs.
+    pub d: usize,
+    /// Neurons per hidden layer.
+    pub h: usize,
+    /// `W1[d][h]`, input-major.
+    pub w1: usize,
+    /// `b1[h]`.
+    pub b1: usize,
+    /// `W2[h][h]`, input-major.
+    pub w2: usize,
+    /// `b2[h]`.
+    pub b2: usize,
+    /// `W3[h][4]`, input-major.
+    pub w3: usize,
+    /// `b3[4]`.
+    pub b3: usize,
+    /// Parameters in all.
+    pub len: usize,
+}
+
+impl NetLayout {
+    /// The layout of a network with `d` inputs and `h` neurons per hidden layer.
+    // SYNC: shaders/dqn_train.wgsl (net_layout)
+    pub fn new(d: u32, h: u32) -> Self {
+        let (d, h) = (d as usize, h as usize);
+        let b1 = d * h;
+        let w2 = b1 + h;
+        let b2 = w2 + h * h;
+        let w3 = b2 + h;
+        let b3 = w3 + 4 * h;
+        Self { d, h, w1: 0, b1, w2, b2, w3, b3, len: b3 + 4 }
+    }
+}
+
+/// f32s of one agent's network region: online, target and gradient, then Adam's m and v.
+pub fn net_region_len(p: &DqnParams, ap: &DqnAgentParams) -> usize {
+    let copies = if ap.optimizer == OPT_ADAM { 5 } else { 3 };
+    NetLayout::new(p.in_dim, ap.hidden).len * copies
+}
+
+/// Activations of one forward pass.
+#[derive(Clone, Debug)]
+pub struct Acts {
+    pub z1: [f32; HMAX],
+    pub a1: [f32; HMAX],
+    pub z2: [f32; HMAX],
+    pub a2: [f32; HMAX],
+    pub q: [f32; 4],
+}
+
+impl Default for Acts {
+    fn default() -> Self {
+        Self { z1: [0.0; HMAX], a1: [0.0; HMAX], z2: [0.0; HMAX], a2: [0.0; HMAX], q: [0.0; 4] }
+    }
+}
+
+/// What the network sees of a cell: a one-hot index, or a row of the feature table.
+#[derive(Clone, Copy, Debug)]
+pub enum Input<'a> {
+    OneHot(usize),
+    Dense(&'a [f32]),
+}
+
+/// The input of `cell` of maze `maze`.
+#[inline(always)]
+pub fn input<'a>(p: &DqnParams, feat: &'a [f32], maze: u32, cell: u32) -> Input<'a> {
+    if p.encoding == ENC_ONEHOT {
+        Input::OneHot(cell as usize)
+    } else {
+        let d = p.in_dim as usize;
+        let at = (maze as usize * p.cells as usize + cell as usize) * d;
+        Input::Dense(&feat[at..at + d])
+    }
+}
+
+#[inline(always)]
+fn relu(z: f32) -> f32 {
+    if z > 0.0 {
+        z
+    } else {
+        0.0
+    }
+}
+
+/// `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (in order of `k`, the kernel thread's order)
+/// for the `z.len()` outputs, `w[k][j]` at `k * stride + j`. Outputs go in blocks of 16 and 8 held in
+/// registers across the whole `k` loop; each output still sees its sum in the same order. The last
+/// block reads 8 lanes and keeps the first few, so `w` must run at least 8 floats past the start of
+/// its last row's last block (callers pass the network region to its end, or padded scratch).
+#[inline(always)]
+fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
+    let n = z.len();
+    let mut j = 0;
+    while j + 16 <= n {
+        let acc = block::<16>(w, stride, x, &b[j..j + 16], j);
+        z[j..j + 16].copy_from_slice(&acc);
+        j += 16;
+    }
+    if j < n {
+        let r = (n - j).min(8);
+        let mut init = [0.0f32; 8];
+        init[..r].copy_from_slice(&b[j..j + r]);
+        let acc = block::<8>(w, stride, x, &init, j);
+        z[j..j + r].copy_from_slice(&acc[..r]);
+    }
+}
+
+#[inline(always)]
+fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], init: &[f32], j: usize) -> [f32; N] {
+    let mut acc = [0.0f32; N];
+    acc.copy_from_slice(&init[..N]);
+    for (k, &xk) in x.iter().enumerate() {
+        let row = &w[k * stride + j..k * stride + j + N];
+        for l in 0..N {
+            acc[l] += mulb(row[l], xk);
+        }
+    }
+    acc
+}
+
+/// `row[j] += coef[0] v[0][j] + coef[1] v[1][j] + ...` (one add per term, in order), in register
+/// blocks like [`affine`]; `v` rows are `HMAX` wide, so the last block's extra lanes stay inside.
+#[inline(always)]
+fn accumulate(row: &mut [f32], coef: impl Fn(usize) -> f32, v: &[[f32; HMAX]]) {
+    let n = row.len();
+    let mut j = 0;
+    while j < n {
+        let r = (n - j).min(8);
+        let mut acc = [0.0f32; 8];
+        acc[..r].copy_from_slice(&row[j..j + r]);
+        for (i, vi) in v.iter().enumerate() {
+            let c = coef(i);
+            let lanes = &vi[j..j + 8];
+            for l in 0..8 {
+                acc[l] += mulb(c, lanes[l]);
+            }
+        }
+        row[j..j + r].copy_from_slice(&acc[..r]);
+        j += 8;
+    }
+}
+
+/// One forward pass of the network `th` (laid out by `l`) on input `x`.
+// SYNC: shaders/dqn_train.wgsl (forward)
+#[inline(always)]
+pub fn forward(th: &[f32], l: &NetLayout, x: Input<'_>, acts: &mut Acts) {
+    let h = l.h;
+    let z1 = &mut acts.z1[..h];
+    match x {
+        Input::OneHot(c) => {
+            let row = &th[l.w1 + c * h..l.w1 + (c + 1) * h];
+            for ((z, &b), &w) in z1.iter_mut().zip(&th[l.b1..l.b1 + h]).zip(row) {
+                *z = b + w;
+            }
+        }
+        Input::Dense(x) => affine(&th[l.w1..], h, x, &th[l.b1..], z1),
+    }
+    for j in 0..h {
+        acts.a1[j] = relu(acts.z1[j]);
+    }
+    affine(&th[l.w2..], h, &acts.a1[..h], &th[l.b2..], &mut acts.z2[..h]);
+    for j in 0..h {
+        acts.a2[j] = relu(acts.z2[j]);
+    }
+    affine(&th[l.w3..], 4, &acts.a2[..h], &th[l.b3..], &mut acts.q);
+}
+
+/// Whether episode `episode` starts on a random open cell: always with
+/// [`PARAM_RANDOM_START`], every odd episode with [`PARAM_ALTERNATE_START`], and never from
+/// episode `fixed_from` on (the fixed tail of training, the DQN `fixed_tail` setting).
+// SYNC: shaders/dqn_train.wgsl (random_start)
+#[inline(always)]
+pub fn random_start(mode: u32, episode: u32, fixed_from: u32) -> bool {
+    episode < fixed_from
+        && (mode & PARAM_RANDOM_START != 0 || (mode & PARAM_ALTERNATE_START != 0 && episode % 2 == 1))
+}
+
+/// Everything an agent's step reads besides its own state and buffers.
+#[derive(Clone, Copy, Debug)]
+pub struct DqnCtx<'a> {
+    pub p: &'a DqnParams,
+    pub ap: &'a DqnAgentParams,
+    pub set: Tables<'a>,
+    pub feat: &'a [f32],
+    pub l: NetLayout,
+}
+
+/// Rows of per-sample vectors, `HMAX` wide.
+type Rows = Vec<[f32; HMAX]>;
+
+/// Activations of a batch of forward passes, one row per sample.
+#[derive(Clone, Debug)]
+struct BatchActs {
+    x: Rows,
+    z1: Rows,
+    a1: Rows,
+    z2: Rows,
+    a2: Rows,
+    q: Rows,
+}
+
+impl BatchActs {
+    fn new(b: usize) -> Self {
+        let rows = || vec![[0.0f32; HMAX]; b];
+        Self { x: rows(), z1: rows(), a1: rows(), z2: rows(), a2: rows(), q: rows() }
+    }
+}
+
+/// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations: the CPU
+/// runs a minibatch's forward and backward passes as small matrix products, and accumulates each
+/// gradient entry over the samples in one pass; every entry still sees its sums in the kernel's
+/// order).
+#[derive(Clone, Debug)]
+pub struct Scratch {
+    acts: Acts,
+    /// Replay indices of the minibatch in flight.
+    pub cells: Vec<u32>,
+    /// `W2` transposed, for the backward pass (padded for [`gemm`]'s last block).
+    w2t: Vec<f32>,
+    /// The samples' own forward passes, and the bootstrap states' (target net, online for double).
+    on: BatchActs,
+    boot: BatchActs,
+    boot_on: BatchActs,
+    dz2: Rows,
+    da1: Rows,
+    dz1: Rows,
+    /// Per sample: the TD gradient on Q(s, a), the action, the input (one-hot cell, or the
+    /// feature row's offset), the partial n-step return and its discount, and which bootstrap
+    /// row (if any) completes it.
+    g: Vec<f32>,
+    act: Vec<usize>,
+    at: Vec<usize>,
+    ret: Vec<f32>,
+    disc: Vec<f32>,
+    boot_of: Vec<Option<usize>>,
+    /// (maze, cell) of the sample inputs and of the bootstrap states.
+    inputs: Vec<(u32, u32)>,
+    boot_inputs: Vec<(u32, u32)>,
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        let b = MAX_BATCH as usize;
+        Self {
+            acts: Acts::default(),
+            cells: Vec::with_capacity(b),
+            w2t: Vec::new(),
+            on: BatchActs::new(b),
+            boot: BatchActs::new(b),
+            boot_on: BatchActs::new(b),
+            dz2: vec![[0.0; HMAX]; b],
+            da1: vec![[0.0; HMAX]; b],
+            dz1: vec![[0.0; HMAX]; b],
+            g: vec![0.0; b],
+            act: vec![0; b],
+            at: vec![0; b],
+            ret: vec![0.0; b],
+            disc: vec![0.0; b],
+            boot_of: vec![None; b],
+            inputs: Vec::with_capacity(b),
+            boot_inputs: Vec::with_capacity(b),
+        }
+    }
+}
+
+/// `out[s][j] = b[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ...` (in order of `k`, as [`affine`])
+/// for the `x.len()` samples and `n_out` outputs: blocks of 4 samples x 8 outputs in registers, each
+/// row of `w` loaded once per block. The last output block reads 8 lanes of `w` (so `w` needs the
+/// slack [`affine`] needs) and writes 8 lanes of `out` (rows are `HMAX` wide).
+#[inline(always)]
+fn gemm(
+    w: &[f32],
+    stride: usize,
+    x: &[[f32; HMAX]],
+    n_in: usize,
+    b: &[f32],
+    n_out: usize,
+    out: &mut [[f32; HMAX]],
+) {
+    let ns = x.len();
+    let mut s0 = 0;
+    while s0 < ns {
+        let m = (ns - s0).min(4);
+        // Missing samples of a short block repeat the last one; their results are dropped.
+        let rows = [&x[s0], &x[s0 + 1.min(m - 1)], &x[s0 + 2.min(m - 1)], &x[s0 + 3.min(m - 1)]];
+        let mut j = 0;
+        while j < n_out {
+            let r = (n_out - j).min(8);
+            let mut init = [0.0f32; 8];
+            init[..r].copy_from_slice(&b[j..j + r]);
+            let mut acc = [init; 4];
+            for k in 0..n_in {
+                let wr = &w[k * stride + j..k * stride + j + 8];
+                for t in 0..4 {
+                    let xv = rows[t][k];
+                    for l in 0..8 {
+                        acc[t][l] += mulb(wr[l], xv);
+                    }
+                }
+            }
+            for t in 0..m {
+                out[s0 + t][j..j + 8].copy_from_slice(&acc[t]);
+            }
+            j += 8;
+        }
+        s0 += 4;
+    }
+}
+
+/// [`forward`] for a batch of inputs `(maze, cell)`, into `ba` (rows `0..inputs.len()`).
+fn forward_batch(
+    th: &[f32],
+    l: &NetLayout,
+    p: &DqnParams,
+    feat: &[f32],
+    inputs: &[(u32, u32)],
+    ba: &mut BatchActs,
+) {
+    let (h, n) = (l.h, inputs.len());
+    if n == 0 {
+        return;
+    }
+    if p.encoding == ENC_ONEHOT {
+        for (s, &(_, cell)) in inputs.iter().enumerate() {
+            let row = &th[l.w1 + cell as usize * h..l.w1 + (cell as usize + 1) * h];
+            for ((z, &b), &w) in ba.z1[s][..h].iter_mut().zip(&th[l.b1..l.b1 + h]).zip(row) {
+                *z = b + w;
+            }
+        }
+    } else {
+        let d = p.in_dim as usize;
+        for (s, &(maze, cell)) in inputs.iter().enumerate() {
+            let at = (maze as usize * p.cells as usize + cell as usize) * d;
+            ba.x[s][..d].copy_from_slice(&feat[at..at + d]);
+        }
+        gemm(&th[l.w1..], h, &ba.x[..n], d, &th[l.b1..], h, &mut ba.z1);
+    }
+    for s in 0..n {
+        for j in 0..h {
+            ba.a1[s][j] = relu(ba.z1[s][j]);
+        }
+    }
+    gemm(&th[l.w2..], h, &ba.a1[..n], h, &th[l.b2..], h, &mut ba.z2);
+    for s in 0..n {
+        for j in 0..h {
+            ba.a2[s][j] = relu(ba.z2[s][j]);
+        }
+    }
+    gemm(&th[l.w3..], 4, &ba.a2[..n], h, &th[l.b3..], 4, &mut ba.q);
+}
+
+fn q4(row: &[f32; HMAX]) -> [f32; 4] {
+    [row[0], row[1], row[2], row[3]]
+}
+
+/// Greedy (first-max) path length from `desc`'s start under network `th`, or [`NEVER`] when it
+/// bumps or needs more than `limit` steps (at most the maze's cell count).
+// SYNC: shaders/dqn_train.wgsl (greedy_walk)
+pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mut Acts) -> u32 {
+    walk_len(&cx.set.descs[maze as usize], cx.set.trans, limit, |cell| {
+        forward(th, &cx.l, input(cx.p, cx.feat, maze, cell), acts);
+        argmax_first(acts.q)
+    })
+}
+
+/// The optimiser on the parameters `from..to` of the agent's region `net` (online, target,
+/// gradient, m, v; `pn` each): clip, weight decay, then SGD or Adam (`lr_t` is Adam's
+/// bias-corrected step size). Element-wise, so the order of elements does not matter.
+// SYNC: shaders/dqn_train.wgsl (opt_update)
+#[inline(always)]
+fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentParams, lr_t: f32) {
+    let (th, rest) = net.split_at_mut(pn);
+    let (_, rest) = rest.split_at_mut(pn);
+    let (grad, rest) = rest.split_at_mut(pn);
+    let (th, grad) = (&mut th[from..to], &grad[from..to]);
+    let (clip, wd) = (ap.grad_clip, ap.weight_decay);
+    let prep = |g: f32, t: f32| {
+        let g = if clip > 0.0 { g.max(-clip).min(clip) } else { g };
+        if wd > 0.0 {
+            g + mulb(wd, t)
+        } else {
+            g
+        }
+    };
+    if ap.optimizer == OPT_ADAM {
+        let (m, v) = rest.split_at_mut(pn);
+        let (b1, b2, c1, c2, eps) = (ap.beta1, ap.beta2, 1.0 - ap.beta1, 1.0 - ap.beta2, ap.adam_eps);
+        for (((t, &g), m), v) in th.iter_mut().zip(grad).zip(&mut m[from..to]).zip(&mut v[from..to]) {
+            let g = prep(g, *t);
+            *m = mulb(b1, *m) + mulb(c1, g);
+            *v = mulb(b2, *v) + mulb(c2, g * g);
+            *t -= lr_t * *m / (v.sqrt() + eps);
+        }
+    } else {
+        for (t, &g) in th.iter_mut().zip(grad) {
+            let g = prep(g, *t);
+            *t -= mulb(lr_t, g);
+        }
+    }
+}
+
+/// The n-step part of the TD target of stored transition `idx` (see the module docs of
+/// `crate::dqn`): up to `n_step` rewards along the agent's own later transitions. Returns the
+/// discounted reward sum, the discount of the bootstrap term, and the `(maze, cell)` to bootstrap
+/// from (`None` when a goal ended the chain).
+// SYNC: shaders/dqn_train.wgsl (td_target)
+#[inline(always)]
+fn td_chain(replay: &[u32], cx: &DqnCtx<'_>, idx: usize) -> (f32, f32, Option<(u32, u32)>) {
+    let (p, ap) = (cx.p, cx.ap);
+    let cap = ap.capacity as usize;
+    let mut cur = idx;
+    let mut y = 0.0f32;
+    let mut disc = 1.0f32;
+    let mut k = 0;
+    loop {
+        let entry = replay[REPLAY_WORDS * cur + 1];
+        let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
+        y += mulb(disc, r);
+        if entry & ENTRY_GOAL != 0 {
+            return (y, disc, None);
+        }
+        disc *= ap.gamma;
+        k += 1;
+        // Follow into the transition stored at the next clock, if it continues this episode.
+        let nxt = if cur + 1 == cap { 0 } else { cur + 1 };
+        let chained = k < ap.n_step
+            && entry & ENTRY_LAST == 0
+            && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
+        if !chained {
+            let maze = ap.maze + (replay[REPLAY_WORDS * cur] >> 26);
+            return (y, disc, Some((maze, entry & ENTRY_CELL)));
+        }
+        cur = nxt;
+    }
+}
+
+/// The gradient of the minibatch `sc.cells` (replay indices) into the gradient region of `net`
+/// (zeroed first: the dense part whole, `W1` only on sampled rows when one-hot); returns the
+/// minibatch's summed loss (`inv_batch` times it is the mean).
+// SYNC: shaders/dqn_train.wgsl (minibatch_grad)
+pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut Scratch) -> f32 {
+    let (p, ap, l) = (cx.p, cx.ap, cx.l);
+    let (h, pn) = (l.h, l.len);
+    let onehot = p.encoding == ENC_ONEHOT;
+    let b = sc.cells.len();
+    let d_in = p.in_dim as usize;
+    // The targets: n-step reward sums, then one batched bootstrap pass (target network; the
+    // online network picks the action for double DQN).
+    sc.inputs.clear();
+    sc.boot_inputs.clear();
+    for i in 0..b {
+        let idx = sc.cells[i] as usize;
+        let rec = replay[REPLAY_WORDS * idx];
+        let (ret, disc, boot) = td_chain(replay, cx, idx);
+        sc.ret[i] = ret;
+        sc.disc[i] = disc;
+        sc.boot_of[i] = boot.map(|bi| {
+            sc.boot_inputs.push(bi);
+            sc.boot_inputs.len() - 1
+        });
+        sc.inputs.push((ap.maze + (rec >> 26), rec & ENTRY_CELL));
+        sc.act[i] = ((rec >> 24) & 3) as usize;
+    }
+    forward_batch(&net[pn..2 * pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot);
+    if ap.flags & FLAG_DOUBLE_Q != 0 {
+        forward_batch(&net[..pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot_on);
+    }
+    forward_batch(&net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
+    let mut batch_loss = 0.0f32;
+    for i in 0..b {
+        let y = match sc.boot_of[i] {
+            None => sc.ret[i],
+            Some(bi) => {
+                let qt = q4(&sc.boot.q[bi]);
+                let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
+                    qt[argmax_first(q4(&sc.boot_on.q[bi])) as usize]
+                } else {
+                    max4(qt)
+                };
+                sc.ret[i] + mulb(sc.disc[i], qn)
+            }
+        };
+        let a = sc.act[i];
+        let e = sc.on.q[i][a] - y;
+        let g = if ap.loss == LOSS_HUBER {
+            let ae = e.abs();
+            batch_loss += if ae <= ap.huber_delta {
+                mulb(0.5 * e, e)
+            } else {
+                mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta)
+            };
+            e.max(-ap.huber_delta).min(ap.huber_delta) * ap.inv_batch
+        } else {
+            batch_loss += mulb(e, e);
+            (e + e) * ap.inv_batch
+        };
+        for k in 0..h {
+            sc.dz2[i][k] = if sc.on.z2[i][k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
+        }
+        sc.g[i] = g;
+        let (maze, cell) = sc.inputs[i];
+        sc.at[i] =
+            if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
+    }
+    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed (8 floats of slack for gemm).
+    sc.w2t.resize(h * h + 8, 0.0);
+    for k in 0..h {
+        for j in 0..h {
+            sc.w2t[j * h + k] = net[l.w2 + k * h + j];
+        }
+    }
+    let zeros = [0.0f32; HMAX];
+    gemm(&sc.w2t, h, &sc.dz2[..b], h, &zeros, h, &mut sc.da1);
+    for i in 0..b {
+        for k in 0..h {
+            sc.dz1[i][k] = if sc.on.z1[i][k] > 0.0 { sc.da1[i][k] } else { 0.0 };
+        }
+    }
+    // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
+    let grad = &mut net[2 * pn..3 * pn];
+    let dense_from = if onehot { l.b1 } else { 0 };
+    grad[dense_from..].fill(0.0);
+    if onehot {
+        for i in 0..b {
+            grad[sc.at[i] * h..(sc.at[i] + 1) * h].fill(0.0);
+        }
+    }
+    for i in 0..b {
+        let (a, g) = (sc.act[i], sc.g[i]);
+        grad[l.b3 + a] += g;
+        for k in 0..h {
+            grad[l.w3 + k * 4 + a] += mulb(sc.on.a2[i][k], g);
+        }
+        for j in 0..h {
+            grad[l.b2 + j] += sc.dz2[i][j];
+            grad[l.b1 + j] += sc.dz1[i][j];
+        }
+    }
+    for k in 0..h {
+        accumulate(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], |i| sc.on.a1[i][k], &sc.dz2[..b]);
+    }
+    for i in 0..b {
+        if onehot {
+            let row = &mut grad[sc.at[i] * h..(sc.at[i] + 1) * h];
+            for (gw, &d) in row.iter_mut().zip(&sc.dz1[i][..h]) {
+                *gw += d;
+            }
+        } else {
+            for d in 0..d_in {
+                let xd = cx.feat[sc.at[i] + d];
+                let row = &mut grad[l.w1 + d * h..l.w1 + (d + 1) * h];
+                for (gw, &dz) in row.iter_mut().zip(&sc.dz1[i][..h]) {
+                    *gw += mulb(xd, dz);
+                }
+            }
+        }
+    }
+    batch_loss
+}
+
+/// One minibatch gradient step (see the module docs of `crate::dqn` for the rule).
+// SYNC: shaders/dqn_train.wgsl (train_step)
+fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
+    let (p, ap, l) = (cx.p, cx.ap, cx.l);
+    let (h, pn) = (l.h, l.len);
+    let onehot = p.encoding == ENC_ONEHOT;
+    let n = s.stored.min(ap.capacity);
+    let b = ap.batch as usize;
+    sc.cells.clear();
+    for i in 0..b {
+        let idx = rng::below(rng::hash(ap.seed, ap.stream, s.updates, DRAW_SAMPLE + i as u32), n);
+        sc.cells.push(idx);
+    }
+    let batch_loss = minibatch_grad(net, replay, cx, sc);
+    let dense_from = if onehot { l.b1 } else { 0 };
+    // The optimiser: Adam's bias correction first, then every parameter with a gradient.
+    // The scheduled rate (linear decay to lr_min), bias-corrected for Adam.
+    let lr = (ap.lr - mulb(ap.lr_slope, s.updates as f32)).max(ap.lr_min);
+    let mut lr_t = lr;
+    if ap.optimizer == OPT_ADAM {
+        s.beta1_t *= ap.beta1;
+        s.beta2_t *= ap.beta2;
+        lr_t = lr * (1.0 - s.beta2_t).sqrt() / (1.0 - s.beta1_t);
+    }
+    opt_range(net, pn, dense_from, pn, ap, lr_t);
+    if onehot {
+        for i in 0..b {
+            let c = replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL;
+            // Each sampled row once: at its first occurrence in the minibatch.
+            let first = (0..i).all(|i2| replay[REPLAY_WORDS * sc.cells[i2] as usize] & ENTRY_CELL != c);
+            if first {
+                let row = l.w1 + c as usize * h;
+                opt_range(net, pn, row, row + h, ap, lr_t);
+            }
+        }
+    }
+    s.updates = s.updates.wrapping_add(1);
+    s.loss_sum += mulb(batch_loss, ap.inv_batch);
+    s.ep_updates += 1;
+    // The target network.
+    if ap.target_every > 0 {
+        if s.updates % ap.target_every == 0 {
+            let (online, rest) = net.split_at_mut(pn);
+            rest[..pn].copy_from_slice(online);
+        }
+    } else {
+        let (online, rest) = net.split_at_mut(pn);
+        for (t, &o) in rest[..pn].iter_mut().zip(online.iter()) {
+            *t += mulb(ap.tau, o - *t);
+        }
+    }
+}
+
+/// The end of an episode: learning curve, adaptive epsilon, counters, the next episode's maze and
+/// start, the convergence check.
+// SYNC: shaders/dqn_train.wgsl (end_episode)
+fn end_episode(
+    s: &mut DqnAgentState,
+    net: &[f32],
+    curve: &mut [[u32; 4]],
+    cx: &DqnCtx<'_>,
+    goal: bool,
+    sc: &mut Scratch,
+) {
+    let (p, ap) = (cx.p, cx.ap);
+    if let Some(slot) = curve_slot_of(s.episodes, p.curve_full, p.curve_stride, p.curve_len) {
+        curve[slot as usize] = [s.t, s.ret.to_bits(), s.loss_sum.to_bits(), s.ep_updates];
+    }
+    let rose = s.ret > s.prev_ret;
+    s.epsilon = epsilon_after_episode(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, rose);
+    s.prev_ret = s.ret;
+    s.episodes += 1;
+    s.goals += goal as u32;
+    s.t = 0;
+    s.ret = 0.0;
+    s.loss_sum = 0.0;
+    s.ep_updates = 0;
+    s.maze_cur = ap.maze + s.episodes % ap.maze_count;
+    let desc: &MazeDesc = &cx.set.descs[s.maze_cur as usize];
+    s.pos = episode_start(
+        cx.set.open,
+        desc,
+        random_start(p.mode, s.episodes, ap.fixed_from),
+        ap.seed,
+        ap.stream,
+        s.episodes,
+    );
+    let home = &cx.set.descs[ap.maze as usize];
+    if p.check_every > 0
+        && ap.maze_count == 1
+        && home.shortest != NEVER
+        && s.conv_episode == NEVER
+        && (s.episodes % p.check_every == 0 || s.episodes >= ap.episodes)
+    {
+        s.greedy_len = greedy_walk(&net[..cx.l.len], cx, ap.maze, home.shortest, &mut sc.acts);
+        if s.greedy_len == home.shortest {
+            s.conv_episode = s.episodes;
+            s.conv_step = s.clock;
+            if ap.flags & FLAG_STOP_CONVERGED != 0 {
+                s.done = 1;
+            }
+        }
+    }
+    if s.episodes >= ap.episodes {
+        s.done = 1;
+    }
+}
+
+/// One environment step of one agent: act epsilon-greedily on the online network, store the
+/// transition, train every `train_every` steps once `learn_start` transitions are stored, and end
+/// the episode on a goal or the step cap.
+// SYNC: shaders/dqn_train.wgsl (dqn_step)
+pub fn dqn_step(
+    s: &mut DqnAgentState,
+    net: &mut [f32],
+    replay: &mut [u32],
+    curve: &mut [[u32; 4]],
+    cx: &DqnCtx<'_>,
+    sc: &mut Scratch,
+) {
+    let (p, ap) = (cx.p, cx.ap);
+    let desc = &cx.set.descs[s.maze_cur as usize];
+    let cell = s.pos;
+    forward(&net[..cx.l.len], &cx.l, input(p, cx.feat, s.maze_cur, cell), &mut sc.acts);
+    let word = rng::hash(ap.seed, ap.stream, s.clock, DRAW_EXPLORE);
+    let explore = ap.eps_mode != EPS_NONE && rng::unit_f32(word) < s.epsilon;
+    let greedy = argmax_tie(sc.acts.q, ap.seed, ap.stream, s.clock);
+    let a = if explore { word & 3 } else { greedy };
+    let entry = cx.set.trans[(desc.trans_offset + cell * 4 + a) as usize];
+    let goal = entry & ENTRY_GOAL != 0;
+    let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
+    let t1 = s.t + 1;
+    let truncated = !goal && t1 >= ap.max_steps;
+    let rec = cell | a << 24 | (s.maze_cur - ap.maze) << 26;
+    let slot = if ap.holdout > 0 && s.clock % p.holdout_every == p.holdout_every - 1 {
+        s.held += 1;
+        ap.capacity + (s.held - 1) % ap.holdout
+    } else {
+        s.stored += 1;
+        (s.stored - 1) % ap.capacity
+    };
+    let at = REPLAY_WORDS * slot as usize;
+    replay[at] = rec;
+    replay[at + 1] = entry | if truncated { ENTRY_LAST } else { 0 };
+    replay[at + 2] = s.clock;
+    s.ret += r;
+    s.t = t1;
+    s.clock = s.clock.wrapping_add(1);
+    s.epsilon = epsilon_after_step(s.epsilon, ap.epsilon, ap.eps_mode, ap.eps_param, ap.eps_min, s.clock);
+    if s.stored >= ap.learn_start && s.clock % ap.train_every == 0 {
+        for _ in 0..ap.updates_per_step {
+            train_step(s, net, replay, cx, sc);
+        }
+    }
+    if goal && s.first_goal_step == NEVER {
+        s.first_goal_step = s.clock;
+    }
+    if goal || truncated {
+        end_episode(s, net, curve, cx, goal, sc);
+    } else {
+        s.pos = entry & ENTRY_CELL;
+    }
+}
+
+/// The kernel table's entry point: the bindings of `shaders/dqn_train.wgsl`, in order.
+pub fn run(a: &mut CpuArgs) {
+    let [p, descs, trans, open, feat, agents, state, net, replay, curve] = &mut a.bufs[..] else {
+        unreachable!("dqn_train has 10 bindings")
+    };
+    let p: DqnParams = params(p);
+    let agents: &[DqnAgentParams] = bytemuck::cast_slice(agents);
+    a.item_seconds.resize(agents.len(), 0.0);
+    let set = Tables { descs: bytemuck::cast_slice(descs), trans, open };
+    dqn_train(
+        &p,
+        set,
+        bytemuck::cast_slice(feat),
+        agents,
+        bytemuck::cast_slice_mut(state),
+        bytemuck::cast_slice_mut(net),
+        replay,
+        bytemuck::cast_slice_mut(curve),
+        &mut a.item_seconds,
+    );
+}
+
+/// `params.k_steps` steps of every agent. `net`, `replay` and `curve` are the batch's buffers;
+/// agent `i`'s regions start at `agents[i].net_offset`, `agents[i].replay_offset` (in pairs) and
+/// `i * curve_len`, and are laid out in agent order. Each agent's compute time adds to `seconds`.
+pub fn dqn_train(
+    params: &DqnParams,
+    set: Tables<'_>,
+    feat: &[f32],
+    agents: &[DqnAgentParams],
+    state: &mut [DqnAgentState],
+    net: &mut [f32],
+    replay: &mut [u32],
+    curve: &mut [[u32; 4]],
+    seconds: &mut [f64],
+) {
+    let curve_len = params.curve_len as usize;
+    let nets = split_regions(net, agents.iter().map(|ap| net_region_len(params, ap)));
+    let replays =
+        split_regions(replay, agents.iter().map(|ap| REPLAY_WORDS * (ap.capacity + ap.holdout) as usize));
+    state
+        .par_iter_mut()
+        .zip(nets)
+        .zip(replays)
+        .zip(curve.par_chunks_mut(curve_len.max(1)))
+        .zip(agents.par_iter())
+        .zip(seconds.par_iter_mut())
+        .for_each(|(((((s, net), replay), curve), ap), secs)| {
+            let t0 = std::time::Instant::now();
+            let cx = DqnCtx { p: params, ap, set, feat, l: NetLayout::new(params.in_dim, ap.hidden) };
+            let mut sc = Scratch::default();
+            for _ in 0..params.k_steps {
+                if s.done != 0 {
+                    break;
+                }
+                dqn_step(s, net, replay, curve, &cx, &mut sc);
+            }
+            *secs += t0.elapsed().as_secs_f64();
+        });
+}
+
+/// `buf` cut into consecutive regions of the given lengths.
+fn split_regions<T>(mut buf: &mut [T], lens: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for len in lens {
+        let (head, tail) = buf.split_at_mut(len);
+        out.push(head);
+        buf = tail;
+    }
+    out
+}

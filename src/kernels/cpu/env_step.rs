@@ -1,0 +1,195 @@
+//! CPU mirror of `shaders/env_step.wgsl`: each environment loads its state, takes `k_steps` steps
+//! by the rules of [`step_one`] and stores it back, as one kernel invocation does.
+//! Rayon runs chunks of environments in parallel; every draw is keyed by (seed, stream, clock),
+//! so the result does not depend on the thread count or chunking.
+//!
+//! Speed: a thread steps [`LANES`] environments in lockstep, structure of arrays. Each lockstep
+//! step first tries the common case (every lane makes an ordinary move: no pending reset, no goal,
+//! no step cap) as straight-line code the compiler can vectorise; if any lane has an event, that
+//! step falls back to [`step_one`] lane by lane. The fast path is `step_one` specialised to its
+//! common case, so the results are bit-identical (the parity tests compare with the GPU).
+// SYNC: shaders/env_step.wgsl
+
+use rayon::prelude::*;
+
+use super::common::env::{random_action, refresh_action_word, step_one, EnvLocal, StepCtx};
+use super::{params, CpuArgs, Tables};
+use crate::kernels::layout::{
+    EnvParams, MazeDesc, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED, FLAG_NEEDS_RESET, N_FIELDS,
+    PARAM_SUPPLIED_ACTIONS,
+};
+
+/// Environments a thread steps side by side. One environment's step is a chain of dependent
+/// loads and float adds; several in lockstep hide the latency and let the compiler use SIMD.
+pub const LANES: usize = 8;
+
+/// Mutable views of one chunk of every state field.
+struct Fields<'a> {
+    pos: &'a mut [u32],
+    t: &'a mut [u32],
+    clock: &'a mut [u32],
+    episodes: &'a mut [u32],
+    goals: &'a mut [u32],
+    flags: &'a mut [u32],
+    ret: &'a mut [f32],
+    last_ret: &'a mut [f32],
+    reward: &'a mut [f32],
+}
+
+/// The kernel table's entry point: the bindings of `shaders/env_step.wgsl`, in order.
+pub fn run(a: &mut CpuArgs) {
+    let [p, descs, trans, open, env_maze, actions, state] = &mut a.bufs[..] else {
+        unreachable!("env_step has 7 bindings")
+    };
+    let p: EnvParams = params(p);
+    env_step(&p, bytemuck::cast_slice(descs), trans, open, env_maze, actions, state);
+}
+
+/// Runs `params.k_steps` steps of every environment of `state` (all `params.n_envs` of them; the
+/// state is field-major, field `f` of env `i` at `f * n + i`). `actions` is step-major
+/// (`actions[k * n + i]`) when `params.mode` has [`PARAM_SUPPLIED_ACTIONS`], and ignored otherwise.
+pub fn env_step(
+    params: &EnvParams,
+    descs: &[MazeDesc],
+    trans: &[u32],
+    open: &[u32],
+    env_maze: &[u32],
+    actions: &[u32],
+    state: &mut [u32],
+) {
+    let n = env_maze.len();
+    debug_assert_eq!(n, params.n_envs as usize);
+    debug_assert_eq!(state.len(), N_FIELDS as usize * n);
+    // A few chunks per thread for balance, each a whole number of lane groups.
+    let threads = rayon::current_num_threads().max(1);
+    let chunk = (n.div_ceil(threads * 4)).next_multiple_of(LANES).clamp(LANES, 4096);
+    let (pos, rest) = state.split_at_mut(n);
+    let (t, rest) = rest.split_at_mut(n);
+    let (clock, rest) = rest.split_at_mut(n);
+    let (episodes, rest) = rest.split_at_mut(n);
+    let (goals, rest) = rest.split_at_mut(n);
+    let (flags, rest) = rest.split_at_mut(n);
+    let (ret, rest) = rest.split_at_mut(n);
+    let (last_ret, reward) = rest.split_at_mut(n);
+    let (ret, last_ret, reward): (&mut [f32], &mut [f32], &mut [f32]) =
+        (bytemuck::cast_slice_mut(ret), bytemuck::cast_slice_mut(last_ret), bytemuck::cast_slice_mut(reward));
+    let set = Tables { descs, trans, open };
+    let parts = pos
+        .par_chunks_mut(chunk)
+        .zip(t.par_chunks_mut(chunk))
+        .zip(clock.par_chunks_mut(chunk))
+        .zip(episodes.par_chunks_mut(chunk))
+        .zip(goals.par_chunks_mut(chunk))
+        .zip(flags.par_chunks_mut(chunk))
+        .zip(ret.par_chunks_mut(chunk))
+        .zip(last_ret.par_chunks_mut(chunk))
+        .zip(reward.par_chunks_mut(chunk));
+    parts.enumerate().for_each(
+        |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
+            let mut f = Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward };
+            let len = f.pos.len();
+            let mut j = 0;
+            while j + LANES <= len {
+                run_lanes::<LANES>(params, &set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                j += LANES;
+            }
+            while j < len {
+                run_lanes::<1>(params, &set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                j += 1;
+            }
+        },
+    );
+}
+
+/// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
+#[inline(always)]
+fn run_lanes<const G: usize>(
+    p: &EnvParams,
+    set: &Tables<'_>,
+    env_maze: &[u32],
+    actions: &[u32],
+    first: usize,
+    n: usize,
+    f: &mut Fields<'_>,
+    j: usize,
+) {
+    let cx: [StepCtx<'_>; G] = std::array::from_fn(|g| StepCtx {
+        params: p,
+        desc: &set.descs[env_maze[first + g] as usize],
+        trans: set.trans,
+        open: set.open,
+        stream: p.stream_offset.wrapping_add((first + g) as u32),
+    });
+    let base: [u32; G] = std::array::from_fn(|g| cx[g].desc.trans_offset);
+    let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
+    let mut t: [u32; G] = f.t[j..j + G].try_into().expect("lane slice");
+    let mut clock: [u32; G] = f.clock[j..j + G].try_into().expect("lane slice");
+    let mut episodes: [u32; G] = f.episodes[j..j + G].try_into().expect("lane slice");
+    let mut goals: [u32; G] = f.goals[j..j + G].try_into().expect("lane slice");
+    let mut flags: [u32; G] = f.flags[j..j + G].try_into().expect("lane slice");
+    let mut ret: [f32; G] = f.ret[j..j + G].try_into().expect("lane slice");
+    let mut last_ret: [f32; G] = f.last_ret[j..j + G].try_into().expect("lane slice");
+    let mut reward: [f32; G] = f.reward[j..j + G].try_into().expect("lane slice");
+
+    let supplied = p.mode & PARAM_SUPPLIED_ACTIONS != 0;
+    let trans = set.trans;
+    let mut word = [0u32; G];
+    for k in 0..p.k_steps {
+        let mut a = [0u32; G];
+        for g in 0..G {
+            a[g] = if supplied {
+                actions[k as usize * n + first + g] & 3
+            } else {
+                word[g] = refresh_action_word(word[g], k == 0, p.seed, cx[g].stream, clock[g]);
+                random_action(word[g], clock[g])
+            };
+        }
+        let mut entry = [0u32; G];
+        let mut event = false;
+        for g in 0..G {
+            entry[g] = trans[(base[g] + pos[g] * 4 + a[g]) as usize];
+            event |= (flags[g] & FLAG_NEEDS_RESET != 0)
+                | (entry[g] & ENTRY_GOAL != 0)
+                | (t[g].wrapping_add(1) >= p.max_steps);
+        }
+        if !event {
+            // step_one when the move neither resets nor ends an episode.
+            for g in 0..G {
+                let bump = entry[g] & ENTRY_BUMP != 0;
+                let r = if bump { p.reward_wall } else { p.reward_step };
+                clock[g] = clock[g].wrapping_add(1);
+                pos[g] = entry[g] & ENTRY_CELL;
+                t[g] += 1;
+                reward[g] = r;
+                ret[g] += r;
+                flags[g] = bump as u32 * FLAG_BUMPED;
+            }
+        } else {
+            for g in 0..G {
+                let mut s = EnvLocal {
+                    pos: pos[g],
+                    t: t[g],
+                    clock: clock[g],
+                    episodes: episodes[g],
+                    goals: goals[g],
+                    flags: flags[g],
+                    ret: ret[g],
+                    last_ret: last_ret[g],
+                    reward: reward[g],
+                };
+                step_one(&mut s, a[g], &cx[g]);
+                (pos[g], t[g], clock[g], episodes[g], goals[g]) = (s.pos, s.t, s.clock, s.episodes, s.goals);
+                (flags[g], ret[g], last_ret[g], reward[g]) = (s.flags, s.ret, s.last_ret, s.reward);
+            }
+        }
+    }
+    f.pos[j..j + G].copy_from_slice(&pos);
+    f.t[j..j + G].copy_from_slice(&t);
+    f.clock[j..j + G].copy_from_slice(&clock);
+    f.episodes[j..j + G].copy_from_slice(&episodes);
+    f.goals[j..j + G].copy_from_slice(&goals);
+    f.flags[j..j + G].copy_from_slice(&flags);
+    f.ret[j..j + G].copy_from_slice(&ret);
+    f.last_ret[j..j + G].copy_from_slice(&last_ret);
+    f.reward[j..j + G].copy_from_slice(&reward);
+}

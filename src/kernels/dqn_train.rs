@@ -1,0 +1,209 @@
+//! Host wrapper of `shaders/dqn_train.wgsl` (mirror: [`super::cpu::dqn_train`]): networks,
+//! optimiser state, replay memories and learning curves in device memory, one workgroup per agent;
+//! the host writes the step count, dispatches, and reads back agent states (96 bytes an agent)
+//! after each dispatch, the rest at the end.
+//!
+//! A batch whose buffers would pass the storage binding limit runs in chunks of agents with their
+//! own buffers (network and replay offsets rebased to the chunk); results do not change, since an
+//! agent's draws depend only on its own seed and stream.
+
+use super::cpu::dqn_train::{net_region_len, NetLayout, REPLAY_WORDS};
+use super::exec::{params_block, Exec};
+use super::gpu::{Part, Rebase};
+use super::layout::{DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT};
+use super::q_learn::longest_walk;
+use super::table::{DQN_TRAIN, WORKGROUP};
+use super::{Device, MazeSet};
+use crate::error::{Error, Result};
+
+/// Environment steps per GPU dispatch at most (each step may be a gradient step of a minibatch).
+pub const MAX_STEPS_PER_DISPATCH: u32 = 256;
+
+/// Loop iterations a software-adapter dispatch may plan for (llvmpipe stops at about 65535).
+const SOFTWARE_LOOP_BUDGET: u64 = 30_000;
+
+const AGENTS: usize = 5;
+const STATE: usize = 6;
+const NET: usize = 7;
+const REPLAY: usize = 8;
+const CURVE: usize = 9;
+
+/// What the kernel's buffers hold at the start, built on the host.
+#[derive(Clone, Debug)]
+pub struct DqnTrainData {
+    /// The batch's mazes.
+    pub set: MazeSet,
+    /// The settings the batch shares (`k_steps` and `row_groups` are set per dispatch).
+    pub params: DqnParams,
+    /// Dense encodings' feature table (`in_dim` f32s per cell, `params.cells` cells per maze; one
+    /// unused entry for one-hot).
+    pub feat: Vec<f32>,
+    /// One entry per agent, with its network and replay regions' offsets.
+    pub agents: Vec<DqnAgentParams>,
+    /// Initial agent states.
+    pub state: Vec<DqnAgentState>,
+    /// Every agent's network region (online, target, gradient, then Adam's m and v), in order.
+    pub net: Vec<f32>,
+    /// Every agent's replay memory (`capacity` then `holdout` transitions), in order.
+    pub replay: Vec<u32>,
+    /// Learning curves, `params.curve_len` slots of `[steps, return, loss sum, updates]` per agent.
+    pub curve: Vec<[u32; 4]>,
+}
+
+/// Loop iterations one agent's environment step may cost a kernel thread, at most (llvmpipe
+/// silently ends a shader's loops after about 65535 iterations in all; see [`super::q_learn`]).
+fn loop_cost(p: &DqnParams, hidden: u32, batch: u32, n_step: u32, walk: u32) -> u64 {
+    let l = NetLayout::new(p.in_dim, hidden);
+    let h = hidden as u64;
+    let dense = if p.encoding == ENC_ONEHOT { 0 } else { p.in_dim as u64 };
+    let forward = 2 * h + dense;
+    let per_sample = 3 * forward + 2 * h + dense + n_step as u64;
+    let b = batch as u64;
+    let net_loops = 4 * (l.len as u64).div_ceil(WORKGROUP as u64);
+    forward + b * per_sample + b * b + b + net_loops + walk as u64 * forward
+}
+
+/// The dqn_train kernel's buffers on a device.
+#[derive(Debug)]
+pub struct DqnTrain {
+    exec: Exec,
+    params: DqnParams,
+    steps_cap: u32,
+}
+
+impl DqnTrain {
+    /// Uploads `data`, at most `max_chunk` agents per GPU chunk (`usize::MAX`: as the binding
+    /// limits allow; tests cross chunk boundaries with small values).
+    pub fn new(device: &Device, data: DqnTrainData, max_chunk: usize) -> Result<Self> {
+        let p = data.params;
+        let n = data.agents.len();
+        let mut steps_cap = u32::MAX;
+        if let Some(ctx) = device.gpu_context() {
+            steps_cap = MAX_STEPS_PER_DISPATCH;
+            if ctx.is_software() {
+                let walk = if p.check_every > 0 { longest_walk(&data.set) } else { 0 };
+                let worst = data
+                    .agents
+                    .iter()
+                    .map(|ap| loop_cost(&p, ap.hidden, ap.batch * ap.updates_per_step, ap.n_step, walk))
+                    .max()
+                    .unwrap_or(1);
+                if worst > 60_000 {
+                    return Err(Error::setting(
+                        "backend",
+                        format!(
+                            "one step of these networks needs about {worst} shader loop iterations, more than the \
+                             software adapter runs in one dispatch (65535); use --backend cpu or a smaller \
+                             --batch-size / --hidden"
+                        ),
+                    ));
+                }
+                // Half the limit: `loop_cost` is an estimate, and it was measured to undercount by
+                // about 20% (two-step targets, hidden 8, batch 8: results went wrong from ~75 steps
+                // per dispatch where it allowed 82; the DQN parity test of stop_at_converged catches
+                // it).
+                steps_cap =
+                    (SOFTWARE_LOOP_BUDGET / worst.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
+            }
+        }
+        let offsets = |len: &dyn Fn(&DqnAgentParams) -> u64| {
+            let mut off = Vec::with_capacity(n + 1);
+            let mut at = 0u64;
+            off.push(0);
+            for ap in &data.agents {
+                at += len(ap);
+                off.push(at);
+            }
+            off
+        };
+        let net_off = offsets(&|ap| net_region_len(&p, ap) as u64);
+        let replay_off = offsets(&|ap| REPLAY_WORDS as u64 * (ap.capacity + ap.holdout) as u64);
+        let host = vec![
+            params_block::<DqnParams>(),
+            bytemuck::cast_slice(&data.set.descs).to_vec(),
+            data.set.trans,
+            data.set.open,
+            bytemuck::cast_slice(&data.feat).to_vec(),
+            bytemuck::cast_slice(&data.agents).to_vec(),
+            bytemuck::cast_slice(&data.state).to_vec(),
+            bytemuck::cast_slice(&data.net).to_vec(),
+            data.replay,
+            bytemuck::cast_slice(&data.curve).to_vec(),
+        ];
+        let words = |w: usize| Part::stride(w as u64 / 4, n);
+        let parts = vec![
+            Part::Shared,
+            Part::Shared,
+            Part::Shared,
+            Part::Shared,
+            Part::Shared,
+            words(std::mem::size_of::<DqnAgentParams>()),
+            words(std::mem::size_of::<DqnAgentState>()),
+            Part::Items(net_off),
+            Part::Items(replay_off),
+            Part::stride(p.curve_len as u64 * 4, n),
+        ];
+        let word = |bytes: usize| bytes / 4;
+        let rebase = [
+            Rebase {
+                binding: AGENTS,
+                word: word(std::mem::offset_of!(DqnAgentParams, net_offset)),
+                of: NET,
+                unit: 1,
+            },
+            Rebase {
+                binding: AGENTS,
+                word: word(std::mem::offset_of!(DqnAgentParams, replay_offset)),
+                of: REPLAY,
+                unit: REPLAY_WORDS as u64,
+            },
+        ];
+        let exec = Exec::new(device, &DQN_TRAIN, host, parts, &rebase, n, max_chunk)?;
+        Ok(Self { exec, params: p, steps_cap })
+    }
+
+    /// The device.
+    pub fn device(&self) -> &Device {
+        self.exec.device()
+    }
+
+    /// Up to `k` environment steps for every agent that has episodes left.
+    pub fn run(&mut self, k: u32) -> Result<()> {
+        let mut done = 0;
+        while done < k {
+            let kk = (k - done).min(self.steps_cap);
+            let p = DqnParams { k_steps: kk, ..self.params };
+            self.exec.dispatch(|span| {
+                let params = DqnParams { n_agents: span.n, row_groups: span.row_width / WORKGROUP, ..p };
+                bytemuck::cast_slice(&[params]).to_vec()
+            })?;
+            done += kk;
+        }
+        Ok(())
+    }
+
+    /// Agent states (a readback on a GPU).
+    pub fn states(&self) -> Result<Vec<DqnAgentState>> {
+        self.exec.read_as(STATE)
+    }
+
+    /// The whole network buffer (regions at each agent's `net_offset`).
+    pub fn nets(&self) -> Result<Vec<f32>> {
+        self.exec.read_as(NET)
+    }
+
+    /// The whole replay buffer (regions at each agent's `replay_offset`, in transitions).
+    pub fn replay(&self) -> Result<Vec<u32>> {
+        self.exec.read(REPLAY)
+    }
+
+    /// All learning curves, `[agents][curve_len]` of `[steps, return bits, loss-sum bits, updates]`.
+    pub fn curves(&self) -> Result<Vec<[u32; 4]>> {
+        self.exec.read_as(CURVE)
+    }
+
+    /// Seconds each agent's own computation took, where agents are timed one by one (the CPU).
+    pub fn agent_seconds(&self) -> Option<Vec<f64>> {
+        self.exec.item_seconds().map(<[f64]>::to_vec)
+    }
+}

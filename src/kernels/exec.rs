@@ -1,0 +1,166 @@
+//! One executor for every kernel on either device: [`Exec`] holds a kernel's buffers (host word
+//! vectors on the CPU, chunked wgpu buffers on a GPU) and runs dispatches of it. The kernel
+//! wrappers (`env_step`, `q_learn`, `dqn_train`) only say what goes in each binding, how it splits
+//! ([`Part`]) and what the parameter block of a dispatch holds.
+
+use super::cpu::CpuArgs;
+use super::device::Device;
+use super::gpu::{Chunked, Part, Rebase};
+use super::table::Kernel;
+use crate::error::Result;
+
+/// The items of one dispatch (a GPU chunk, or every item on the CPU).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    /// First item (its global index: RNG streams and offsets start there).
+    pub first: u32,
+    /// Items.
+    pub n: u32,
+    /// Invocations per row of the dispatch grid (0 on the CPU).
+    pub row_width: u32,
+}
+
+/// A zeroed parameter block of type `T`, as binding 0's host words (its size sizes the uniform).
+pub fn params_block<T: bytemuck::Pod>() -> Vec<u32> {
+    vec![0; std::mem::size_of::<T>().div_ceil(4)]
+}
+
+enum Imp {
+    Cpu(CpuArgs),
+    Gpu(Chunked),
+}
+
+/// A kernel's buffers on one device, and its dispatches.
+pub struct Exec {
+    kernel: &'static Kernel,
+    device: Device,
+    n: usize,
+    imp: Imp,
+}
+
+impl std::fmt::Debug for Exec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Exec")
+            .field("kernel", &self.kernel.name)
+            .field("device", &self.device.kind())
+            .field("items", &self.n)
+            .finish()
+    }
+}
+
+impl Exec {
+    /// `host` holds one word vector per binding of `kernel`, in order (binding 0, the parameter
+    /// block, is written by each dispatch; its length, see [`params_block`], sizes the uniform); `parts` says how each splits across GPU
+    /// chunks of at most `max_chunk` items (`usize::MAX`: as the binding limit allows).
+    pub fn new(
+        device: &Device,
+        kernel: &'static Kernel,
+        host: Vec<Vec<u32>>,
+        parts: Vec<Part>,
+        rebase: &[Rebase],
+        n: usize,
+        max_chunk: usize,
+    ) -> Result<Self> {
+        let imp = match device {
+            Device::Cpu => Imp::Cpu(CpuArgs { bufs: host, item_seconds: Vec::new() }),
+            Device::Gpu(ctx) => {
+                Imp::Gpu(Chunked::new(ctx.clone(), kernel, &host, parts, rebase, n, max_chunk)?)
+            }
+        };
+        Ok(Self { kernel, device: device.clone(), n, imp })
+    }
+
+    /// The device it runs on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Items (environments or agents).
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True for an executor without items.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The spans one dispatch covers: every item on the CPU, one span per chunk on a GPU.
+    pub fn spans(&self) -> Vec<Span> {
+        match &self.imp {
+            Imp::Cpu(_) => vec![Span { first: 0, n: self.n as u32, row_width: 0 }],
+            Imp::Gpu(g) => g
+                .chunks()
+                .iter()
+                .enumerate()
+                .map(|(c, &(first, n))| Span { first: first as u32, n: n as u32, row_width: g.row_width(c) })
+                .collect(),
+        }
+    }
+
+    /// One dispatch: for every span, the parameter block `params(span)` (as words), then the
+    /// kernel over the span's items. On the CPU it runs to completion; on a GPU it is submitted.
+    pub fn dispatch(&mut self, params: impl Fn(Span) -> Vec<u32>) -> Result<()> {
+        let spans = self.spans();
+        match &mut self.imp {
+            Imp::Cpu(args) => {
+                args.bufs[0] = params(spans[0]);
+                (self.kernel.cpu)(args);
+                Ok(())
+            }
+            Imp::Gpu(g) => {
+                for (c, span) in spans.into_iter().enumerate() {
+                    g.dispatch(c, &params(span));
+                }
+                g.ctx().check()
+            }
+        }
+    }
+
+    /// Binding `b`'s words, as the host laid them out (a readback on a GPU).
+    pub fn read(&self, b: usize) -> Result<Vec<u32>> {
+        match &self.imp {
+            Imp::Cpu(args) => Ok(args.bufs[b].clone()),
+            Imp::Gpu(g) => g.read(b),
+        }
+    }
+
+    /// Binding `b` as a vector of `T`.
+    pub fn read_as<T: bytemuck::Pod>(&self, b: usize) -> Result<Vec<T>> {
+        match &self.imp {
+            Imp::Cpu(args) => Ok(bytemuck::pod_collect_to_vec(&args.bufs[b])),
+            Imp::Gpu(g) => Ok(bytemuck::pod_collect_to_vec(&g.read(b)?)),
+        }
+    }
+
+    /// Replaces binding `b`'s words (laid out as at construction; a [`Part::Fields`] binding may
+    /// change its number of fields).
+    pub fn write(&mut self, b: usize, words: &[u32]) -> Result<()> {
+        match &mut self.imp {
+            Imp::Cpu(args) => {
+                args.bufs[b].clear();
+                args.bufs[b].extend_from_slice(words);
+                Ok(())
+            }
+            Imp::Gpu(g) => g.write(b, words),
+        }
+    }
+
+    /// Seconds each item's own computation took, where the CPU mirror times items one by one.
+    pub fn item_seconds(&self) -> Option<&[f64]> {
+        match &self.imp {
+            Imp::Cpu(args) if !args.item_seconds.is_empty() => Some(&args.item_seconds),
+            _ => None,
+        }
+    }
+
+    /// Words one binding may hold per chunk on this device (`None`: no limit, the CPU).
+    pub fn binding_limit_words(&self) -> Option<u64> {
+        self.device.gpu_context().map(|ctx| ctx.max_binding() / 4)
+    }
+
+    /// Items of the largest span.
+    pub fn largest_span(&self) -> usize {
+        self.spans().iter().map(|s| s.n as usize).max().unwrap_or(0)
+    }
+}

@@ -1,0 +1,453 @@
+//! Everything that crosses to the GPU: every `#[repr(C)]` plain-old-data struct (u32/f32 scalars
+//! only, no vec3 in storage, no implicit padding, size pinned) and every device constant and code
+//! (transition-table bits, step flags, mode bits, schedule and optimiser codes, RNG draw slots).
+//!
+//! This file and `shaders/common/layout.wgsl` are one pair: the structs match field for field,
+//! and [`DEVICE_CONSTANTS`] lists every constant with its value, which a test compares with the
+//! constants naga reads from the WGSL, both ways (a WGSL constant without a twin here fails).
+// SYNC: shaders/common/layout.wgsl
+
+use bytemuck::{Pod, Zeroable};
+
+/// Declares device constants (each a `pub const NAME: u32`) and [`DEVICE_CONSTANTS`], the table of
+/// all of them that the layout test compares with `shaders/common/layout.wgsl`.
+macro_rules! device_consts {
+    ($($(#[$doc:meta])* $name:ident = $value:expr;)*) => {
+        $($(#[$doc])* pub const $name: u32 = $value;)*
+        /// Every device constant by its WGSL name, with its value.
+        pub const DEVICE_CONSTANTS: &[(&str, u32)] = &[$((stringify!($name), $name)),*];
+    };
+}
+
+device_consts! {
+    // -- Transition-table entries (`cell * 4 + action` of a maze's table).
+    /// Landing cell bits of a transition entry.
+    ENTRY_CELL = 0x00ff_ffff;
+    /// Set when the landing cell is a goal.
+    ENTRY_GOAL = 1 << 31;
+    /// Set when the move bumps (wall or grid edge) and the agent stays.
+    ENTRY_BUMP = 1 << 30;
+    /// In a stored DQN transition: the episode ended here by truncation (the next stored
+    /// transition starts a new episode). Bit 29 is free in transition-table entries.
+    ENTRY_LAST = 1 << 29;
+
+    // -- Env step flags (the `flags` field of the env state).
+    /// The last step reached a goal.
+    FLAG_TERMINATED = 1;
+    /// The last step hit the per-episode step cap without reaching a goal.
+    FLAG_TRUNCATED = 2;
+    /// The last step bumped into a wall or the grid edge.
+    FLAG_BUMPED = 4;
+    /// Next-step auto-reset: the next step resets instead of moving.
+    FLAG_NEEDS_RESET = 8;
+
+    // -- `mode` bits of the per-dispatch parameters.
+    /// Random start cells.
+    PARAM_RANDOM_START = 1;
+    /// Same-step auto-reset (else next-step).
+    PARAM_SAME_STEP = 2;
+    /// Actions come from a supplied buffer (else from the RNG).
+    PARAM_SUPPLIED_ACTIONS = 4;
+    /// DQN: odd episodes start on a random open cell, even ones on the start cell.
+    PARAM_ALTERNATE_START = 8;
+
+    // -- Env state, structure of arrays in one u32 buffer: field `f` of env `i` at `f * n + i`.
+    /// Current cell.
+    FIELD_POS = 0;
+    /// Steps in the current episode.
+    FIELD_T = 1;
+    /// Steps since reset: the counter of random action draws.
+    FIELD_CLOCK = 2;
+    /// Episodes ended.
+    FIELD_EPISODES = 3;
+    /// Episodes that reached a goal.
+    FIELD_GOALS = 4;
+    /// `FLAG_*` bits of the last step.
+    FIELD_FLAGS = 5;
+    /// Return of the current episode (f32 bits).
+    FIELD_RET = 6;
+    /// Return of the last ended episode (f32 bits).
+    FIELD_LAST_RET = 7;
+    /// Reward of the last step (f32 bits).
+    FIELD_REWARD = 8;
+    /// Fields of the env state.
+    N_FIELDS = 9;
+
+    // -- Epsilon schedules (`eps_mode` of the agent parameters).
+    /// Constant epsilon.
+    EPS_FIXED = 0;
+    /// Pure greedy: the paper's "without epsilon-greedy".
+    EPS_NONE = 1;
+    /// `epsilon <- max(eps_min, epsilon * eps_param)` every step (`eps_param = 1 - decay`).
+    EPS_DECAY = 2;
+    /// `epsilon <- max(eps_min, epsilon_0 - eps_param * clock)` (`eps_param` = drop per step).
+    EPS_LINEAR = 3;
+    /// Per episode: lowered by the factor `1 - eps_param` when the return rose, raised back toward
+    /// `epsilon_0` by the fraction `eps_param` of the gap otherwise; within `[eps_min, epsilon_0]`.
+    EPS_ADAPTIVE = 4;
+
+    /// "Not yet" for step and episode markers, and "no path" for greedy path lengths.
+    NEVER = u32::MAX;
+
+    // -- DQN codes.
+    /// Widest hidden layer: the GPU's workgroup size, one thread per neuron.
+    HMAX = 64;
+    /// Words per stored transition: `cell | action << 24 | maze slot << 26`, the transition-table
+    /// entry of the move (with [`ENTRY_LAST`] when the episode was truncated there), and the
+    /// agent's step clock (n-step returns follow a transition only into the next clock's).
+    REPLAY_WORDS = 3;
+    /// State encoding: one input per cell.
+    ENC_ONEHOT = 0;
+    /// State encoding: normalised (row, col).
+    ENC_COORDS = 1;
+    /// State encoding: walls around, position, offset to the nearest goal.
+    ENC_SENSORS = 2;
+    /// Optimiser: plain SGD.
+    OPT_SGD = 0;
+    /// Optimiser: Adam.
+    OPT_ADAM = 1;
+    /// Loss: mean squared error.
+    LOSS_MSE = 0;
+    /// Loss: Huber.
+    LOSS_HUBER = 1;
+    /// `DqnAgentParams::flags`: double DQN targets.
+    FLAG_DOUBLE_Q = 1;
+    /// `DqnAgentParams::flags`: end training at the first check whose greedy path is a shortest
+    /// path (early stopping; the network is kept as it was at that check).
+    FLAG_STOP_CONVERGED = 2;
+
+    // -- RNG draw slots used on the device (the names live in `crate::rng::draw`).
+    /// Random actions of the environment stepper.
+    DRAW_ACTION = crate::rng::draw::ACTION;
+    /// Random episode starts.
+    DRAW_START = crate::rng::draw::START;
+    /// The explore-or-exploit coin.
+    DRAW_EXPLORE = crate::rng::draw::EXPLORE;
+    /// Tie-breaking among equal Q-values.
+    DRAW_TIE = crate::rng::draw::TIE;
+    /// DQN weight initialisation.
+    DRAW_INIT = crate::rng::draw::INIT;
+    /// DQN minibatch sampling (`DRAW_SAMPLE + i` for the `i`-th sample).
+    DRAW_SAMPLE = crate::rng::draw::SAMPLE;
+}
+
+/// Largest minibatch (one sample per thread of a workgroup on the GPU).
+pub const MAX_BATCH: u32 = HMAX;
+
+/// One maze of a [`super::MazeSet`]: where its tables start in the shared buffers.
+// SYNC: shaders/common/layout.wgsl (struct MazeDesc)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct MazeDesc {
+    /// Offset of this maze's transition table (cells * 4 entries) in the shared table buffer.
+    pub trans_offset: u32,
+    /// Offset of this maze's list of start candidates (passable, non-goal cells).
+    pub open_offset: u32,
+    /// Number of start candidates.
+    pub n_open: u32,
+    /// The start cell (row-major index).
+    pub start: u32,
+    pub cells: u32,
+    pub width: u32,
+    pub height: u32,
+    /// BFS steps from the start to the nearest goal; `u32::MAX` when no goal is reachable.
+    pub shortest: u32,
+}
+const _: () = assert!(std::mem::size_of::<MazeDesc>() == 32);
+
+/// Uniform parameters of one `env_step` dispatch.
+// SYNC: shaders/common/layout.wgsl (struct EnvParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct EnvParams {
+    /// Environments in this batch.
+    pub n_envs: u32,
+    /// Steps each environment takes in this dispatch.
+    pub k_steps: u32,
+    pub seed: u32,
+    /// The per-episode step cap (truncation).
+    pub max_steps: u32,
+    pub reward_goal: f32,
+    pub reward_step: f32,
+    pub reward_wall: f32,
+    /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`].
+    pub mode: u32,
+    /// Added to the environment index to form its RNG stream (so a batch split in chunks draws
+    /// the same numbers as the whole).
+    pub stream_offset: u32,
+    /// Invocations per row of a 2-D dispatch (`workgroups_x * 64`).
+    pub row_width: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+const _: () = assert!(std::mem::size_of::<EnvParams>() == 48);
+
+/// Uniform parameters of one `q_learn` dispatch (settings shared by the whole batch).
+// SYNC: shaders/common/layout.wgsl (struct QParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct QParams {
+    /// Agents in this dispatch.
+    pub n_agents: u32,
+    /// Steps each agent takes in this dispatch (fewer once its episode budget is spent).
+    pub k_steps: u32,
+    pub reward_goal: f32,
+    pub reward_step: f32,
+    pub reward_wall: f32,
+    /// [`PARAM_RANDOM_START`] only.
+    pub mode: u32,
+    /// Invocations per row of a 2-D dispatch.
+    pub row_width: u32,
+    /// Greedy-path convergence check every this many episodes.
+    pub check_every: u32,
+    /// Learning-curve slots per agent.
+    pub curve_len: u32,
+    /// Episodes recorded one by one before the curve thins out.
+    pub curve_full: u32,
+    /// After `curve_full`, every `curve_stride`-th episode is recorded.
+    pub curve_stride: u32,
+    /// Cells of the largest maze (the stride of one agent's Q-table, in vec4s).
+    pub cells: u32,
+    /// Always 0: the contraction barrier of `mulb` (see [`super::cpu::common::policy::mulb`]). A value the
+    /// shader compiler cannot know stops it from fusing a product into the following add.
+    pub zero: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<QParams>() == 64);
+
+/// One agent's settings.
+// SYNC: shaders/common/layout.wgsl (struct AgentParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AgentParams {
+    /// Initial learning rate.
+    pub alpha: f32,
+    /// Initial discount.
+    pub gamma: f32,
+    /// Initial exploration rate.
+    pub epsilon: f32,
+    /// Adaptive alpha: `alpha *= exp(-alpha_beta * mean|dQ|)` per episode; 0 = fixed.
+    pub alpha_beta: f32,
+    pub alpha_min: f32,
+    /// Adaptive gamma step; 0 = fixed.
+    pub gamma_eta: f32,
+    pub gamma_min: f32,
+    pub gamma_max: f32,
+    /// `EPS_*`.
+    pub eps_mode: u32,
+    /// Multiplicative decay: the factor `1 - decay`; linear: the drop per step; adaptive: the rate.
+    pub eps_param: f32,
+    pub eps_min: f32,
+    /// Per-episode step cap.
+    pub max_steps: u32,
+    /// Episode budget; the agent stops after this many episodes.
+    pub episodes: u32,
+    pub seed: u32,
+    /// RNG stream (the agent's id in its run or sweep).
+    pub stream: u32,
+    /// Index of the agent's maze in the batch's maze set.
+    pub maze: u32,
+}
+const _: () = assert!(std::mem::size_of::<AgentParams>() == 64);
+
+/// One agent's running state and results.
+// SYNC: shaders/common/layout.wgsl (struct AgentState)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AgentState {
+    pub pos: u32,
+    /// Steps in the current episode.
+    pub t: u32,
+    /// Steps since the start of training: the RNG counter.
+    pub clock: u32,
+    /// Episodes completed.
+    pub episodes: u32,
+    /// Episodes that reached a goal.
+    pub goals: u32,
+    /// 1 once the episode budget is spent.
+    pub done: u32,
+    pub ret: f32,
+    /// Return of the last completed episode (`-f32::MAX` before the first).
+    pub prev_ret: f32,
+    /// Current alpha, gamma and epsilon.
+    pub alpha: f32,
+    pub gamma: f32,
+    pub epsilon: f32,
+    /// Sum of |dQ| over the current episode.
+    pub dq_sum: f32,
+    /// Clock at the first goal (`u32::MAX`: none yet).
+    pub first_goal_step: u32,
+    /// Episode count and clock when the greedy path first equalled the BFS shortest path.
+    pub conv_episode: u32,
+    pub conv_step: u32,
+    /// Greedy path length from the start at the last check (`u32::MAX`: it does not reach a goal).
+    pub greedy_len: u32,
+}
+const _: () = assert!(std::mem::size_of::<AgentState>() == 64);
+
+/// Uniform parameters of one `dqn_train` dispatch (settings shared by the whole batch).
+// SYNC: shaders/common/layout.wgsl (struct DqnParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnParams {
+    /// Agents in this dispatch.
+    pub n_agents: u32,
+    /// Environment steps each agent takes in this dispatch (fewer once its budget is spent).
+    pub k_steps: u32,
+    pub reward_goal: f32,
+    pub reward_step: f32,
+    pub reward_wall: f32,
+    /// [`PARAM_RANDOM_START`] only.
+    pub mode: u32,
+    /// Workgroups per row of a 2-D dispatch (one workgroup per agent).
+    pub row_groups: u32,
+    /// Greedy-path convergence check every this many episodes (0: never).
+    pub check_every: u32,
+    pub curve_len: u32,
+    pub curve_full: u32,
+    pub curve_stride: u32,
+    /// `ENC_*`.
+    pub encoding: u32,
+    /// Input width: cells of the largest maze (one-hot) or features per cell.
+    pub in_dim: u32,
+    /// Cells of the largest maze: the stride of one maze's rows in the feature table.
+    pub cells: u32,
+    /// Every `holdout_every`-th transition goes to the held-out memory instead of the replay.
+    pub holdout_every: u32,
+    /// Always 0: the contraction barrier of `mulb` (see [`super::cpu::common::policy::mulb`]).
+    pub zero: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnParams>() == 64);
+
+/// One DQN agent's settings and where its buffers start.
+// SYNC: shaders/common/layout.wgsl (struct DqnAgentParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnAgentParams {
+    /// Neurons in each of the two hidden layers.
+    pub hidden: u32,
+    /// Minibatch size.
+    pub batch: u32,
+    /// Replay capacity (transitions).
+    pub capacity: u32,
+    /// Held-out memory capacity (transitions).
+    pub holdout: u32,
+    /// Transitions stored before the first gradient step.
+    pub learn_start: u32,
+    /// A gradient step every this many environment steps.
+    pub train_every: u32,
+    /// Hard target update every this many gradient steps; 0 = soft updates with `tau`.
+    pub target_every: u32,
+    pub tau: f32,
+    pub gamma: f32,
+    pub epsilon: f32,
+    pub eps_mode: u32,
+    pub eps_param: f32,
+    pub eps_min: f32,
+    pub lr: f32,
+    /// `OPT_*`.
+    pub optimizer: u32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub adam_eps: f32,
+    /// `LOSS_*`.
+    pub loss: u32,
+    pub huber_delta: f32,
+    /// Element-wise gradient clip (0: none).
+    pub grad_clip: f32,
+    /// L2 weight decay (added to the gradient).
+    pub weight_decay: f32,
+    /// `FLAG_DOUBLE_Q` | `FLAG_STOP_CONVERGED`: double DQN targets, stop training once converged.
+    pub flags: u32,
+    /// `1 / batch`, computed on the host.
+    pub inv_batch: f32,
+    pub max_steps: u32,
+    pub episodes: u32,
+    pub seed: u32,
+    pub stream: u32,
+    /// First maze of the agent's training set in the batch's maze set, and how many it cycles
+    /// through (episode `e` runs on maze `maze + e % maze_count`).
+    pub maze: u32,
+    pub maze_count: u32,
+    /// Offset (in f32s) of the agent's network region: online, target, gradient, then Adam's m and v.
+    pub net_offset: u32,
+    /// Offset (in transitions of [`REPLAY_WORDS`] words) of the agent's replay region:
+    /// `capacity` then `holdout` transitions.
+    pub replay_offset: u32,
+    /// Steps of reward summed before bootstrapping (n-step targets; 1 = the classic DQN target).
+    pub n_step: u32,
+    /// Gradient steps at each training step.
+    pub updates_per_step: u32,
+    /// Learning-rate floor and the drop per gradient step (host-computed): the rate in use is
+    /// `max(lr_min, lr - lr_slope * updates)`.
+    pub lr_min: f32,
+    pub lr_slope: f32,
+    /// Episodes from this one on start on the maze's start cell, whatever the batch's start mode
+    /// (`NEVER`: none); the host computes it from DQN `fixed_tail` setting.
+    pub fixed_from: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 148);
+
+/// One DQN agent's running state and results.
+// SYNC: shaders/common/layout.wgsl (struct DqnAgentState)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct DqnAgentState {
+    pub pos: u32,
+    /// Steps in the current episode.
+    pub t: u32,
+    /// Environment steps since the start of training: the RNG counter of acting.
+    pub clock: u32,
+    pub episodes: u32,
+    pub goals: u32,
+    /// 1 once the episode budget is spent.
+    pub done: u32,
+    pub ret: f32,
+    /// Return of the last completed episode (`-f32::MAX` before the first).
+    pub prev_ret: f32,
+    pub epsilon: f32,
+    /// Transitions written to the replay memory, and to the held-out memory.
+    pub stored: u32,
+    pub held: u32,
+    /// Gradient steps taken: the RNG counter of minibatch sampling.
+    pub updates: u32,
+    /// Sum of minibatch losses and gradient steps in the current episode.
+    pub loss_sum: f32,
+    pub ep_updates: u32,
+    /// beta1^updates and beta2^updates (Adam's bias correction).
+    pub beta1_t: f32,
+    pub beta2_t: f32,
+    /// The maze of the current episode.
+    pub maze_cur: u32,
+    pub first_goal_step: u32,
+    pub conv_episode: u32,
+    pub conv_step: u32,
+    /// Greedy path length at the last check (`u32::MAX`: it does not reach a goal).
+    pub greedy_len: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<DqnAgentState>() == 96);
+
+/// Uniform parameters of the `rng_test` kernel (the RNG parity test).
+// SYNC: shaders/common/layout.wgsl (struct RngTestParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct RngTestParams {
+    /// Words to write (and as many `below` results after them).
+    pub count: u32,
+    pub seed: u32,
+    pub counter: u32,
+    /// Draw slots per stream: word `i` is `hash(seed, i / draws, counter, i % draws)`.
+    pub draws: u32,
+    /// `below(word, n + i)` in the second half.
+    pub n: u32,
+    /// Invocations per row of a 2-D dispatch.
+    pub row_width: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+const _: () = assert!(std::mem::size_of::<RngTestParams>() == 32);

@@ -1,0 +1,539 @@
+//! The settings of one DQN run: every `mazerl train dqn` option that shapes a network's training
+//! (field `foo_bar` is flag `--foo-bar` and spec key `foo_bar`), its default, its check, and the
+//! kernel parameters it makes. The defaults are the documented configuration of the paper
+//! reproduction (the README's DQN section and `docs/dqn.md` say how they were chosen).
+
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+use super::{at_most_one_schedule, check, off_or, unit, PAPER_MAZE_PATH};
+use crate::dqn::{Encoding, MAX_N_STEP, MAX_TRAIN_MAZES};
+use crate::error::{Error, Result};
+use crate::kernels::dqn_train::DqnTrainData;
+use crate::kernels::layout::{
+    DqnAgentParams, DqnParams, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, HMAX, LOSS_HUBER, LOSS_MSE, MAX_BATCH,
+    NEVER, OPT_ADAM, OPT_SGD, PARAM_ALTERNATE_START, PARAM_RANDOM_START,
+};
+use crate::learn::{CurveLayout, EpsilonSchedule};
+use crate::maze::{Maze, Rewards};
+
+/// Every `holdout_every`-th transition goes to the held-out memory (the batch default).
+pub const HOLDOUT_EVERY: u32 = 10;
+
+/// The decay of the default epsilon schedule (per step).
+pub const EPSILON_DECAY: f32 = 1e-5;
+
+/// The settings of one DQN run. Options that can be off (`epsilon_decay`, `tau`, `grad_clip`, ...)
+/// are `false` in TOML and `null` in JSON when off. `epsilon_decay` unset means the default
+/// schedule (decay by [`EPSILON_DECAY`]) unless another schedule is chosen.
+#[derive(Args, Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DqnSettings {
+    /// Maze file (the command line's `--maze` takes several; default: the shipped paper maze).
+    #[arg(skip = DqnSettings::default().maze)]
+    pub maze: String,
+    /// Neurons in each hidden layer, 1..=64 (the command line's `--hidden` takes a list).
+    #[arg(skip = DqnSettings::default().hidden)]
+    pub hidden: u32,
+    /// Iterations per network: one iteration is one training episode.
+    #[arg(long, default_value_t = DqnSettings::default().iterations)]
+    pub iterations: u32,
+    /// Per-episode step cap.
+    #[arg(long, default_value_t = DqnSettings::default().max_steps)]
+    pub max_steps: u32,
+    /// What the network sees: onehot (cell index), coords (row, col), sensors (walls around,
+    /// position, offset to the goal).
+    #[arg(long, default_value_t = DqnSettings::default().encoding)]
+    pub encoding: String,
+    /// Discount, in [0, 1].
+    #[arg(long, default_value_t = DqnSettings::default().gamma, allow_negative_numbers = true)]
+    pub gamma: f32,
+    /// Exploration rate at the start, in [0, 1].
+    #[arg(long, default_value_t = DqnSettings::default().epsilon, allow_negative_numbers = true)]
+    pub epsilon: f32,
+    /// Pure greedy, no exploration.
+    #[arg(long, conflicts_with_all = ["epsilon_decay", "epsilon_linear", "adaptive_epsilon", "epsilon_fixed"])]
+    pub no_epsilon: bool,
+    /// Keep epsilon constant.
+    #[arg(long, conflicts_with_all = ["epsilon_decay", "epsilon_linear", "adaptive_epsilon"])]
+    pub epsilon_fixed: bool,
+    /// Multiply epsilon by (1 - D) every step, down to --epsilon-min (the default schedule, with
+    /// D = 1e-5).
+    #[arg(long, conflicts_with_all = ["epsilon_linear", "adaptive_epsilon"], allow_negative_numbers = true)]
+    #[serde(deserialize_with = "off_or")]
+    pub epsilon_decay: Option<f32>,
+    /// Lower epsilon linearly to --epsilon-min over this many steps.
+    #[arg(long, conflicts_with = "adaptive_epsilon")]
+    #[serde(deserialize_with = "off_or")]
+    pub epsilon_linear: Option<u32>,
+    /// Adapt epsilon per episode with this rate.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(deserialize_with = "off_or")]
+    pub adaptive_epsilon: Option<f32>,
+    /// The floor of the epsilon schedules.
+    #[arg(long, default_value_t = DqnSettings::default().epsilon_min, allow_negative_numbers = true)]
+    pub epsilon_min: f32,
+    /// Learning rate.
+    #[arg(long, default_value_t = DqnSettings::default().lr, allow_negative_numbers = true)]
+    pub lr: f32,
+    /// Decay the learning rate linearly to this value over --lr-decay-steps gradient steps.
+    #[arg(long, default_value_t = DqnSettings::default().lr_min, allow_negative_numbers = true)]
+    pub lr_min: f32,
+    /// Gradient steps of the learning-rate decay (0: a constant rate).
+    #[arg(long, default_value_t = DqnSettings::default().lr_decay_steps)]
+    pub lr_decay_steps: u32,
+    /// sgd or adam.
+    #[arg(long, default_value_t = DqnSettings::default().optimizer)]
+    pub optimizer: String,
+    /// Adam's first-moment decay.
+    #[arg(long, default_value_t = DqnSettings::default().beta1, allow_negative_numbers = true)]
+    pub beta1: f32,
+    /// Adam's second-moment decay.
+    #[arg(long, default_value_t = DqnSettings::default().beta2, allow_negative_numbers = true)]
+    pub beta2: f32,
+    /// Adam's epsilon (outside the square root).
+    #[arg(long, default_value_t = DqnSettings::default().adam_eps, allow_negative_numbers = true)]
+    pub adam_eps: f32,
+    /// Huber loss with this delta (default 1; --mse for the paper's mean squared error).
+    #[arg(long, default_value_t = DqnSettings::default().huber, conflicts_with = "mse", allow_negative_numbers = true)]
+    pub huber: f32,
+    /// Mean squared error loss instead of Huber.
+    #[arg(long)]
+    pub mse: bool,
+    /// Clip every gradient element to [-C, C].
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(deserialize_with = "off_or")]
+    pub grad_clip: Option<f32>,
+    /// L2 weight decay (added to the gradient).
+    #[arg(long, default_value_t = DqnSettings::default().weight_decay, allow_negative_numbers = true)]
+    pub weight_decay: f32,
+    /// Minibatch size (1..=64).
+    #[arg(long, default_value_t = DqnSettings::default().batch_size)]
+    pub batch_size: u32,
+    /// Replay memory capacity (transitions).
+    #[arg(long, default_value_t = DqnSettings::default().buffer)]
+    pub buffer: u32,
+    /// Held-out memory capacity (transitions never trained on, for the R^2 against TD targets).
+    #[arg(long, default_value_t = DqnSettings::default().holdout)]
+    pub holdout: u32,
+    /// Transitions stored before the first gradient step.
+    #[arg(long, default_value_t = DqnSettings::default().learn_start)]
+    pub learn_start: u32,
+    /// A gradient step every this many environment steps.
+    #[arg(long, default_value_t = DqnSettings::default().train_every)]
+    pub train_every: u32,
+    /// Gradient steps (each on its own minibatch) at every training step.
+    #[arg(long, default_value_t = DqnSettings::default().updates_per_step)]
+    pub updates_per_step: u32,
+    /// Copy the online network to the target network every this many gradient steps.
+    #[arg(long, default_value_t = DqnSettings::default().target_update, conflicts_with = "tau")]
+    pub target_update: u32,
+    /// Soft target updates: target += TAU (online - target) every gradient step.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(deserialize_with = "off_or")]
+    pub tau: Option<f32>,
+    /// Plain DQN targets (default: double DQN, the online network picks the bootstrap action).
+    #[arg(long)]
+    pub no_double: bool,
+    /// Early stopping: end a network's training at the first check (--check-every) whose greedy
+    /// path is a shortest path, keeping the network as it was then.
+    #[arg(long)]
+    #[serde(default)]
+    pub stop_at_converged: bool,
+    /// n-step targets: sum this many rewards before bootstrapping (1 = classic DQN).
+    #[arg(long, default_value_t = DqnSettings::default().n_step)]
+    pub n_step: u32,
+    /// Initial bias of the Q outputs: every Q starts here (the default is mildly optimistic far
+    /// from the goal of the paper maze, where V* is 0.16 at the start).
+    #[arg(long, default_value_t = DqnSettings::default().q_init, allow_negative_numbers = true)]
+    pub q_init: f32,
+    /// The last fraction of the iterations starts on the maze's start cell even with exploring
+    /// starts, so training ends on the states of the path it is judged on (0: never). Records
+    /// written before it existed read as 0, which is how those runs trained.
+    #[arg(long, default_value_t = DqnSettings::default().fixed_tail, allow_negative_numbers = true)]
+    #[serde(default)]
+    pub fixed_tail: f32,
+    /// Reward for entering a goal cell.
+    #[arg(long, default_value_t = Rewards::default().goal, allow_negative_numbers = true)]
+    pub reward_goal: f32,
+    /// Reward for any other move.
+    #[arg(long, default_value_t = Rewards::default().step, allow_negative_numbers = true)]
+    pub reward_step: f32,
+    /// Reward for bumping into a wall or the grid edge (the agent stays).
+    #[arg(long, default_value_t = Rewards::default().wall, allow_negative_numbers = true)]
+    pub reward_wall: f32,
+    /// Start every episode on the maze's start cell (default: exploring starts, a random open
+    /// cell per episode; the greedy path is always measured from the start cell).
+    #[arg(long)]
+    pub fixed_start: bool,
+    /// Alternate the starts: even iterations on the start cell, odd ones on a random open cell.
+    #[arg(long, conflicts_with = "fixed_start")]
+    pub alternate_starts: bool,
+    /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
+    #[arg(long, default_value_t = DqnSettings::default().check_every)]
+    pub check_every: u32,
+}
+
+/// The defaults of `train dqn`, of a DQN spec and of the library.
+impl Default for DqnSettings {
+    fn default() -> Self {
+        let r = Rewards::default();
+        Self {
+            maze: PAPER_MAZE_PATH.into(),
+            hidden: 20,
+            iterations: 2000,
+            max_steps: 300,
+            encoding: "onehot".into(),
+            gamma: 0.98,
+            epsilon: 1.0,
+            no_epsilon: false,
+            epsilon_fixed: false,
+            epsilon_decay: None,
+            epsilon_linear: None,
+            adaptive_epsilon: None,
+            epsilon_min: 0.02,
+            lr: 3e-4,
+            lr_min: 3e-5,
+            lr_decay_steps: 250_000,
+            optimizer: "adam".into(),
+            beta1: 0.9,
+            beta2: 0.999,
+            adam_eps: 1e-8,
+            huber: 1.0,
+            mse: false,
+            grad_clip: None,
+            weight_decay: 0.0,
+            batch_size: 64,
+            buffer: 50_000,
+            holdout: 512,
+            learn_start: 256,
+            train_every: 1,
+            updates_per_step: 1,
+            target_update: 125,
+            tau: None,
+            no_double: false,
+            stop_at_converged: false,
+            n_step: 2,
+            q_init: 0.3,
+            fixed_tail: 0.25,
+            reward_goal: r.goal,
+            reward_step: r.step,
+            reward_wall: r.wall,
+            fixed_start: false,
+            alternate_starts: false,
+            check_every: 1,
+        }
+    }
+}
+
+/// One network of a batch: its settings, seed and RNG stream.
+#[derive(Clone, Copy, Debug)]
+pub struct DqnRun<'a> {
+    /// The run's settings.
+    pub settings: &'a DqnSettings,
+    /// Its seed.
+    pub seed: u32,
+    /// Its RNG stream (its id in its sweep, or its index in its batch).
+    pub stream: u32,
+}
+
+fn positive(v: f32) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+impl DqnSettings {
+    /// The rewards.
+    pub fn rewards(&self) -> Rewards {
+        Rewards { goal: self.reward_goal, step: self.reward_step, wall: self.reward_wall }
+    }
+
+    /// The state encoding.
+    pub fn encoding(&self) -> Result<Encoding> {
+        Encoding::from_name(&self.encoding).ok_or_else(|| {
+            Error::setting("encoding", format!("'{}' is not one of onehot, coords, sensors", self.encoding))
+        })
+    }
+
+    /// The epsilon schedule; more than one schedule option is an error.
+    pub fn schedule(&self) -> Result<EpsilonSchedule> {
+        at_most_one_schedule(&[
+            ("no_epsilon", self.no_epsilon),
+            ("epsilon_fixed", self.epsilon_fixed),
+            ("epsilon_decay", self.epsilon_decay.is_some()),
+            ("epsilon_linear", self.epsilon_linear.is_some()),
+            ("adaptive_epsilon", self.adaptive_epsilon.is_some()),
+        ])?;
+        let min = self.epsilon_min;
+        Ok(if self.no_epsilon {
+            EpsilonSchedule::None
+        } else if self.epsilon_fixed {
+            EpsilonSchedule::Fixed
+        } else if let Some(steps) = self.epsilon_linear {
+            EpsilonSchedule::Linear { steps, min }
+        } else if let Some(rate) = self.adaptive_epsilon {
+            EpsilonSchedule::Adaptive { rate, min }
+        } else {
+            EpsilonSchedule::Decay { decay: self.epsilon_decay.unwrap_or(EPSILON_DECAY), min }
+        })
+    }
+
+    fn adam(&self) -> Result<bool> {
+        match self.optimizer.as_str() {
+            "sgd" => Ok(false),
+            "adam" => Ok(true),
+            other => Err(Error::setting("optimizer", format!("'{other}' is not one of sgd, adam"))),
+        }
+    }
+
+    /// Errors for settings that make no sense, naming the key and the fix (`maze_count`: the
+    /// mazes each network trains on).
+    pub fn validate(&self, maze_count: u32) -> Result<()> {
+        let d = DqnSettings::default();
+        if self.tau.is_some() && self.target_update != d.target_update {
+            return Err(Error::setting(
+                "tau/target_update",
+                "soft (tau) and hard (target_update) target updates exclude each other; keep one",
+            ));
+        }
+        if self.mse && self.huber != d.huber {
+            return Err(Error::setting("mse/huber", "the loss is either mse or huber; keep one"));
+        }
+        if self.fixed_start && self.alternate_starts {
+            return Err(Error::setting(
+                "alternate_starts",
+                "alternates fixed and random starts, so it excludes fixed_start",
+            ));
+        }
+        self.encoding()?;
+        self.rewards().validate()?;
+        check((1..=HMAX).contains(&self.hidden), "hidden", || {
+            format!("{} must be between 1 and {HMAX}", self.hidden)
+        })?;
+        check(unit(self.gamma), "gamma", || format!("{} must be in [0, 1]", self.gamma))?;
+        check(unit(self.fixed_tail), "fixed_tail", || format!("{} must be in [0, 1]", self.fixed_tail))?;
+        check(unit(self.epsilon), "epsilon", || format!("{} must be in [0, 1]", self.epsilon))?;
+        self.schedule()?.validate(self.epsilon)?;
+        check(positive(self.lr) && self.lr <= 10.0, "lr", || format!("{} must be in (0, 10]", self.lr))?;
+        if self.lr_decay_steps > 0 {
+            let min = self.lr_min;
+            check(min.is_finite() && min > 0.0 && min <= self.lr, "lr_min", || {
+                format!(
+                    "{min} must be in (0, lr {}]; lower lr_min, or give lr_decay_steps 0 for a constant rate",
+                    self.lr
+                )
+            })?;
+        }
+        if self.adam()? {
+            let (b1, b2) = (self.beta1, self.beta2);
+            check((0.0..1.0).contains(&b1) && (0.0..1.0).contains(&b2), "beta1/beta2", || {
+                format!("{b1},{b2} must both be in [0, 1)")
+            })?;
+            check(positive(self.adam_eps), "adam_eps", || {
+                format!("{} must be a positive number", self.adam_eps)
+            })?;
+        }
+        if !self.mse {
+            check(positive(self.huber), "huber", || format!("{} must be a positive number", self.huber))?;
+        }
+        if let Some(c) = self.grad_clip {
+            check(positive(c), "grad_clip", || format!("{c} must be a positive number"))?;
+        }
+        check(self.weight_decay.is_finite() && self.weight_decay >= 0.0, "weight_decay", || {
+            format!("{} must be 0 or positive", self.weight_decay)
+        })?;
+        check((1..=MAX_BATCH).contains(&self.batch_size), "batch_size", || {
+            format!("{} must be between 1 and {MAX_BATCH}", self.batch_size)
+        })?;
+        check((1..=1 << 24).contains(&self.buffer), "buffer", || {
+            format!("{} must be between 1 and 2^24 transitions", self.buffer)
+        })?;
+        check(self.holdout <= 1 << 20, "holdout", || format!("{} must be at most 2^20", self.holdout))?;
+        check(self.learn_start >= 1, "learn_start", || "must be at least 1 transition".into())?;
+        check(self.train_every >= 1, "train_every", || "must be at least 1 step".into())?;
+        check((1..=16).contains(&self.updates_per_step), "updates_per_step", || {
+            format!("{} must be between 1 and 16", self.updates_per_step)
+        })?;
+        match self.tau {
+            None => {
+                check(self.target_update >= 1, "target_update", || "must be at least 1 gradient step".into())?
+            }
+            Some(tau) => check(positive(tau) && tau <= 1.0, "tau", || format!("{tau} must be in (0, 1]"))?,
+        }
+        check((1..=MAX_N_STEP).contains(&self.n_step), "n_step", || {
+            format!("{} must be between 1 and {MAX_N_STEP}", self.n_step)
+        })?;
+        check(self.q_init.is_finite(), "q_init", || format!("{} is not a finite number", self.q_init))?;
+        check(self.max_steps >= 1, "max_steps", || "must be at least 1".into())?;
+        check(self.iterations >= 1, "iterations", || "must be at least 1".into())?;
+        check((self.iterations as u64) * (self.max_steps as u64) < u32::MAX as u64, "iterations", || {
+            format!(
+                "{} iterations x {} max steps passes 2^32 steps per agent; lower one of them",
+                self.iterations, self.max_steps
+            )
+        })?;
+        check((1..=MAX_TRAIN_MAZES as u32).contains(&maze_count), "maze", || {
+            format!("an agent trains on 1 to {MAX_TRAIN_MAZES} mazes, not {maze_count}")
+        })?;
+        Ok(())
+    }
+
+    /// The first episode of the fixed tail ([`Self::fixed_tail`]), or `NEVER` when it is empty.
+    pub fn fixed_from(&self) -> u32 {
+        let tail = (self.fixed_tail as f64 * self.iterations as f64).round() as u32;
+        if tail == 0 {
+            NEVER
+        } else {
+            self.iterations - tail.min(self.iterations)
+        }
+    }
+
+    /// The kernel parameters of a network with `seed`, `stream`, training on mazes
+    /// `maze ..+ maze_count` of its batch (the settings must be valid: see [`Self::validate`]);
+    /// the batch fills in `net_offset` and `replay_offset`.
+    pub fn agent_params(&self, seed: u32, stream: u32, maze: u32, maze_count: u32) -> DqnAgentParams {
+        let (eps_mode, eps_param, eps_min) =
+            self.schedule().unwrap_or(EpsilonSchedule::Fixed).params(self.epsilon);
+        let adam = self.adam().unwrap_or(true);
+        let lr_decay = (self.lr_decay_steps > 0).then_some((self.lr_min, self.lr_decay_steps));
+        DqnAgentParams {
+            hidden: self.hidden,
+            batch: self.batch_size,
+            capacity: self.buffer,
+            holdout: self.holdout,
+            learn_start: self.learn_start,
+            train_every: self.train_every,
+            target_every: if self.tau.is_some() { 0 } else { self.target_update },
+            tau: self.tau.unwrap_or(0.0),
+            gamma: self.gamma,
+            epsilon: self.epsilon,
+            eps_mode,
+            eps_param,
+            eps_min,
+            lr: self.lr,
+            optimizer: if adam { OPT_ADAM } else { OPT_SGD },
+            beta1: if adam { self.beta1 } else { 0.0 },
+            beta2: if adam { self.beta2 } else { 0.0 },
+            adam_eps: if adam { self.adam_eps } else { 0.0 },
+            loss: if self.mse { LOSS_MSE } else { LOSS_HUBER },
+            huber_delta: if self.mse { 0.0 } else { self.huber },
+            grad_clip: self.grad_clip.unwrap_or(0.0),
+            weight_decay: self.weight_decay,
+            flags: if self.no_double { 0 } else { FLAG_DOUBLE_Q }
+                | if self.stop_at_converged { FLAG_STOP_CONVERGED } else { 0 },
+            inv_batch: (1.0 / self.batch_size as f64) as f32,
+            max_steps: self.max_steps,
+            episodes: self.iterations,
+            seed,
+            stream,
+            maze,
+            maze_count,
+            net_offset: 0,
+            replay_offset: 0,
+            n_step: self.n_step,
+            updates_per_step: self.updates_per_step,
+            lr_min: lr_decay.map_or(self.lr, |(min, _)| min),
+            lr_slope: lr_decay.map_or(0.0, |(min, steps)| ((self.lr - min) as f64 / steps as f64) as f32),
+            fixed_from: self.fixed_from(),
+        }
+    }
+
+    /// What a batch of these runs shares (rewards, starts, encoding, checks, curve layout) as the
+    /// kernel's parameter block; the batch fills in the rest.
+    pub fn shared_params(&self) -> DqnParams {
+        DqnParams {
+            reward_goal: self.reward_goal,
+            reward_step: self.reward_step,
+            reward_wall: self.reward_wall,
+            mode: match (self.fixed_start, self.alternate_starts) {
+                (false, true) => PARAM_ALTERNATE_START,
+                (false, false) => PARAM_RANDOM_START,
+                (true, _) => 0,
+            },
+            check_every: self.check_every,
+            curve_len: CurveLayout::DEFAULT_LEN,
+            curve_full: CurveLayout::DEFAULT_FULL,
+            encoding: self.encoding().map_or(0, Encoding::code),
+            holdout_every: HOLDOUT_EVERY,
+            ..DqnParams::default()
+        }
+    }
+
+    /// Runs with equal keys can share a batch: maze, rewards, starts, encoding, check interval
+    /// and iteration budget (the learning-curve layout follows the largest budget).
+    pub fn batch_key(&self) -> String {
+        format!(
+            "dqn|{}|{:08x}{:08x}{:08x}|{}|{}|{}|{}|{}",
+            self.maze,
+            self.reward_goal.to_bits(),
+            self.reward_step.to_bits(),
+            self.reward_wall.to_bits(),
+            self.fixed_start,
+            self.alternate_starts,
+            self.encoding,
+            self.check_every,
+            self.iterations
+        )
+    }
+}
+
+/// The buffers of a batch of `runs`, every network training on all of `mazes` (one per
+/// iteration, in turn): every run validated, and all of them sharing one batch (equal
+/// [`DqnSettings::batch_key`] but for the maze, which `mazes` gives).
+pub fn batch_data(mazes: &[Maze], runs: &[DqnRun<'_>]) -> Result<DqnTrainData> {
+    let Some(first) = runs.first() else {
+        return Err(Error::setting("agents", "at least one agent is needed"));
+    };
+    let key = |s: &DqnSettings| DqnSettings { maze: String::new(), ..s.clone() }.batch_key();
+    let first_key = key(first.settings);
+    let maze_count = mazes.len() as u32;
+    let mut agents = Vec::with_capacity(runs.len());
+    let mut q_init = Vec::with_capacity(runs.len());
+    for r in runs {
+        r.settings.validate(maze_count)?;
+        if key(r.settings) != first_key {
+            return Err(Error::invalid(
+                "runs",
+                "networks of one batch must share rewards, starts, encoding, check_every and iterations",
+            ));
+        }
+        agents.push(r.settings.agent_params(r.seed, r.stream, 0, maze_count));
+        q_init.push(r.settings.q_init);
+    }
+    crate::dqn::batch_data(mazes, &agents, &q_init, &first.settings.shared_params())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        s: DqnSettings,
+    }
+
+    #[test]
+    fn cli_spec_and_library_defaults_agree() {
+        let cli = Cli::try_parse_from(["x"]).unwrap().s;
+        let spec: DqnSettings = super::super::from_table(&toml::Table::new(), "DQN").unwrap();
+        assert_eq!(cli, DqnSettings::default());
+        assert_eq!(spec, DqnSettings::default());
+        let cmd = <Cli as clap::CommandFactory>::command();
+        for key in super::super::keys::<DqnSettings>() {
+            let found = cmd.get_arguments().any(|a| a.get_long() == Some(&key.replace('_', "-")));
+            assert!(
+                found || ["maze", "hidden"].contains(key),
+                "{key} has no flag --{}",
+                key.replace('_', "-")
+            );
+        }
+    }
+
+    #[test]
+    fn the_default_schedule_decays() {
+        let s = DqnSettings::default();
+        assert_eq!(s.schedule().unwrap(), EpsilonSchedule::Decay { decay: EPSILON_DECAY, min: 0.02 });
+        assert!(s.validate(1).is_ok());
+    }
+}

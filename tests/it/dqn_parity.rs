@@ -1,0 +1,291 @@
+//! CPU mirror vs `shaders/dqn_train.wgsl`: one test body per case, run on every device against
+//! the CPU's run with other dispatch lengths.
+//!
+//! With SGD every operation of the kernel is exactly rounded and done in the mirror's order
+//! (products never fused, see `src/kernels/cpu/dqn_train.rs`), so states, replay memories, curves and
+//! every weight must agree **bit for bit**. Adam adds `sqrt` and a division, which Vulkan only
+//! bounds (sqrt inherits 1/inversesqrt's precision, division 2.5 ulp); its weights are held to a
+//! relative tolerance of 1e-5 and everything integer still to equality. (On llvmpipe both are
+//! exactly rounded, and the Adam runs are bit-exact too; the tolerance is for other GPUs.)
+
+use crate::common::{self, test_device};
+
+use mazerl::dqn::DqnBatch;
+use mazerl::kernels::dqn_train::DqnTrainData;
+use mazerl::kernels::Device;
+use mazerl::maze::Maze;
+use mazerl::settings::dqn::{batch_data, DqnRun};
+use mazerl::settings::DqnSettings;
+
+fn mazes() -> Vec<Maze> {
+    vec![
+        common::ascii(&["S..#...", ".#.#.#.", ".#...#.", ".####..", "......G"]),
+        common::ascii(&["S....#...", ".###.#.#.", "...#...#G"]),
+    ]
+}
+
+/// Networks that vary every per-network setting; `sgd` picks the optimiser family.
+fn settings(n: usize, sgd: bool) -> Vec<DqnSettings> {
+    let widths = [1, 7, 33, 64, 5, 20];
+    (0..n)
+        .map(|i| {
+            let mut s = DqnSettings {
+                hidden: widths[i % widths.len()],
+                batch_size: [8, 3, 16, 1][i % 4],
+                buffer: [64, 500, 37][i % 3],
+                holdout: [16, 0, 5][i % 3],
+                learn_start: [16, 40][i % 2],
+                train_every: [1, 2, 3][i % 3],
+                no_double: i % 2 != 1,
+                stop_at_converged: i % 7 == 2,
+                n_step: [1, 3, 8][i % 3],
+                updates_per_step: [1, 1, 2, 1][i % 4],
+                grad_clip: (i % 5 == 3).then_some(0.05),
+                weight_decay: if i % 5 == 4 { 1e-3 } else { 0.0 },
+                gamma: [0.9, 0.99, 0.5][i % 3],
+                epsilon: 0.5,
+                q_init: [0.0, 0.5][i % 2],
+                // No fixed tail, fixed from episode 1 on, from the start, from episode 900.
+                fixed_tail: [0.0, 0.999, 1.0, 0.1][i % 4],
+                max_steps: [40, 400][i % 2],
+                iterations: 1000,
+                ..DqnSettings::default()
+            };
+            if i % 4 == 1 {
+                s.tau = Some(0.05);
+            } else {
+                s.target_update = 7;
+            }
+            if i % 3 == 2 {
+                s.huber = 0.3;
+            } else {
+                s.mse = true;
+            }
+            match i % 5 {
+                0 => (s.epsilon_decay, s.epsilon_min) = (Some(1e-3), 0.05),
+                1 => s.epsilon_fixed = true,
+                2 => (s.epsilon_linear, s.epsilon_min) = (Some(300), 0.1),
+                3 => (s.adaptive_epsilon, s.epsilon_min) = (Some(0.2), 0.05),
+                _ => s.no_epsilon = true,
+            }
+            (s.lr_min, s.lr_decay_steps) = if i % 2 == 0 { (1e-4, 150) } else { (0.0, 0) };
+            if sgd {
+                (s.optimizer, s.lr) = ("sgd".into(), 0.05);
+            } else {
+                s.lr = 3e-3;
+            }
+            s
+        })
+        .collect()
+}
+
+/// The batch of `settings` (seed `seed`, network `i` on stream `i`) on `mazes`, each setting
+/// given the shared ones of `shared`.
+fn data(
+    mazes: &[Maze],
+    settings: &[DqnSettings],
+    shared: impl Fn(&mut DqnSettings),
+    seed: u32,
+) -> DqnTrainData {
+    let settings: Vec<DqnSettings> = settings
+        .iter()
+        .map(|s| {
+            let mut s = s.clone();
+            shared(&mut s);
+            s
+        })
+        .collect();
+    let runs: Vec<DqnRun<'_>> =
+        settings.iter().enumerate().map(|(i, s)| DqnRun { settings: s, seed, stream: i as u32 }).collect();
+    batch_data(mazes, &runs).unwrap()
+}
+
+fn run(batch: &mut DqnBatch, steps: u32, per_dispatch: u32) {
+    let mut done = 0;
+    while done < steps {
+        let k = per_dispatch.min(steps - done);
+        batch.run(k).unwrap();
+        done += k;
+    }
+}
+
+fn first_diff<T: PartialEq>(a: &[T], b: &[T]) -> Option<usize> {
+    (0..a.len().max(b.len())).find(|&i| a.get(i) != b.get(i))
+}
+
+/// One parity case: `n` networks with `encoding`, random or fixed starts, SGD or Adam, on
+/// `maze_count` mazes, in GPU chunks of `chunk`, for `steps` steps: the device's run (dispatches of
+/// 11 steps) against the CPU's (dispatches of 37).
+struct Case {
+    n: usize,
+    encoding: &'static str,
+    random_start: bool,
+    sgd: bool,
+    maze_count: usize,
+    chunk: usize,
+    steps: u32,
+}
+
+fn parity(device: &Device, c: Case) {
+    let (enc, sgd) = (c.encoding, c.sgd);
+    let d = data(
+        &mazes()[..c.maze_count],
+        &settings(c.n, c.sgd),
+        |s| {
+            s.encoding = c.encoding.into();
+            s.fixed_start = !c.random_start;
+            s.check_every = 3;
+        },
+        3,
+    );
+    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut gpu = DqnBatch::with_chunk_limit(device, d, c.chunk).unwrap();
+    run(&mut cpu, c.steps, 37);
+    run(&mut gpu, c.steps, 11);
+    let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
+    for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
+        assert_eq!(c, g, "agent {i} state ({enc:?}, sgd={sgd})");
+    }
+    assert!(
+        cs.iter().all(|s| s.updates > 0),
+        "every agent must have trained: {:?}",
+        cs.iter().map(|s| s.updates).collect::<Vec<_>>()
+    );
+    // Terminal targets and episode ends must be covered too.
+    let goals: u32 = cs.iter().map(|s| s.goals).sum();
+    assert!(
+        goals > 0 && cs.iter().any(|s| s.episodes > 2),
+        "no agent reached a goal: the run checks too little"
+    );
+    let (cr, gr) = (cpu.replay().unwrap(), gpu.replay().unwrap());
+    assert_eq!(first_diff(&cr, &gr), None, "replay memories differ");
+    let (cc, gc) = (cpu.curves().unwrap(), gpu.curves().unwrap());
+    assert_eq!(first_diff(&cc, &gc), None, "learning curves differ");
+    let (cn, gn) = (cpu.nets().unwrap(), gpu.nets().unwrap());
+    assert_eq!(cn.len(), gn.len());
+    if sgd {
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        if let Some(i) = first_diff(&bits(&cn), &bits(&gn)) {
+            panic!("network word {i}: cpu {} gpu {}", cn[i], gn[i]);
+        }
+    } else {
+        for (i, (c, g)) in cn.iter().zip(&gn).enumerate() {
+            assert!((c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7, "network word {i}: cpu {c} gpu {g}");
+        }
+    }
+}
+
+fn sgd_onehot(device: &Device) {
+    let c = Case {
+        n: 6,
+        encoding: "onehot",
+        random_start: false,
+        sgd: true,
+        maze_count: 1,
+        chunk: usize::MAX,
+        steps: 300,
+    };
+    parity(device, c);
+}
+test_device!(sgd_onehot_bit_exact, sgd_onehot);
+
+fn sgd_sensors(device: &Device) {
+    let c = Case {
+        n: 7,
+        encoding: "sensors",
+        random_start: true,
+        sgd: true,
+        maze_count: 2,
+        chunk: usize::MAX,
+        steps: 300,
+    };
+    parity(device, c);
+}
+test_device!(sgd_sensors_random_start_two_mazes, sgd_sensors);
+
+fn adam_coords(device: &Device) {
+    let c = Case {
+        n: 5,
+        encoding: "coords",
+        random_start: true,
+        sgd: false,
+        maze_count: 1,
+        chunk: usize::MAX,
+        steps: 300,
+    };
+    parity(device, c);
+}
+test_device!(adam_coords_random_start_within_tolerance, adam_coords);
+
+fn adam_chunked(device: &Device) {
+    let c = Case {
+        n: 9,
+        encoding: "onehot",
+        random_start: true,
+        sgd: false,
+        maze_count: 1,
+        chunk: 4,
+        steps: 200,
+    };
+    parity(device, c);
+}
+test_device!(adam_onehot_chunked, adam_chunked);
+
+fn alternate_starts(device: &Device) {
+    let d = data(&mazes()[..1], &settings(4, true), |s| s.alternate_starts = true, 3);
+    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut gpu = DqnBatch::new(device, d).unwrap();
+    run(&mut cpu, 300, 50);
+    run(&mut gpu, 300, 13);
+    let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
+    assert_eq!(cs, gs);
+    assert!(cs.iter().any(|s| s.episodes > 3), "episodes must end to alternate");
+    assert_eq!(first_diff(&cpu.replay().unwrap(), &gpu.replay().unwrap()), None);
+}
+test_device!(sgd_onehot_alternate_starts, alternate_starts);
+
+/// Early stopping: networks that find the shortest path stop there, on every device alike.
+fn stop_at_converged(device: &Device) {
+    let maze = common::ascii(&["S..#.", ".#...", "...#G"]);
+    let s = DqnSettings {
+        hidden: 8,
+        gamma: 0.9,
+        lr: 3e-3,
+        epsilon_decay: Some(2e-3),
+        epsilon_min: 0.05,
+        batch_size: 8,
+        buffer: 2000,
+        learn_start: 16,
+        target_update: 50,
+        stop_at_converged: true,
+        max_steps: 40,
+        iterations: 150,
+        check_every: 2,
+        ..DqnSettings::default()
+    };
+    let d = data(std::slice::from_ref(&maze), &vec![s; 8], |_| {}, 11);
+    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut gpu = DqnBatch::new(device, d).unwrap();
+    run(&mut cpu, 6000, 500);
+    run(&mut gpu, 6000, 300);
+    let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
+    for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
+        assert_eq!(c, g, "agent {i} state");
+    }
+    let stopped: Vec<&_> = cs.iter().filter(|s| s.done != 0 && s.episodes < 150).collect();
+    assert!(
+        !stopped.is_empty(),
+        "no network stopped early: {:?}",
+        cs.iter().map(|s| s.episodes).collect::<Vec<_>>()
+    );
+    for s in &stopped {
+        // Stopped at the check that converged: its episode count is that check's.
+        assert_eq!(s.conv_episode, s.episodes, "{s:?}");
+        assert_eq!(s.greedy_len, 6, "{s:?}");
+    }
+    let (cn, gn) = (cpu.nets().unwrap(), gpu.nets().unwrap());
+    for (i, (c, g)) in cn.iter().zip(&gn).enumerate() {
+        assert!((c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7, "network word {i}: cpu {c} gpu {g}");
+    }
+}
+test_device!(stop_at_converged_ends_training_at_the_check_on_every_device, stop_at_converged);

@@ -1,0 +1,185 @@
+//! Batched environments give bit-identical state on every device, whatever the dispatch lengths
+//! and chunks, and the CPU result does not depend on the number of threads.
+
+use crate::common::{self, test_device};
+
+use mazerl::env::{Actions, AutoReset, EnvBatch, EnvConfig, MazeSet, StartMode};
+use mazerl::kernels::Device;
+use mazerl::maze::Maze;
+use mazerl::rng::{hash, Stream};
+
+const SIZES: [usize; 5] = [1, 63, 64, 65, 1000];
+
+fn mazes() -> Vec<(&'static str, Maze)> {
+    vec![
+        ("7x5", common::ascii(&["S..#...", ".#.#.#.", ".#...#.", ".####..", "......G"])),
+        ("61x21", common::random_maze(61, 21, 0.35, 5)),
+    ]
+}
+
+fn configs() -> Vec<(&'static str, EnvConfig)> {
+    let base = EnvConfig { max_steps: 40, seed: 11, ..EnvConfig::default() };
+    vec![
+        ("fixed start, next-step reset", base),
+        (
+            "random start, same-step reset",
+            EnvConfig { start: StartMode::RandomOpen, autoreset: AutoReset::SameStep, ..base },
+        ),
+        (
+            "random start, next-step reset",
+            EnvConfig { start: StartMode::RandomOpen, seed: 0xffff_ffff, ..base },
+        ),
+    ]
+}
+
+fn assert_same(what: &str, cpu: &EnvBatch, gpu: &EnvBatch) {
+    let a = cpu.state().expect("cpu state");
+    let b = gpu.state().expect("gpu state");
+    if let Some((env, field)) = a.first_difference(&b) {
+        panic!("{what}: env {env} differs in {field}: cpu {:?} vs gpu {:?}", pick(&a, env), pick(&b, env));
+    }
+}
+
+fn pick(s: &mazerl::env::EnvState, i: usize) -> String {
+    format!(
+        "pos {} t {} clock {} episodes {} goals {} flags {} ret {} last_ret {} reward {}",
+        s.pos[i],
+        s.t[i],
+        s.clock[i],
+        s.episodes[i],
+        s.goals[i],
+        s.flags[i],
+        s.ret[i],
+        s.last_ret[i],
+        s.reward[i]
+    )
+}
+
+fn cpu(set: &MazeSet, env_maze: Vec<u32>, config: EnvConfig) -> EnvBatch {
+    EnvBatch::new(&Device::Cpu, set.clone(), env_maze, config).unwrap()
+}
+
+fn random_actions(device: &Device) {
+    for (mname, maze) in mazes() {
+        let set = MazeSet::single(&maze).unwrap();
+        for (cname, config) in configs() {
+            for n in SIZES {
+                let what = format!("{mname}, {cname}, {n} envs");
+                let mut cpu = cpu(&set, vec![0; n], config);
+                let mut gpu = EnvBatch::new(device, set.clone(), vec![0; n], config).unwrap();
+                assert_same(&format!("{what}, after reset"), &cpu, &gpu);
+                // Uneven run lengths cross the 16-steps-per-word boundary of random actions; the
+                // reference splits each run in two.
+                for k in [1, 17, 300] {
+                    cpu.run(Actions::Random, k / 2).unwrap();
+                    cpu.run(Actions::Random, k - k / 2).unwrap();
+                    gpu.run(Actions::Random, k).unwrap();
+                    assert_same(&format!("{what}, after {k} more steps"), &cpu, &gpu);
+                }
+                let s = cpu.state().unwrap();
+                assert!(s.episodes.iter().any(|&e| e > 0), "{what}: no episode ended; test too weak");
+            }
+        }
+    }
+}
+test_device!(random_actions_match_bit_for_bit, random_actions);
+
+fn supplied_actions(device: &Device) {
+    let (_, maze) = &mazes()[0];
+    let set = MazeSet::single(maze).unwrap();
+    let config = EnvConfig { max_steps: 12, ..EnvConfig::default() };
+    for n in SIZES {
+        let k = 50u32;
+        let actions: Vec<u32> = (0..k as usize * n).map(|j| hash(5, j as u32, 0, 0) & 3).collect();
+        let mut cpu = cpu(&set, vec![0; n], config);
+        let mut gpu = EnvBatch::new(device, set.clone(), vec![0; n], config).unwrap();
+        // The reference takes the supplied steps one by one.
+        for step in 0..k as usize {
+            cpu.step(&actions[step * n..(step + 1) * n]).unwrap();
+        }
+        gpu.run(Actions::Supplied(&actions), k).unwrap();
+        assert_same(&format!("{n} envs, {k} supplied steps"), &cpu, &gpu);
+        for step in 0..5 {
+            let one: Vec<u32> = (0..n).map(|i| (i as u32 + step) & 3).collect();
+            cpu.step(&one).unwrap();
+            gpu.step(&one).unwrap();
+        }
+        assert_same(&format!("{n} envs, single steps"), &cpu, &gpu);
+    }
+}
+test_device!(supplied_actions_and_single_steps_match, supplied_actions);
+
+fn many_mazes(device: &Device) {
+    // 40 mazes of several sizes; each env points at one of them.
+    let mazes: Vec<Maze> =
+        (0..40).map(|m| common::random_maze(5 + (m % 7) * 6, 3 + (m % 5) * 4, 0.3, m as u32)).collect();
+    let set = MazeSet::new(&mazes).unwrap();
+    let mut rng = Stream::new(1, 2);
+    let n = 1000;
+    let env_maze: Vec<u32> = (0..n).map(|_| rng.below(40)).collect();
+    let config = EnvConfig { start: StartMode::RandomOpen, max_steps: 25, seed: 3, ..EnvConfig::default() };
+    let mut cpu = cpu(&set, env_maze.clone(), config);
+    let mut gpu = EnvBatch::new(device, set, env_maze, config).unwrap();
+    cpu.run(Actions::Random, 200).unwrap();
+    cpu.run(Actions::Random, 300).unwrap();
+    gpu.run(Actions::Random, 500).unwrap();
+    assert_same("40 mazes, 1000 envs", &cpu, &gpu);
+}
+test_device!(many_different_mazes_in_one_batch_match, many_mazes);
+
+#[test]
+fn cpu_result_does_not_depend_on_thread_count() {
+    let maze = common::random_maze(61, 21, 0.35, 5);
+    let set = MazeSet::single(&maze).unwrap();
+    let config = EnvConfig { start: StartMode::RandomOpen, max_steps: 30, ..EnvConfig::default() };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut b = cpu(&set, vec![0; 1000], config);
+            b.run(Actions::Random, 333).unwrap();
+            b.state().unwrap()
+        })
+    };
+    let one = run(1);
+    for threads in [2, 3, 7] {
+        let other = run(threads);
+        assert_eq!(one.first_difference(&other), None, "{threads} threads differ from 1");
+    }
+}
+
+#[test]
+fn chunked_runs_equal_one_long_run() {
+    // 10 + 7 + 1000 steps equal 1017 steps at once: no state hides in the dispatch boundaries.
+    let maze = common::random_maze(61, 21, 0.35, 8);
+    let set = MazeSet::single(&maze).unwrap();
+    let config = EnvConfig { max_steps: 64, ..EnvConfig::default() };
+    let mut a = cpu(&set, vec![0; 65], config);
+    let mut b = cpu(&set, vec![0; 65], config);
+    a.run(Actions::Random, 1017).unwrap();
+    for k in [10, 7, 1000] {
+        b.run(Actions::Random, k).unwrap();
+    }
+    assert_eq!(a.state().unwrap().first_difference(&b.state().unwrap()), None);
+}
+
+fn chunked(device: &Device) {
+    // Chunks of 100 environments on a GPU: streams and supplied actions are sliced per chunk.
+    let maze = common::random_maze(61, 21, 0.35, 6);
+    let set = MazeSet::single(&maze).unwrap();
+    let config = EnvConfig { start: StartMode::RandomOpen, max_steps: 30, seed: 21, ..EnvConfig::default() };
+    let n = 257;
+    let mut cpu = cpu(&set, vec![0; n], config);
+    let mut gpu = EnvBatch::with_chunk_limit(device, set, vec![0; n], config, 100).unwrap();
+    assert_same("chunks of 100, after reset", &cpu, &gpu);
+    cpu.run(Actions::Random, 77).unwrap();
+    gpu.run(Actions::Random, 77).unwrap();
+    assert_same("chunks of 100, random actions", &cpu, &gpu);
+    let actions: Vec<u32> = (0..9 * n).map(|j| hash(8, j as u32, 1, 0) & 3).collect();
+    cpu.run(Actions::Supplied(&actions), 9).unwrap();
+    gpu.run(Actions::Supplied(&actions), 9).unwrap();
+    assert_same("chunks of 100, supplied actions", &cpu, &gpu);
+    gpu.reset(4).unwrap();
+    cpu.reset(4).unwrap();
+    assert_same("chunks of 100, after a reset with another seed", &cpu, &gpu);
+}
+test_device!(chunked_batches_match_the_cpu, chunked);
