@@ -21,6 +21,10 @@ pub enum Error {
     /// A batch that cannot fit the device or the host; the message gives the largest that would.
     #[error("{0}")]
     TooLarge(String),
+    /// A chart that could not be drawn although its data was fine: a failure inside the plotting
+    /// library, or the embedded font. `chart` names the chart (its kind and title).
+    #[error("cannot draw {chart}: {message}")]
+    Chart { chart: String, message: String },
     /// Reading or writing a file.
     #[error("{path}: {source}")]
     Io {

@@ -14,7 +14,7 @@ pub mod mem;
 pub mod npy;
 pub mod paper;
 pub mod qlearn;
-pub mod report;
+mod report;
 pub mod rng;
 pub mod sweep;
 

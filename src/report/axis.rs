@@ -1,7 +1,13 @@
 //! Axis arithmetic shared by the charts: "nice" tick values (steps of 1, 2 or 5 times a power of
 //! ten, or whole decades on a log axis), compact tick labels, the data-to-pixel mapping, and the
-//! clipping of lines and polygons to the plot area (done here, in layout, so that both backends
-//! receive geometry that already fits).
+//! clipping of lines and polygons to the plot area. [`Axis`] is also a plotters coordinate
+//! ([`Ranged`]), so the mesh puts its grid lines and labels where the layout computed them.
+//! Clipping is done here because plotters does not clip: a line beyond a fixed range would run
+//! over the axis labels.
+
+use std::ops::Range;
+
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 
 /// Values beyond this magnitude are treated like non-finite ones: skipped. Their differences
 /// would overflow, and no chart in this crate has a reason to show them.
@@ -22,6 +28,11 @@ pub struct Axis {
     /// Spacing of the ticks (a factor of ten per decade step on a log axis), which sets how many
     /// decimals the labels need.
     pub step: f64,
+    /// The label of each tick; empty for a tick left unlabelled to keep its neighbours readable.
+    pub labels: Vec<String>,
+    /// Unlabelled values between the ticks that get a faint grid line: 2, 3, ... 9 times each
+    /// decade on a log axis with a tick per decade (a log axis is hard to read without them).
+    pub minor: Vec<f64>,
 }
 
 /// Widens a degenerate range (all values equal) so it can still carry ticks.
@@ -86,7 +97,7 @@ impl Axis {
                 // A fixed range inside one decade: label its ends.
                 ticks = vec![lo, hi];
             }
-            return Axis { lo, hi, log, ticks, step: 10f64.powf(every) };
+            return Axis::labelled(lo, hi, log, ticks, 10f64.powf(every));
         }
         let step = nice_step(hi - lo, 5.0);
         let (lo, hi) =
@@ -99,7 +110,50 @@ impl Axis {
             ticks.push(if v.abs() < step * 1e-9 { 0.0 } else { v });
             k += 1.0;
         }
-        Axis { lo, hi, log, ticks, step }
+        Axis::labelled(lo, hi, log, ticks, step)
+    }
+
+    fn labelled(lo: f64, hi: f64, log: bool, ticks: Vec<f64>, step: f64) -> Axis {
+        let labels = if log {
+            // Each decade in the form that is shortest for it (`1e-4`, `0.01`, `100`, `10k`).
+            ticks.iter().map(|&v| Format::for_values(&[v], None).format(v)).collect()
+        } else {
+            let f = Format::for_values(&ticks, Some(step));
+            ticks.iter().map(|&v| f.format(v)).collect()
+        };
+        let minor = if log && step == 10.0 {
+            let first = lo.log10().floor() as i32;
+            let last = hi.log10().ceil() as i32;
+            (first..last)
+                .flat_map(|d| (2..10).map(move |m| m as f64 * 10f64.powi(d)))
+                .filter(|&v| v > lo && v < hi)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Axis { lo, hi, log, ticks, step, labels, minor }
+    }
+
+    /// An axis over `[lo, hi]` without ticks: the slots of bars, whose labels are the categories.
+    pub fn bare(lo: f64, hi: f64) -> Axis {
+        Axis { lo, hi, log: false, ticks: Vec::new(), step: 1.0, labels: Vec::new(), minor: Vec::new() }
+    }
+
+    /// Blanks labels so that those left are at least `gap` pixels apart when the axis is `length`
+    /// pixels long and a label is `widest` pixels wide: every second (third, ...) is kept.
+    pub fn thin(&mut self, length: f64, widest: f64, gap: f64) {
+        let spacing = self
+            .ticks
+            .windows(2)
+            .map(|w| (self.frac(w[1]) - self.frac(w[0])) * length)
+            .fold(f64::MAX, f64::min);
+        // The epsilon keeps a spacing of exactly what is needed from counting as too little.
+        let every = ((widest + gap) / spacing.max(1.0) - 1e-9).ceil().max(1.0) as usize;
+        for (i, l) in self.labels.iter_mut().enumerate() {
+            if i % every != 0 {
+                l.clear();
+            }
+        }
     }
 
     /// Where `v` falls along the axis, 0 at `lo` and 1 at `hi` (outside that for values beyond).
@@ -111,15 +165,32 @@ impl Axis {
         }
         (t(v) - t(self.lo)) / span
     }
+}
 
-    /// The labels of the ticks: on a linear axis all formatted alike; on a log axis each decade
-    /// in the form that is shortest for it (`1e-4`, `0.01`, `100`, `10k`).
-    pub fn labels(&self) -> Vec<String> {
-        if self.log {
-            return self.ticks.iter().map(|&v| Format::for_values(&[v], None).format(v)).collect();
-        }
-        let f = Format::for_values(&self.ticks, Some(self.step));
-        self.ticks.iter().map(|&v| f.format(v)).collect()
+/// The axis as plotters' coordinate: the mesh asks it where values go and which to label.
+impl Ranged for Axis {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, (a, b): (i32, i32)) -> i32 {
+        // Ticks are always inside the range, so this never meets a value that would overflow.
+        (a as f64 + self.frac(*v) * (b - a) as f64).round() as i32
+    }
+
+    /// The ticks, for the mesh's bold lines; none when it asks for no points (the light lines,
+    /// which these charts do without).
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        self.ticks.iter().copied().take(hint.max_num_points()).collect()
+    }
+
+    fn range(&self) -> Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+impl ValueFormatter<f64> for Axis {
+    fn format_ext(&self, v: &f64) -> String {
+        self.ticks.iter().position(|t| t == v).map_or_else(String::new, |i| self.labels[i].clone())
     }
 }
 
@@ -225,7 +296,7 @@ impl Format {
     }
 }
 
-/// The plot area in pixels.
+/// A rectangle in pixels (the plot area, a cell, a legend box).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rect {
     pub x0: f64,
@@ -235,6 +306,23 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// Where the ends of an axis along this plot area go: the middles of the frame's lines, which
+    /// run just outside the area (so a value at the end of the range sits on the frame).
+    pub fn x_span(&self) -> (f64, f64) {
+        (self.x0 - 0.5, self.x1 + 0.5)
+    }
+
+    /// As [`Rect::x_span`], bottom (low values) first.
+    pub fn y_span(&self) -> (f64, f64) {
+        (self.y1 + 0.5, self.y0 - 0.5)
+    }
+
+    /// The rectangle the spans bound: what lines are cut to.
+    pub fn spans(&self) -> Rect {
+        Rect { x0: self.x0 - 0.5, y0: self.y0 - 0.5, x1: self.x1 + 0.5, y1: self.y1 + 0.5 }
+    }
+
+    /// Whether `(x, y)` lies inside, or within half a pixel of the border.
     pub fn contains(&self, (x, y): (f64, f64)) -> bool {
         let e = 0.5;
         x >= self.x0 - e && x <= self.x1 + e && y >= self.y0 - e && y <= self.y1 + e
@@ -359,15 +447,15 @@ mod tests {
     fn report_ticks_are_nice() {
         let a = Axis::new(0.0, 0.93, false, true);
         assert_eq!((a.lo, a.hi), (0.0, 1.0));
-        assert_eq!(a.labels(), ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"]);
+        assert_eq!(a.labels, ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"]);
         let a = Axis::new(3.0, 487.0, false, true);
-        assert_eq!(a.labels(), ["0", "100", "200", "300", "400", "500"]);
+        assert_eq!(a.labels, ["0", "100", "200", "300", "400", "500"]);
         let a = Axis::new(-0.3, 0.3, false, true);
-        assert!(a.labels().contains(&"0.0".to_string()), "{:?}", a.labels());
+        assert!(a.labels.contains(&"0.0".to_string()), "{:?}", a.labels);
         let a = Axis::new(0.0, 48_000.0, false, true);
-        assert_eq!(a.labels(), ["0", "10k", "20k", "30k", "40k", "50k"]);
+        assert_eq!(a.labels, ["0", "10k", "20k", "30k", "40k", "50k"]);
         let a = Axis::new(0.0, 2.5e6, false, true);
-        assert_eq!(a.labels(), ["0", "0.5M", "1.0M", "1.5M", "2.0M", "2.5M"]);
+        assert_eq!(a.labels, ["0", "0.5M", "1.0M", "1.5M", "2.0M", "2.5M"]);
     }
 
     #[test]
@@ -378,17 +466,29 @@ mod tests {
             assert!(a.ticks.iter().all(|t| t.is_finite()));
         }
         let a = Axis::new(100.0, 100.0, true, true);
-        assert_eq!(a.labels(), ["10", "100", "1000"]);
+        assert_eq!(a.labels, ["10", "100", "1000"]);
     }
 
     #[test]
     fn report_log_ticks_are_decades() {
         let a = Axis::new(3.0, 4000.0, true, true);
-        assert_eq!(a.labels(), ["1", "10", "100", "1000", "10k"]);
+        assert_eq!(a.labels, ["1", "10", "100", "1000", "10k"]);
         let a = Axis::new(1e-5, 1.0, true, true);
-        assert_eq!(a.labels(), ["1e-5", "1e-4", "0.001", "0.01", "0.1", "1"]);
+        assert_eq!(a.labels, ["1e-5", "1e-4", "0.001", "0.01", "0.1", "1"]);
+        assert_eq!(a.minor.len(), 8 * 5, "2..9 in each of the five decades");
         let a = Axis::new(1e-30, 1e30, true, true);
         assert!(a.ticks.len() <= 9, "{:?}", a.ticks);
+        assert!(a.minor.is_empty(), "ticks every few decades have no minor lines");
+    }
+
+    #[test]
+    fn report_thinning_keeps_every_kth_label() {
+        let mut a = Axis::new(0.0, 10.0, false, true);
+        assert_eq!(a.labels.len(), 6);
+        a.thin(100.0, 30.0, 10.0);
+        assert_eq!(a.labels, ["0", "", "4", "", "8", ""]);
+        assert_eq!(a.format_ext(&4.0), "4");
+        assert_eq!(a.format_ext(&3.0), "", "not a tick");
     }
 
     #[test]

@@ -221,7 +221,7 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                 ..Default::default()
             };
             // A sweep in which nothing converged has no bar to draw.
-            if chart.scene().is_ok() {
+            if !chart.is_empty() {
                 save("epsilon_bars", &chart)?;
             }
         }

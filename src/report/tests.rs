@@ -1,13 +1,13 @@
-//! Charts of `mazerl::report`: PNG and SVG of every chart type, degenerate inputs, errors, and
-//! (with `MAZERL_PLOT_DIR` set) a gallery of example charts written to that folder for a look.
+//! Charts end to end: PNG and SVG of every chart type, degenerate inputs, errors, and a gallery
+//! of example charts (also written to `MAZERL_PLOT_DIR` when that is set, for a look).
 
 use std::path::PathBuf;
 
-use mazerl::report::{
-    BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Prim, Rgb, ScatterChart, ScatterSeries, Series,
-    PALETTE,
-};
-use mazerl::Error;
+use plotters::style::RGBColor;
+
+use super::style::{LEGEND_BORDER, MISSING, PALETTE};
+use super::*;
+use crate::Error;
 
 fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
     let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
@@ -20,13 +20,19 @@ fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
 }
 
 /// Pixels of exactly colour `c`.
-fn count(px: &[u8], c: Rgb) -> usize {
+fn count(px: &[u8], c: RGBColor) -> usize {
     px.chunks_exact(3).filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2).count()
+}
+
+/// `#RRGGBB`, as plotters writes colours into SVG.
+fn hex(c: RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
 }
 
 /// A small well-formedness check: every tag is closed in order, attribute values and text carry
 /// no raw `<` or stray `&`. Returns the element names in document order.
 fn check_xml(svg: &str) -> Vec<String> {
+    let svg = svg.trim_start();
     assert!(svg.starts_with("<svg"), "starts with {:?}", &svg[..svg.len().min(20)]);
     let mut stack: Vec<String> = Vec::new();
     let mut names = Vec::new();
@@ -64,17 +70,30 @@ fn check_text(t: &str) {
     }
 }
 
-/// Checks both outputs of `chart` and returns the decoded pixels and the SVG.
-fn render(chart: &dyn Chart) -> (Vec<u8>, String) {
-    let scene = chart.scene().expect("layout");
-    let (w, h, px) = decode(&chart.to_png().expect("png"));
-    assert_eq!((w, h), (scene.width, scene.height));
+/// The text of every `<text>` element (plotters writes it on a line of its own).
+fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t[t.find('>')? + 1..t.find("</text>")?].trim().to_string()))
+        .collect()
+}
+
+fn has_text(svg: &str, text: &str) -> bool {
+    texts(svg).iter().any(|t| t == text)
+}
+
+/// Checks both outputs of `chart`, `size` pixels, and returns the decoded pixels and the SVG.
+fn render(chart: &dyn Chart, (w, h): (u32, u32)) -> (Vec<u8>, String) {
+    let (pw, ph, px) = decode(&chart.to_png().expect("png"));
+    assert_eq!((pw, ph), (w, h));
     assert!(px.iter().any(|&v| v != 255), "PNG is all white");
     let svg = chart.to_svg().expect("svg");
     check_xml(&svg);
     assert!(svg.contains(&format!("viewBox=\"0 0 {w} {h}\"")));
     (px, svg)
 }
+
+const SIZE: (u32, u32) = (DEFAULT_WIDTH, DEFAULT_HEIGHT);
 
 /// Deterministic noise in -1..1 (a small LCG), so test data and gallery are reproducible.
 fn noise(state: &mut u64) -> f64 {
@@ -166,22 +185,46 @@ fn scatter() -> ScatterChart {
 }
 
 #[test]
-fn line_chart_png_has_every_series_colour() {
+fn line_chart_shows_every_series_band_and_name() {
     let chart = learning_curves();
-    let (px, svg) = render(&chart);
+    let (px, svg) = render(&chart, SIZE);
     for (i, c) in PALETTE.iter().take(3).enumerate() {
         assert!(count(&px, *c) > 300, "series {i} colour {c:?}: {} pixels", count(&px, *c));
-        assert!(svg.contains(&format!("stroke=\"{}\"", c.css())));
+        // The line and its legend swatch.
+        let strokes = svg.matches(&format!("stroke=\"{}\"", hex(*c))).count();
+        assert_eq!(strokes, 2, "series {i}");
     }
-    // Three bands, three lines: one polyline per series group.
-    assert_eq!(svg.matches("<g class=\"band\">").count(), 3);
-    let groups: Vec<&str> = svg.split("<g class=\"series\">").skip(1).collect();
-    assert_eq!(groups.len(), 3);
-    for g in groups {
-        let body = &g[..g.find("</g>").unwrap()];
-        assert_eq!(body.matches("<polyline").count(), 1, "{body}");
+    assert_eq!(svg.matches("<polygon").count(), 3, "one band per series");
+    for text in ["Learning curves, case 3 (mean of 20 seeds, 95% CI)", "episode", "steps per episode"] {
+        assert!(has_text(&svg, text), "{text}");
     }
-    assert_eq!(svg.matches("<polygon").count(), 3);
+    for name in ["Q-learning", "SARSA", "DQN (64 neurons)"] {
+        assert!(has_text(&svg, name), "legend entry {name}");
+    }
+    // Tick labels on 1-2-5 steps.
+    assert!(has_text(&svg, "300") && has_text(&svg, "100"), "x ticks");
+}
+
+#[test]
+fn text_is_drawn_with_the_embedded_font_only() {
+    let svg = learning_curves().to_svg().unwrap();
+    // Text names a generic family, so a viewer without DejaVu substitutes its own sans-serif.
+    assert!(svg.contains("font-family=\"sans-serif\""));
+    assert!(!svg.contains("font-family=\"serif\""));
+}
+
+#[test]
+fn log_axis_has_decade_ticks() {
+    let chart = LineChart {
+        title: "log".into(),
+        series: vec![Series::new("s", (1..=100).map(|e| (e as f64, 2000.0 / e as f64)).collect())],
+        log_y: true,
+        ..Default::default()
+    };
+    let (_, svg) = render(&chart, SIZE);
+    for tick in ["10", "100", "1000", "10k"] {
+        assert!(has_text(&svg, tick), "{tick}: {:?}", texts(&svg));
+    }
 }
 
 #[test]
@@ -189,7 +232,7 @@ fn svg_escapes_text() {
     let mut chart = learning_curves();
     chart.title = "Q & A <b> \"quoted\" 'single'".into();
     chart.series[0].name = "a<b&c".into();
-    let (_, svg) = render(&chart);
+    let (_, svg) = render(&chart, SIZE);
     assert!(svg.contains("Q &amp; A &lt;b&gt; &quot;quoted&quot; &apos;single&apos;"));
     assert!(svg.contains("a&lt;b&amp;c"));
     assert!(!svg.contains("<b>"));
@@ -197,37 +240,83 @@ fn svg_escapes_text() {
 
 #[test]
 fn png_title_has_ink() {
-    let (px, _) = render(&learning_curves());
-    // The title's band (rows 12..26) holds dark text pixels near the middle of the canvas.
-    let dark = (12..26)
+    let (px, _) = render(&learning_curves(), SIZE);
+    // The title's capitals fill rows 12..24; dark text pixels near the middle of the canvas.
+    let dark = (12..24)
         .flat_map(|y| (200..600).map(move |x| (y * 800 + x) * 3))
         .filter(|&i| px[i] < 80 && px[i + 1] < 80 && px[i + 2] < 80)
         .count();
     assert!(dark > 200, "{dark} dark pixels in the title band");
+    // Anti-aliased: the text's edges are greys between ink and white.
+    let grey = (12..24)
+        .flat_map(|y| (200..600).map(move |x| (y * 800 + x) * 3))
+        .filter(|&i| px[i] > 90 && px[i] < 220 && px[i] == px[i + 1] && px[i] == px[i + 2])
+        .count();
+    assert!(grey > 100, "{grey} grey pixels in the title band");
+}
+
+#[test]
+fn fixed_range_cuts_lines_at_the_plot_edge() {
+    let chart = LineChart {
+        title: "R²".into(),
+        x_label: "width".into(),
+        series: vec![Series::new("r2", vec![(1.0, 0.5), (2.0, -50.0), (3.0, 0.9)])],
+        y_range: Some((-1.0, 1.0)),
+        legend: Legend::Hidden,
+        ..Default::default()
+    };
+    let (px, _) = render(&chart, SIZE);
+    let blue = |y: usize| (0..800).any(|x| px[(y * 800 + x) * 3..][..3] == [0x00, 0x72, 0xB2]);
+    assert!((0..440).any(blue), "the line is drawn");
+    // Below the plot are the tick labels and the axis title: no line there.
+    assert!(!(450..500).any(blue), "the line runs past the plot");
 }
 
 #[test]
 fn bar_chart_draws_each_group() {
     let chart = bars();
-    let (px, svg) = render(&chart);
+    let (px, svg) = render(&chart, SIZE);
     assert!(count(&px, PALETTE[0]) > 2000 && count(&px, PALETTE[1]) > 2000);
-    assert_eq!(svg.matches("<g class=\"series\">").count(), 2);
-    assert!(svg.contains(">case 9</text>"));
+    assert!(has_text(&svg, "case 9"));
+    assert!(has_text(&svg, "greedy") && has_text(&svg, "epsilon-greedy"));
     // Negative values put a zero line inside the plot.
     let mut neg = bars();
     neg.groups[1].values[2] = -150.0;
-    let (px, _) = render(&neg);
+    let (px, _) = render(&neg, SIZE);
     assert!(count(&px, PALETTE[1]) > 2000);
 }
 
-/// Left edge of the legend box, from the scene.
-fn legend_x(chart: &dyn Chart) -> f64 {
-    let scene = chart.scene().unwrap();
-    let at = scene.items.iter().position(|p| *p == Prim::Group("legend".into())).expect("a legend");
-    match &scene.items[at + 1] {
-        Prim::Rect { x, .. } => *x,
-        other => panic!("legend starts with {other:?}"),
+#[test]
+fn bar_chart_skips_nan_bars_and_knows_when_empty() {
+    let mut chart = bars();
+    let full = count(&render(&chart, SIZE).0, PALETTE[0]);
+    chart.groups[0].values[7] = f64::NAN;
+    assert!(!chart.is_empty());
+    let fewer = count(&render(&chart, SIZE).0, PALETTE[0]);
+    assert!(fewer < full, "the NaN bar is left out ({fewer} against {full} pixels)");
+    for g in &mut chart.groups {
+        g.values.iter_mut().for_each(|v| *v = f64::NAN);
     }
+    assert!(chart.is_empty());
+    assert!(matches!(chart.to_png(), Err(Error::InvalidSetting { .. })));
+}
+
+/// Leftmost x of the legend box's border: a run of 40 or more border-grey pixels in a row.
+fn legend_left(chart: &dyn Chart) -> usize {
+    let (w, _, px) = decode(&chart.to_png().unwrap());
+    let w = w as usize;
+    let mut best = usize::MAX;
+    for row in px.chunks_exact(w * 3) {
+        let mut run = 0;
+        for (x, p) in row.chunks_exact(3).enumerate() {
+            run = if p == [LEGEND_BORDER.0, LEGEND_BORDER.1, LEGEND_BORDER.2] { run + 1 } else { 0 };
+            if run == 40 {
+                best = best.min(x + 1 - 40);
+            }
+        }
+    }
+    assert_ne!(best, usize::MAX, "no legend drawn");
+    best
 }
 
 #[test]
@@ -237,34 +326,59 @@ fn auto_legend_avoids_the_data() {
         legend,
         ..Default::default()
     };
-    assert!(legend_x(&rising(Legend::TopRight)) > 400.0);
-    assert!(legend_x(&rising(Legend::Auto)) < 400.0, "top left is free, top right is not");
+    assert!(legend_left(&rising(Legend::TopRight)) > 400);
+    assert!(legend_left(&rising(Legend::Auto)) < 400, "top left is free, top right is not");
     // The tall bar of case 8 sits under the top-right corner.
-    assert!(legend_x(&bars()) < 400.0);
+    assert!(legend_left(&bars()) < 400);
     let mut tr = bars();
     tr.legend = Legend::TopRight;
-    assert!(legend_x(&tr) > 400.0);
+    assert!(legend_left(&tr) > 400);
+    // Outside: right of the plot, and the plot shrinks to make room.
+    let mut out = learning_curves();
+    out.legend = Legend::Outside;
+    assert!(legend_left(&out) > 560);
+    let (_, hidden) = render(&LineChart { legend: Legend::Hidden, ..learning_curves() }, SIZE);
+    assert!(!has_text(&hidden, "SARSA"));
 }
 
 #[test]
 fn heatmap_uses_the_colour_map_and_marks_missing_cells() {
     let chart = heatmap();
-    let (px, svg) = render(&chart);
+    let (px, svg) = render(&chart, SIZE);
     // The smallest value gets the map's first colour, the largest its last.
-    assert!(count(&px, Rgb(0x44, 0x01, 0x54)) > 500);
-    assert!(count(&px, Rgb(0xfd, 0xe7, 0x25)) > 500);
-    assert!(count(&px, Rgb(0xd4, 0xd4, 0xd4)) > 500, "missing cell");
-    assert!(svg.contains(">–</text>"));
-    assert!(svg.contains(">0.99</text>"), "annotation with two decimals");
-    assert!(svg.contains("<g class=\"colorbar\">"));
+    assert!(count(&px, RGBColor(0x44, 0x01, 0x54)) > 500);
+    assert!(count(&px, RGBColor(0xfd, 0xe7, 0x25)) > 500);
+    assert!(count(&px, MISSING) > 500, "missing cell");
+    assert!(has_text(&svg, "–"));
+    assert!(has_text(&svg, "0.99"), "annotation with two decimals");
+    for text in ["fraction converged", "learning rate α", "discount γ", "0.95"] {
+        assert!(has_text(&svg, text), "{text}");
+    }
+    // 42 cells and the colour bar's strips.
+    assert!(svg.matches("<rect").count() >= 42 + 64);
+}
+
+#[test]
+fn heatmap_fixed_range_sets_the_colour_ends() {
+    let chart = Heatmap {
+        title: "rate".into(),
+        values: vec![vec![Some(0.5), Some(0.5)]],
+        range: Some((0.0, 1.0)),
+        annotate: Some(2),
+        ..Default::default()
+    };
+    let (px, svg) = render(&chart, SIZE);
+    // Both cells mid-map, the colour bar's ends labelled with the range, not the data.
+    assert!(count(&px, super::style::viridis(0.5)) > 10_000);
+    assert!(has_text(&svg, "0.00") && has_text(&svg, "1.00"));
 }
 
 #[test]
 fn scatter_draws_markers_and_labels() {
-    let (px, svg) = render(&scatter());
-    assert!(count(&px, PALETTE[0]) > 6 * 30);
+    let (px, svg) = render(&scatter(), SIZE);
+    assert!(count(&px, PALETTE[0]) > 6 * 20);
     assert_eq!(svg.matches("<circle").count(), 6 + 1, "six points and the legend's marker");
-    assert!(svg.contains(">w=256</text>"));
+    assert!(has_text(&svg, "w=256"));
 }
 
 #[test]
@@ -272,17 +386,21 @@ fn degenerate_inputs_still_draw() {
     let nan = f64::NAN;
     let inf = f64::INFINITY;
     let long = "a very long label that keeps going ".repeat(20);
-    let charts: Vec<(&str, Box<dyn Chart>)> = vec![
+    // What the case is, the chart, and the size it has.
+    type Case = (&'static str, Box<dyn Chart>, (u32, u32));
+    let charts: Vec<Case> = vec![
         (
             "empty series beside a real one",
             Box::new(LineChart {
                 series: vec![Series::new("empty", vec![]), Series::new("one", vec![(1.0, 2.0), (2.0, 3.0)])],
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "single point",
             Box::new(LineChart { series: vec![Series::new("p", vec![(5.0, 5.0)])], ..Default::default() }),
+            SIZE,
         ),
         (
             "all-equal y",
@@ -290,6 +408,7 @@ fn degenerate_inputs_still_draw() {
                 series: vec![Series::new("flat", (0..10).map(|i| (i as f64, 3.0)).collect())],
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "all zero",
@@ -297,6 +416,7 @@ fn degenerate_inputs_still_draw() {
                 series: vec![Series::new("z", vec![(0.0, 0.0), (0.0, 0.0)])],
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "NaN and inf skipped",
@@ -317,6 +437,7 @@ fn degenerate_inputs_still_draw() {
                 markers: true,
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "long labels",
@@ -329,6 +450,7 @@ fn degenerate_inputs_still_draw() {
                     .collect(),
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "negative, log x with non-positive x, fixed y cutting data",
@@ -342,6 +464,7 @@ fn degenerate_inputs_still_draw() {
                 legend: Legend::Outside,
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "huge and tiny values",
@@ -349,6 +472,7 @@ fn degenerate_inputs_still_draw() {
                 series: vec![Series::new("big", vec![(1e-9, 1e250), (2e-9, -1e250), (3e-9, 1e-300)])],
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "bars with NaN, negatives and long categories",
@@ -361,10 +485,12 @@ fn degenerate_inputs_still_draw() {
                 legend: Legend::Outside,
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "single-cell heatmap with equal values",
             Box::new(Heatmap { values: vec![vec![Some(0.3)]], annotate: Some(3), ..Default::default() }),
+            SIZE,
         ),
         (
             "heatmap with NaN and long ticks",
@@ -375,6 +501,7 @@ fn degenerate_inputs_still_draw() {
                 colorbar_label: long.clone(),
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "many-cell heatmap, annotations that do not fit",
@@ -383,6 +510,7 @@ fn degenerate_inputs_still_draw() {
                 annotate: Some(4),
                 ..Default::default()
             }),
+            SIZE,
         ),
         (
             "scatter, one point, small canvas",
@@ -392,13 +520,14 @@ fn degenerate_inputs_still_draw() {
                 height: 150,
                 ..Default::default()
             }),
+            (200, 150),
         ),
     ];
-    for (what, chart) in charts {
-        let scene = chart.scene().unwrap_or_else(|e| panic!("{what}: {e}"));
-        let (w, h, _) = decode(&chart.to_png().unwrap());
-        assert_eq!((w, h), (scene.width, scene.height), "{what}");
-        check_xml(&chart.to_svg().unwrap());
+    for (what, chart, (w, h)) in charts {
+        let png = chart.to_png().unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_eq!(decode(&png).0, w, "{what}");
+        assert_eq!(decode(&png).1, h, "{what}");
+        check_xml(&chart.to_svg().unwrap_or_else(|e| panic!("{what}: {e}")));
     }
 }
 
@@ -407,6 +536,14 @@ fn charts_without_data_name_themselves() {
     let nan_only = Series::new("nan", vec![(f64::NAN, 1.0), (2.0, f64::INFINITY)]);
     let cases: Vec<(Box<dyn Chart>, &str)> = vec![
         (Box::new(LineChart { title: "no series".into(), ..Default::default() }), "no series"),
+        (
+            Box::new(LineChart {
+                title: "empty series".into(),
+                series: vec![Series::new("a", vec![]), Series::new("b", vec![])],
+                ..Default::default()
+            }),
+            "empty series",
+        ),
         (
             Box::new(LineChart { title: "only nan".into(), series: vec![nan_only], ..Default::default() }),
             "only nan",
@@ -439,6 +576,23 @@ fn charts_without_data_name_themselves() {
 }
 
 #[test]
+fn nonsense_sizes_are_errors() {
+    for (w, h) in [(0, 500), (800, 0), (0, 0), (10, 10), (199, 500), (800, 100_000), (u32::MAX, u32::MAX)] {
+        let charts: Vec<Box<dyn Chart>> = vec![
+            Box::new(LineChart { width: w, height: h, ..learning_curves() }),
+            Box::new(BarChart { width: w, height: h, ..bars() }),
+            Box::new(Heatmap { width: w, height: h, ..heatmap() }),
+            Box::new(ScatterChart { width: w, height: h, ..scatter() }),
+        ];
+        for chart in charts {
+            let err = chart.to_png().unwrap_err();
+            assert!(matches!(err, Error::InvalidSetting { .. }), "{w}x{h}: {err}");
+            assert!(err.to_string().contains(&format!("{w}x{h} pixels")), "{err}");
+        }
+    }
+}
+
+#[test]
 fn bad_chart_data_is_an_error() {
     let mut band = learning_curves();
     band.series[0].band.pop();
@@ -447,12 +601,14 @@ fn bad_chart_data_is_an_error() {
     let mut log_range = learning_curves();
     log_range.log_y = true;
     log_range.y_range = Some((0.0, 10.0));
-    let mut tiny = learning_curves();
-    tiny.width = 10;
+    let mut nan_range = learning_curves();
+    nan_range.x_range = Some((f64::NAN, 10.0));
     let mut ragged = heatmap();
     ragged.values[2].pop();
     let mut ticks = heatmap();
     ticks.x_ticks.pop();
+    let mut heat_range = heatmap();
+    heat_range.range = Some((1.0, 0.0));
     let mut bar_len = bars();
     bar_len.groups[0].values.pop();
     let mut bar_err = bars();
@@ -463,15 +619,16 @@ fn bad_chart_data_is_an_error() {
         ("band values", Box::new(band)),
         ("y_range", Box::new(range)),
         ("y_range", Box::new(log_range)),
-        ("size", Box::new(tiny)),
+        ("x_range", Box::new(nan_range)),
         ("row 2", Box::new(ragged)),
         ("x_ticks", Box::new(ticks)),
+        ("range (1, 0)", Box::new(heat_range)),
         ("8 values", Box::new(bar_len)),
         ("1 errors", Box::new(bar_err)),
         ("7 labels", Box::new(labels)),
     ];
     for (what, chart) in charts {
-        let err = chart.scene().unwrap_err();
+        let err = chart.to_svg().unwrap_err();
         assert!(matches!(err, Error::InvalidSetting { .. }), "{err}");
         assert!(err.to_string().contains(what), "{what}: {err}");
     }
@@ -508,45 +665,48 @@ fn save_writes_svg_and_png() {
         Err(Error::Io { path, .. }) => assert!(path.contains("fig.v2.svg"), "{path}"),
         other => panic!("expected Io error, got {other:?}"),
     }
+    // Bad data writes nothing.
+    let empty = dir.join("empty");
+    assert!(BarChart::default().save(&empty).is_err());
+    assert!(!dir.join("empty.svg").exists() && !dir.join("empty.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// With `MAZERL_PLOT_DIR=/some/dir`, writes one example of each chart type there (svg + png).
+/// One example of each chart type and of the awkward cases, each saved and read back; with
+/// `MAZERL_PLOT_DIR=/some/dir` they are written there to be looked at.
 #[test]
-fn gallery_when_asked() {
-    let Some(dir) = std::env::var_os("MAZERL_PLOT_DIR").map(PathBuf::from) else {
-        return;
-    };
-    let mut widths = LineChart {
+fn gallery_saves_and_reads_back() {
+    let dir = std::env::var_os("MAZERL_PLOT_DIR").map_or_else(|| temp_dir("gallery"), PathBuf::from);
+    let ws = [8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0];
+    let widths = LineChart {
         title: "DQN training time by width".into(),
         x_label: "hidden width (neurons)".into(),
         y_label: "seconds".into(),
         log_x: true,
         markers: true,
         legend: Legend::TopLeft,
+        series: vec![
+            Series::new("GPU", ws.iter().map(|&w| (w, 20.0 + w * 0.05)).collect()),
+            Series {
+                name: "CPU (rayon)".into(),
+                points: ws.iter().map(|&w| (w, 5.0 + w * 0.6)).collect(),
+                dashed: true,
+                ..Default::default()
+            },
+            Series::new("paper", vec![(64.0, 84.0)]),
+        ],
         ..Default::default()
     };
-    let ws = [8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0];
-    widths.series = vec![
-        Series::new("GPU", ws.iter().map(|&w| (w, 20.0 + w * 0.05)).collect()),
-        Series {
-            name: "CPU (rayon)".into(),
-            points: ws.iter().map(|&w| (w, 5.0 + w * 0.6)).collect(),
-            dashed: true,
-            ..Default::default()
-        },
-        Series::new("paper", vec![(64.0, 84.0)]),
-    ];
-    let mut degenerate = LineChart {
+    let degenerate = LineChart {
         title: "Degenerate: one point, a flat line, gaps".into(),
         series: vec![
             Series::new("single", vec![(2.0, 1.0)]),
             Series::new("flat", (0..5).map(|i| (i as f64, 1.0)).collect()),
             Series::new("gaps", vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 1.0), (3.0, 1.0)]),
         ],
+        legend: Legend::Outside,
         ..Default::default()
     };
-    degenerate.legend = Legend::Outside;
     let long = "a label far too long for any chart, repeated, ".repeat(4);
     let crowded = LineChart {
         title: long.clone(),
@@ -578,9 +738,11 @@ fn gallery_when_asked() {
         annotate: Some(1),
         ..Default::default()
     };
+    let log_curves = LineChart { log_y: true, legend: Legend::Outside, ..learning_curves() };
     let charts: Vec<(&str, Box<dyn Chart>)> = vec![
         ("heatmap-big", Box::new(big)),
         ("line-learning-curves", Box::new(learning_curves())),
+        ("line-log-y-outside-legend", Box::new(log_curves)),
         ("line-crowded-long-labels", Box::new(crowded)),
         ("bar-negative", Box::new(negative)),
         ("line-log-x-width-time", Box::new(widths)),
@@ -591,6 +753,11 @@ fn gallery_when_asked() {
     ];
     for (name, chart) in charts {
         chart.save(&dir.join(name)).unwrap();
+        let png = std::fs::read(dir.join(format!("{name}.png"))).unwrap();
+        assert_eq!(decode(&png).0, DEFAULT_WIDTH, "{name}");
+        check_xml(&std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap());
     }
-    eprintln!("gallery written to {}", dir.display());
+    if std::env::var_os("MAZERL_PLOT_DIR").is_none() {
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
