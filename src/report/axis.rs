@@ -80,6 +80,25 @@ impl Axis {
         let (lo, hi) = widen(lo, hi, log);
         if log {
             let (a, b) = (lo.log10(), hi.log10());
+            // Up to two decades, decades alone would leave two or three labels: tick 1, 2 and 5
+            // times each power of ten instead, the range grown to the nearest of them.
+            if b - a <= 2.0 + 1e-9 {
+                let fine: Vec<f64> = (a.floor() as i32..=b.ceil() as i32)
+                    .flat_map(|d| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(d)))
+                    .collect();
+                let (lo, hi) = if expand {
+                    let below = fine.iter().rev().find(|&&v| v <= lo * (1.0 + 1e-9));
+                    let above = fine.iter().find(|&&v| v >= hi * (1.0 - 1e-9));
+                    (below.copied().unwrap_or(lo), above.copied().unwrap_or(hi))
+                } else {
+                    (lo, hi)
+                };
+                let ticks: Vec<f64> =
+                    fine.into_iter().filter(|&v| v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9)).collect();
+                if ticks.len() >= 2 {
+                    return Axis::labelled(lo, hi, log, ticks, 10.0);
+                }
+            }
             let (mut da, mut db) = (a.floor(), b.ceil());
             if !expand {
                 da = a.ceil();
@@ -126,7 +145,7 @@ impl Axis {
             let last = hi.log10().ceil() as i32;
             (first..last)
                 .flat_map(|d| (2..10).map(move |m| m as f64 * 10f64.powi(d)))
-                .filter(|&v| v > lo && v < hi)
+                .filter(|&v| v > lo && v < hi && !ticks.contains(&v))
                 .collect()
         } else {
             Vec::new()
@@ -466,13 +485,20 @@ mod tests {
             assert!(a.ticks.iter().all(|t| t.is_finite()));
         }
         let a = Axis::new(100.0, 100.0, true, true);
-        assert_eq!(a.labels, ["10", "100", "1000"]);
+        assert_eq!(a.labels, ["10", "20", "50", "100", "200", "500", "1000"]);
     }
 
     #[test]
     fn report_log_ticks_are_decades() {
         let a = Axis::new(3.0, 4000.0, true, true);
         assert_eq!(a.labels, ["1", "10", "100", "1000", "10k"]);
+        // Two decades or less: 1-2-5 ticks, the range grown to them, 3, 4, 6 ... as minor lines.
+        let a = Axis::new(120.0, 310.0, true, true);
+        assert_eq!((a.lo, a.hi), (100.0, 500.0));
+        assert_eq!(a.labels, ["100", "200", "500"]);
+        assert_eq!(a.minor, [300.0, 400.0]);
+        let a = Axis::new(0.0021, 0.04, true, false);
+        assert_eq!(a.labels, ["0.005", "0.01", "0.02"]);
         let a = Axis::new(1e-5, 1.0, true, true);
         assert_eq!(a.labels, ["1e-5", "1e-4", "0.001", "0.01", "0.1", "1"]);
         assert_eq!(a.minor.len(), 8 * 5, "2..9 in each of the five decades");

@@ -11,7 +11,7 @@ use super::layout::{draw_box, fill, mesh, place, rule, Frame, SlotLabels};
 use super::legend::{Entry, Legend, LegendBox, Swatch};
 use super::render::{self, DrawResult, Plan, Target};
 use super::style::{series_style, AXIS, INK};
-use super::text::{widest, TEXT};
+use super::text::{widest, CAP, TEXT};
 use super::xy::{axis_for, check_range, extent};
 use super::{Chart, DEFAULT_HEIGHT, DEFAULT_WIDTH};
 use crate::Result;
@@ -114,7 +114,7 @@ impl BarChart {
             })
         });
         let (lo, hi) = extent(tops).ok_or_else(|| f.no_data())?;
-        let ya = axis_for((lo.min(0.0), hi.max(0.0)), self.y_range, false);
+        let mut ya = axis_for((lo.min(0.0), hi.max(0.0)), self.y_range, false);
         let (w, h) = (self.width as f64, self.height as f64);
         let entries = self
             .groups
@@ -140,6 +140,7 @@ impl BarChart {
         let (_, names) = slots_for(&first);
         let plot = f.plot_area(widest(&ya.labels, TEXT), outside, names.height());
         let (centers, names) = slots_for(&plot);
+        ya.thin(plot.y1 - plot.y0, CAP * TEXT, 8.0);
 
         let slot = (plot.x1 - plot.x0) / n as f64;
         let bar_w = slot * 0.8 / self.groups.len().max(1) as f64;

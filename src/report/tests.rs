@@ -217,12 +217,12 @@ fn text_is_drawn_with_the_embedded_font_only() {
 fn log_axis_has_decade_ticks() {
     let chart = LineChart {
         title: "log".into(),
-        series: vec![Series::new("s", (1..=100).map(|e| (e as f64, 2000.0 / e as f64)).collect())],
+        series: vec![Series::new("s", (1..=1000).map(|e| (e as f64, 2000.0 / e as f64)).collect())],
         log_y: true,
         ..Default::default()
     };
     let (_, svg) = render(&chart, SIZE);
-    for tick in ["10", "100", "1000", "10k"] {
+    for tick in ["1", "10", "100", "1000", "10k"] {
         assert!(has_text(&svg, tick), "{tick}: {:?}", texts(&svg));
     }
 }

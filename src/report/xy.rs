@@ -370,7 +370,7 @@ fn plan(c: &XyChart) -> Result<XyPlan> {
     });
     let ys = extent(points().map(|p| p.1).chain(band_ends.filter(|&v| usable(v, c.log_y))))
         .ok_or_else(|| f.no_data())?;
-    let (mut xa, ya) = (axis_for(xs, c.x_range, c.log_x), axis_for(ys, c.y_range, c.log_y));
+    let (mut xa, mut ya) = (axis_for(xs, c.x_range, c.log_x), axis_for(ys, c.y_range, c.log_y));
 
     let entries = c
         .series
@@ -392,6 +392,7 @@ fn plan(c: &XyChart) -> Result<XyPlan> {
     let last_half = xa.labels.last().map_or(0.0, |l| width(l, TEXT) / 2.0 - PAD + 2.0);
     let plot = f.plot_area(widest(&ya.labels, TEXT), outside.max(last_half), TICK_ROW);
     xa.thin(plot.x1 - plot.x0, widest(&xa.labels, TEXT), 14.0);
+    ya.thin(plot.y1 - plot.y0, CAP * TEXT, 8.0);
 
     let ((x0, x1), (y0, y1), clip) = (plot.x_span(), plot.y_span(), plot.spans());
     let to_px = |(x, y): (f64, f64)| (place(&xa, x, x0, x1), place(&ya, y, y0, y1));
