@@ -12,7 +12,7 @@ use super::axis::Rect;
 use super::layout::{fill, rule, PAD, RIGHT_MAX};
 use super::render::{DrawResult, Target};
 use super::style::{INK, LEGEND_BORDER, WHITE};
-use super::text::{fit, widest, width, Label, CAP, TEXT};
+use super::text::{widest, width, wrap, Label, CAP, TEXT};
 
 /// Where the legend goes. Inside positions sit in a corner of the plot area; `Outside` takes room
 /// at the right of it. A legend lists the series that have a name.
@@ -45,15 +45,22 @@ pub(crate) struct Entry {
 }
 
 const ROW: f64 = 22.0;
+/// What each further line of a wrapped name adds to its row.
+const LINE: f64 = 17.0;
+/// Most lines a name is wrapped onto before it is cut.
+const MAX_LINES: usize = 2;
 const SWATCH_W: f64 = 28.0;
 /// Gap between the plot and an outside legend, and between an inside legend and the plot's edge.
 const GAP: f64 = 14.0;
 const INSET: f64 = 8.0;
 
-/// A legend laid out: entries (names already shortened), its size and, once placed, its corner.
+/// A legend laid out: entries with their names wrapped, where each row starts, its size and,
+/// once placed, its corner.
 #[derive(Debug, Clone)]
 pub(crate) struct LegendBox {
-    entries: Vec<Entry>,
+    entries: Vec<(Entry, Vec<String>)>,
+    /// Top of each entry's row (then of the "… N more" row), from the box's top.
+    tops: Vec<f64>,
     more: usize,
     pub w: f64,
     pub h: f64,
@@ -63,30 +70,42 @@ pub(crate) struct LegendBox {
 
 impl LegendBox {
     /// Lays out the entries with a name for a canvas of `width` x `height`; `None` when there are
-    /// none or the legend is hidden. Names are cut to fit, and entries beyond 60% of the height
-    /// are summarised as "… N more".
+    /// none or the legend is hidden. Long names are wrapped onto a second line at a space (names
+    /// of sweep configurations differ in their last setting) and cut after that; entries beyond
+    /// 60% of the height (80% outside the plot) are summarised as "… N more".
     pub fn new(entries: Vec<Entry>, pos: Legend, width: f64, height: f64) -> Option<LegendBox> {
+        let outside = pos == Legend::Outside;
         // Inside, up to 40% of the canvas; outside, what `Frame::plot_area` leaves at the right.
-        let max_w = if pos == Legend::Outside { width * RIGHT_MAX - GAP - PAD } else { width * 0.4 };
-        let mut entries: Vec<Entry> = entries.into_iter().filter(|e| !e.name.is_empty()).collect();
+        let max_w = if outside { width * RIGHT_MAX - GAP - PAD } else { width * 0.4 };
+        let max_h = height * if outside { 0.8 } else { 0.6 };
+        let entries: Vec<Entry> = entries.into_iter().filter(|e| !e.name.is_empty()).collect();
         if entries.is_empty() || pos == Legend::Hidden {
             return None;
         }
-        let fit_rows = ((((height * 0.6) - 10.0) / ROW).floor() as usize).max(1);
-        let mut more = 0;
-        if entries.len() > fit_rows {
-            more = entries.len() - (fit_rows - 1);
-            entries.truncate(fit_rows - 1);
-        }
         let name_w = (max_w - SWATCH_W - 28.0).max(24.0);
-        for e in &mut entries {
-            e.name = fit(&e.name, TEXT, name_w);
+        let (mut laid, mut tops, mut more) = (Vec::new(), Vec::new(), 0);
+        let mut y = 5.0;
+        for (i, e) in entries.iter().enumerate() {
+            let lines = wrap(&e.name, TEXT, name_w, MAX_LINES);
+            let row = ROW + (lines.len() - 1) as f64 * LINE;
+            // Room for this row, and for the summary row when entries are left after it.
+            let summary = if i + 1 < entries.len() { ROW } else { 0.0 };
+            if !laid.is_empty() && y + row + summary + 5.0 > max_h {
+                more = entries.len() - i;
+                break;
+            }
+            tops.push(y);
+            y += row;
+            laid.push((e.clone(), lines));
+        }
+        if more > 0 {
+            tops.push(y);
+            y += ROW;
         }
         let more_w = if more > 0 { self::width(&format!("… {more} more"), TEXT) } else { 0.0 };
-        let names: Vec<&str> = entries.iter().map(|e| e.name.as_str()).collect();
+        let names: Vec<&str> = laid.iter().flat_map(|(_, lines)| lines.iter().map(String::as_str)).collect();
         let w = (widest(&names, TEXT) + SWATCH_W + 28.0).max(more_w + 20.0).ceil();
-        let rows = entries.len() + usize::from(more > 0);
-        Some(LegendBox { entries, more, w, h: (rows as f64 * ROW + 10.0).ceil(), at: (0.0, 0.0) })
+        Some(LegendBox { entries: laid, tops, more, w, h: (y + 5.0).ceil(), at: (0.0, 0.0) })
     }
 
     /// Room an outside legend takes at the right of the plot.
@@ -132,9 +151,9 @@ impl LegendBox {
         rule(root, t, (x, y + self.h - 1.0), self.w, true, LEGEND_BORDER)?;
         rule(root, t, (x, y), self.h, false, LEGEND_BORDER)?;
         rule(root, t, (x + self.w - 1.0, y), self.h, false, LEGEND_BORDER)?;
-        let row_middle = |i: usize| y + 5.0 + ROW * i as f64 + ROW / 2.0;
-        for (i, e) in self.entries.iter().enumerate() {
-            let cy = row_middle(i);
+        for (i, (e, lines)) in self.entries.iter().enumerate() {
+            // The swatch sits by the first line.
+            let cy = y + self.tops[i] + ROW / 2.0;
             let (sx0, sx1) = (x + 10.0, x + 10.0 + SWATCH_W);
             match e.swatch {
                 Swatch::Line { dashed, marker } => {
@@ -157,10 +176,13 @@ impl LegendBox {
                     fill(root, t, &block, e.color)?
                 }
             }
-            Label::new(e.name.clone(), (sx1 + 8.0, cy + CAP * TEXT / 2.0), HPos::Left, INK).draw(root, t)?;
+            for (k, line) in lines.iter().enumerate() {
+                let baseline = cy + CAP * TEXT / 2.0 + k as f64 * LINE;
+                Label::new(line.clone(), (sx1 + 8.0, baseline), HPos::Left, INK).draw(root, t)?;
+            }
         }
         if self.more > 0 {
-            let cy = row_middle(self.entries.len());
+            let cy = y + self.tops[self.entries.len()] + ROW / 2.0;
             let text = format!("… {} more", self.more);
             Label::new(text, (x + 10.0, cy + CAP * TEXT / 2.0), HPos::Left, INK).draw(root, t)?;
         }

@@ -341,6 +341,39 @@ fn auto_legend_avoids_the_data() {
     assert!(!has_text(&hidden, "SARSA"));
 }
 
+/// Ten learning curves named as `sweep summary` names configurations.
+fn sweep_curves() -> LineChart {
+    let series = (0..10)
+        .map(|i| {
+            let name = format!(
+                "case {}, no_epsilon={}, adaptive_alpha={}",
+                i / 4 + 1,
+                i % 2 == 1,
+                ["null", "0.1"][i / 2 % 2]
+            );
+            Series::new(name, (1..=100).map(|e| (e as f64 * 10.0, 3000.0 / (e as f64 + i as f64))).collect())
+        })
+        .collect();
+    LineChart {
+        title: "paper-q: steps per episode (first 10 of 36 configs)".into(),
+        x_label: "episode".into(),
+        y_label: "steps per episode (mean over repeats)".into(),
+        series,
+        log_y: true,
+        legend: Legend::Outside,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn long_legend_names_wrap_instead_of_losing_their_end() {
+    let (_, svg) = render(&sweep_curves(), SIZE);
+    // The settings that tell the curves apart come last: they must be in the legend.
+    assert!(has_text(&svg, "case 1, no_epsilon=false,"), "{:?}", texts(&svg));
+    assert!(has_text(&svg, "adaptive_alpha=0.1") && has_text(&svg, "adaptive_alpha=null"));
+    assert!(!texts(&svg).iter().any(|t| t.contains("more")), "all ten fit");
+}
+
 #[test]
 fn heatmap_uses_the_colour_map_and_marks_missing_cells() {
     let chart = heatmap();
@@ -743,6 +776,7 @@ fn gallery_saves_and_reads_back() {
         ("heatmap-big", Box::new(big)),
         ("line-learning-curves", Box::new(learning_curves())),
         ("line-log-y-outside-legend", Box::new(log_curves)),
+        ("line-sweep-curves", Box::new(sweep_curves())),
         ("line-crowded-long-labels", Box::new(crowded)),
         ("bar-negative", Box::new(negative)),
         ("line-log-x-width-time", Box::new(widths)),

@@ -96,6 +96,27 @@ pub(crate) fn fit(text: &str, size: f64, max_w: f64) -> String {
     }
 }
 
+/// `text` broken at spaces onto at most `max_lines` lines, each at most `max_w` pixels wide at
+/// `size`; what does not fit on the last line is cut with `…`.
+pub(crate) fn wrap(text: &str, size: f64, max_w: f64, max_lines: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut rest = text.trim();
+    while lines.len() + 1 < max_lines && width(rest, size) > max_w {
+        // The longest run of whole words that fits (widths grow with the prefix).
+        let cut = rest
+            .char_indices()
+            .filter(|&(_, c)| c == ' ')
+            .map(|(i, _)| i)
+            .take_while(|&i| width(rest[..i].trim_end(), size) <= max_w)
+            .last();
+        let Some(i) = cut else { break };
+        lines.push(rest[..i].trim_end().to_string());
+        rest = rest[i..].trim_start();
+    }
+    lines.push(fit(rest, size, max_w));
+    lines
+}
+
 /// One line of text placed by its baseline, the way a layout thinks of text.
 #[derive(Clone)]
 pub(crate) struct Label {
@@ -180,6 +201,20 @@ mod tests {
         assert!(cut.ends_with('…') && cut.len() > 3, "{cut}");
         assert!(width(&cut, TEXT) <= 60.0);
         assert_eq!(fit("hello", TEXT, 5.0), "");
+    }
+
+    #[test]
+    fn report_wrap_breaks_at_spaces_then_cuts() {
+        register().unwrap();
+        let name = "case 1, no_epsilon=false, adaptive_alpha=null";
+        let w = width("case 1, no_epsilon=false,", TEXT) + 1.0;
+        assert_eq!(wrap(name, TEXT, w, 2), ["case 1, no_epsilon=false,", "adaptive_alpha=null"]);
+        assert_eq!(wrap("short", TEXT, w, 2), ["short"]);
+        let cut = wrap(&name.repeat(3), TEXT, w, 2);
+        assert_eq!(cut.len(), 2);
+        assert!(cut[1].ends_with('…') && width(&cut[1], TEXT) <= w, "{cut:?}");
+        // One line allowed: the same as cutting.
+        assert_eq!(wrap(name, TEXT, w, 1), [fit(name, TEXT, w)]);
     }
 
     #[test]
