@@ -118,6 +118,34 @@ fn downsample(src: &[u8], w: usize, h: usize, k: usize) -> Vec<u8> {
 mod tests {
     use super::*;
 
+    /// A plan whose drawing fails inside plotters, as a font or backend failure would.
+    struct Broken;
+
+    impl Plan for Broken {
+        fn name(&self) -> String {
+            "line chart \"broken\"".into()
+        }
+
+        fn size(&self) -> (u32, u32) {
+            (200, 150)
+        }
+
+        fn draw<DB: DrawingBackend>(&self, _: &DrawingArea<DB, Shift>, _: Target) -> DrawResult<DB> {
+            Err(DrawingAreaErrorKind::LayoutError)
+        }
+    }
+
+    #[test]
+    fn report_plotters_failures_name_the_chart() {
+        for err in [svg(&Broken).unwrap_err(), png(&Broken).unwrap_err()] {
+            match &err {
+                Error::Chart { chart, .. } => assert_eq!(chart, "line chart \"broken\""),
+                other => panic!("expected Error::Chart, got {other}"),
+            }
+            assert!(err.to_string().starts_with("cannot draw line chart \"broken\": "), "{err}");
+        }
+    }
+
     #[test]
     fn report_downsample_averages_blocks() {
         // A 4x2 image of two 2x2 blocks: one black and white half and half, one all red.

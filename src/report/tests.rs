@@ -772,7 +772,11 @@ fn gallery_saves_and_reads_back() {
         ..Default::default()
     };
     let log_curves = LineChart { log_y: true, legend: Legend::Outside, ..learning_curves() };
+    let small = LineChart { width: 320, height: 200, legend: Legend::Auto, ..learning_curves() };
+    let small_bars = BarChart { width: 240, height: 160, ..bars() };
     let charts: Vec<(&str, Box<dyn Chart>)> = vec![
+        ("line-small", Box::new(small)),
+        ("bar-small", Box::new(small_bars)),
         ("heatmap-big", Box::new(big)),
         ("line-learning-curves", Box::new(learning_curves())),
         ("line-log-y-outside-legend", Box::new(log_curves)),
@@ -788,8 +792,10 @@ fn gallery_saves_and_reads_back() {
     for (name, chart) in charts {
         chart.save(&dir.join(name)).unwrap();
         let png = std::fs::read(dir.join(format!("{name}.png"))).unwrap();
-        assert_eq!(decode(&png).0, DEFAULT_WIDTH, "{name}");
-        check_xml(&std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap());
+        let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap();
+        let (w, h, _) = decode(&png);
+        assert!(svg.contains(&format!("viewBox=\"0 0 {w} {h}\"")), "{name}: PNG and SVG differ in size");
+        check_xml(&svg);
     }
     if std::env::var_os("MAZERL_PLOT_DIR").is_none() {
         std::fs::remove_dir_all(&dir).unwrap();
