@@ -46,15 +46,23 @@ impl BarGroup {
 /// epsilon-greedy. Bars rise from zero; the y axis includes zero.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BarChart {
+    /// Title over the plot; also how errors name the chart.
     pub title: String,
+    /// Title of the x axis.
     pub x_label: String,
+    /// Title of the y axis.
     pub y_label: String,
+    /// The slots along x, one label each.
     pub categories: Vec<String>,
+    /// One bar per category each, side by side in the slot.
     pub groups: Vec<BarGroup>,
     /// Fixed y range; `None` fits zero, the values and their error bars, rounded out to ticks.
     pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes.
     pub legend: Legend,
+    /// Width in pixels (200 to 8192).
     pub width: u32,
+    /// Height in pixels (150 to 8192).
     pub height: u32,
 }
 

@@ -26,8 +26,11 @@ const STRIPS: usize = 64;
 /// gamma. Row 0 is drawn at the top, as a table reads.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Heatmap {
+    /// Title over the plot; also how errors name the chart.
     pub title: String,
+    /// Title of the x axis.
     pub x_label: String,
+    /// Title of the y axis.
     pub y_label: String,
     /// Column labels (x); empty for the column numbers, otherwise one per column.
     pub x_ticks: Vec<String>,
@@ -42,7 +45,9 @@ pub struct Heatmap {
     pub annotate: Option<usize>,
     /// Label beside the colour bar.
     pub colorbar_label: String,
+    /// Width in pixels (200 to 8192).
     pub width: u32,
+    /// Height in pixels (150 to 8192).
     pub height: u32,
 }
 

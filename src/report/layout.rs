@@ -66,10 +66,12 @@ impl Frame<'_> {
         Ok(())
     }
 
+    /// The error for a chart with nothing to draw.
     pub fn no_data(&self) -> Error {
         Error::setting(self.name(), "has no data to plot (no series holds a finite value)")
     }
 
+    /// The error for data that does not fit the chart, `message` saying how.
     pub fn bad(&self, message: impl Into<String>) -> Error {
         Error::setting(self.name(), message)
     }

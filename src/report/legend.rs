@@ -18,14 +18,20 @@ use super::text::{widest, width, wrap, Label, CAP, TEXT};
 /// at the right of it. A legend lists the series that have a name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Legend {
+    /// Inside the plot, top right.
     #[default]
     TopRight,
+    /// Inside the plot, top left.
     TopLeft,
+    /// Inside the plot, bottom right.
     BottomRight,
+    /// Inside the plot, bottom left.
     BottomLeft,
     /// The inside corner that hides the least data (top right on a tie).
     Auto,
+    /// Right of the plot, which narrows to make room.
     Outside,
+    /// No legend.
     Hidden,
 }
 
@@ -143,6 +149,7 @@ impl LegendBox {
         self.at = (x.round(), y.round());
     }
 
+    /// Draws the box, a swatch and the name of each entry, at the place [`LegendBox::place`] chose.
     pub fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, t: Target) -> DrawResult<DB> {
         let (x, y) = self.at;
         // Nearly opaque: data under an inside legend shows faintly instead of vanishing.

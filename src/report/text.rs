@@ -155,6 +155,7 @@ impl Label {
         Label { text: text.into(), at, size: TEXT, h, color, up: false }
     }
 
+    /// The label at font `size` instead of [`TEXT`].
     pub fn size(mut self, size: f64) -> Label {
         self.size = size;
         self
@@ -166,6 +167,7 @@ impl Label {
         self
     }
 
+    /// Draws the label into `root` (nothing when its text is empty).
     pub fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, t: Target) -> DrawResult<DB> {
         if self.text.is_empty() {
             return Ok(());

@@ -61,9 +61,13 @@ impl Series {
 /// function of width.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LineChart {
+    /// Title over the plot; also how errors name the chart.
     pub title: String,
+    /// Title of the x axis.
     pub x_label: String,
+    /// Title of the y axis.
     pub y_label: String,
+    /// The lines, drawn in order (later ones on top).
     pub series: Vec<Series>,
     /// Logarithmic x axis (points with x <= 0 are skipped).
     pub log_x: bool,
@@ -76,8 +80,11 @@ pub struct LineChart {
     pub y_range: Option<(f64, f64)>,
     /// A disc at every point (a run of a single point always gets one, to be visible).
     pub markers: bool,
+    /// Where the legend goes.
     pub legend: Legend,
+    /// Width in pixels (200 to 8192).
     pub width: u32,
+    /// Height in pixels (150 to 8192).
     pub height: u32,
 }
 
@@ -109,6 +116,7 @@ impl Default for LineChart {
 pub struct ScatterSeries {
     /// Legend text; empty leaves the set out of the legend.
     pub name: String,
+    /// `(x, y)` points; non-finite ones are skipped.
     pub points: Vec<(f64, f64)>,
     /// Text written beside each point; empty for none, otherwise as long as `points` (an empty
     /// string leaves that point unlabelled).
@@ -141,16 +149,27 @@ impl ScatterSeries {
     allow(dead_code, reason = "no report draws a scatter chart or a band yet; the unit tests do")
 )]
 pub struct ScatterChart {
+    /// Title over the plot; also how errors name the chart.
     pub title: String,
+    /// Title of the x axis.
     pub x_label: String,
+    /// Title of the y axis.
     pub y_label: String,
+    /// The sets of points, drawn in order.
     pub series: Vec<ScatterSeries>,
+    /// Logarithmic x axis (points with x <= 0 are skipped).
     pub log_x: bool,
+    /// Logarithmic y axis (points with y <= 0 are skipped).
     pub log_y: bool,
+    /// Fixed x range; `None` fits the data, rounded out to ticks.
     pub x_range: Option<(f64, f64)>,
+    /// Fixed y range; `None` fits the data, rounded out to ticks.
     pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes.
     pub legend: Legend,
+    /// Width in pixels (200 to 8192).
     pub width: u32,
+    /// Height in pixels (150 to 8192).
     pub height: u32,
 }
 
