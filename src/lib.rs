@@ -11,7 +11,7 @@ pub mod maze;
 pub mod paper;
 pub mod progress;
 pub mod qlearn;
-pub mod report;
+mod report;
 pub mod rng;
 pub mod settings;
 pub mod sweep;
