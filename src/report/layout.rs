@@ -58,7 +58,7 @@ impl Frame<'_> {
         text::register()?;
         let (w, h) = (self.width, self.height);
         if w < MIN_SIZE.0 || h < MIN_SIZE.1 || w > MAX_SIZE || h > MAX_SIZE {
-            return Err(Error::setting(
+            return Err(Error::invalid(
                 format!("size of {}", self.name()),
                 format!("{w}x{h} pixels; use {}x{} up to {MAX_SIZE}x{MAX_SIZE}", MIN_SIZE.0, MIN_SIZE.1),
             ));
@@ -68,12 +68,12 @@ impl Frame<'_> {
 
     /// The error for a chart with nothing to draw.
     pub fn no_data(&self) -> Error {
-        Error::setting(self.name(), "has no data to plot (no series holds a finite value)")
+        Error::invalid(self.name(), "has no data to plot (no series holds a finite value)")
     }
 
     /// The error for data that does not fit the chart, `message` saying how.
     pub fn bad(&self, message: impl Into<String>) -> Error {
-        Error::setting(self.name(), message)
+        Error::invalid(self.name(), message)
     }
 
     /// The plot area left once the title, the axis titles, `left` (tick labels), `right` (an

@@ -8,10 +8,10 @@
 //! the least data), lines cut at the plot's edge. plotters then draws that layout (its mesh
 //! draws the grid and tick labels) into an SVG string and into an RGB buffer for the PNG.
 //! Non-finite values (and, on a log axis, values that are not positive) are skipped, breaking
-//! the line where they sit; a chart with nothing left to draw is an [`Error::InvalidSetting`]
+//! the line where they sit; a chart with nothing left to draw is an [`Error::Invalid`]
 //! naming it, never a panic.
 //!
-//! [`Error::InvalidSetting`]: crate::Error::InvalidSetting
+//! [`Error::Invalid`]: crate::Error::Invalid
 
 mod axis;
 mod bar;
@@ -68,7 +68,7 @@ pub trait Chart {
             std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
         }
         for (path, bytes) in [(with(".svg"), svg.as_bytes()), (with(".png"), png.as_slice())] {
-            std::fs::write(&path, bytes).map_err(|e| Error::io(&path, e))?;
+            crate::io::write_file(&path, bytes)?;
         }
         Ok(())
     }

@@ -298,7 +298,7 @@ fn bar_chart_skips_nan_bars_and_knows_when_empty() {
         g.values.iter_mut().for_each(|v| *v = f64::NAN);
     }
     assert!(chart.is_empty());
-    assert!(matches!(chart.to_png(), Err(Error::InvalidSetting { .. })));
+    assert!(matches!(chart.to_png(), Err(Error::Invalid { .. })));
 }
 
 /// Leftmost x of the legend box's border: a run of 40 or more border-grey pixels in a row.
@@ -601,8 +601,8 @@ fn charts_without_data_name_themselves() {
     for (chart, name) in cases {
         for err in [chart.to_svg().unwrap_err(), chart.to_png().unwrap_err()] {
             match &err {
-                Error::InvalidSetting { key: n, .. } => assert!(n.contains(name), "{err}"),
-                other => panic!("expected InvalidSetting for {name}, got {other}"),
+                Error::Invalid { what: n, .. } => assert!(n.contains(name), "{err}"),
+                other => panic!("expected Invalid for {name}, got {other}"),
             }
         }
     }
@@ -619,7 +619,7 @@ fn nonsense_sizes_are_errors() {
         ];
         for chart in charts {
             let err = chart.to_png().unwrap_err();
-            assert!(matches!(err, Error::InvalidSetting { .. }), "{w}x{h}: {err}");
+            assert!(matches!(err, Error::Invalid { .. }), "{w}x{h}: {err}");
             assert!(err.to_string().contains(&format!("{w}x{h} pixels")), "{err}");
         }
     }
@@ -662,7 +662,7 @@ fn bad_chart_data_is_an_error() {
     ];
     for (what, chart) in charts {
         let err = chart.to_svg().unwrap_err();
-        assert!(matches!(err, Error::InvalidSetting { .. }), "{err}");
+        assert!(matches!(err, Error::Invalid { .. }), "{err}");
         assert!(err.to_string().contains(what), "{what}: {err}");
     }
 }
