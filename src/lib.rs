@@ -7,6 +7,7 @@ pub mod cpu;
 pub mod dqn;
 pub mod env;
 pub mod error;
+pub mod fit;
 pub mod gpu;
 pub mod layout;
 pub mod maze;
