@@ -85,10 +85,11 @@ pub(super) struct Trained {
     pub theta: Vec<f32>,
 }
 
+/// Activations. The pre-activations are not kept: `relu(z) > 0` exactly when `z > 0`, so the
+/// backward pass masks by the activations (a smaller working set: two networks share this
+/// machine's caches).
 struct Acts {
-    z1: Vec<f32>,
     a1: Vec<f32>,
-    z2: Vec<f32>,
     a2: Vec<f32>,
     q: Vec<f32>,
 }
@@ -111,13 +112,7 @@ pub(super) fn train(
     let mut theta = init(&l, seed, stream, draw);
     let mut grad = vec![0.0f32; l.len];
     let mut opt = OptState::new(optimizer, l.len);
-    let mut acts = Acts {
-        z1: vec![0.0; h * np],
-        a1: vec![0.0; h * np],
-        z2: vec![0.0; h * np],
-        a2: vec![0.0; h * np],
-        q: vec![0.0; 4 * np],
-    };
+    let mut acts = Acts { a1: vec![0.0; h * np], a2: vec![0.0; h * np], q: vec![0.0; 4 * np] };
     let mut e = vec![0.0f32; 4 * np];
     let mut d2 = vec![0.0f32; h * np];
     let mut d1 = vec![0.0f32; h * np];
@@ -132,7 +127,14 @@ pub(super) fn train(
             loss_first = loss;
         }
         backward(&theta, &l, data, &acts, &e, &mut d2, &mut d1, &mut bt, &mut grad);
-        opt.step(&mut theta, &grad, lr, it);
+        if l.onehot {
+            // The gradient of one-hot w1 ([h][np]) is d1 itself.
+            let (w1, rest) = theta.split_at_mut(l.b1);
+            opt.step(0, w1, &d1, lr, it);
+            opt.step(l.b1, rest, &grad[l.b1..], lr, it);
+        } else {
+            opt.step(0, &mut theta, &grad, lr, it);
+        }
     }
     forward(&theta, &l, data, &mut acts);
     let loss_last = errors(&acts.q, data, scale, &mut e);
@@ -184,16 +186,16 @@ fn forward(th: &[f32], l: &Layout, data: &Data, a: &mut Acts) {
         for j in 0..h {
             let b = th[l.b1 + j];
             let w = &th[l.w1 + j * np..l.w1 + (j + 1) * np];
-            for (z, &w) in a.z1[j * np..(j + 1) * np].iter_mut().zip(w) {
+            for (z, &w) in a.a1[j * np..(j + 1) * np].iter_mut().zip(w) {
                 *z = b + w;
             }
         }
     } else {
-        lincomb(&mut a.z1, h, &th[l.w1..l.b1], 1, h, Some(&th[l.b1..l.w2]), &data.x, l.d, np);
+        lincomb(&mut a.a1, h, &th[l.w1..l.b1], 1, h, Some(&th[l.b1..l.w2]), &data.x, l.d, np);
     }
-    relu(&a.z1, &mut a.a1);
-    lincomb(&mut a.z2, h, &th[l.w2..l.b2], 1, h, Some(&th[l.b2..l.w3]), &a.a1, h, np);
-    relu(&a.z2, &mut a.a2);
+    relu(&mut a.a1);
+    lincomb(&mut a.a2, h, &th[l.w2..l.b2], 1, h, Some(&th[l.b2..l.w3]), &a.a1, h, np);
+    relu(&mut a.a2);
     lincomb(&mut a.q, 4, &th[l.w3..l.b3], 1, 4, Some(&th[l.b3..l.len]), &a.a2, h, np);
 }
 
@@ -231,32 +233,32 @@ fn backward(
     row_sums(e, np, &mut g[l.b3..l.len]);
     // d2[j] = sum_o w3[j][o] e[o], then the ReLU's mask.
     lincomb(d2, h, &th[l.w3..l.b3], 4, 1, None, e, 4, np);
-    mask(d2, &a.z2);
+    mask(d2, &a.a2);
     gram(&a.a1, h, d2, h, np, bt, &mut g[l.w2..l.b2]);
     row_sums(d2, np, &mut g[l.b2..l.w3]);
     // d1[k] = sum_j w2[k][j] d2[j].
     lincomb(d1, h, &th[l.w2..l.b2], h, 1, None, d2, h, np);
-    mask(d1, &a.z1);
-    if l.onehot {
-        g[l.w1..l.b1].copy_from_slice(d1);
-    } else {
+    mask(d1, &a.a1);
+    // (One-hot w1's gradient is d1 itself: `train` hands it to the optimiser.)
+    if !l.onehot {
         gram(&data.x, l.d, d1, h, np, bt, &mut g[l.w1..l.b1]);
     }
     row_sums(d1, np, &mut g[l.b1..l.w2]);
 }
 
+/// ReLU in place, as `select(0, z, z > 0)` (so `-0` never leaks out).
 #[inline(always)]
-fn relu(z: &[f32], a: &mut [f32]) {
-    for (a, &z) in a.iter_mut().zip(z) {
-        *a = if z > 0.0 { z } else { 0.0 };
+fn relu(z: &mut [f32]) {
+    for z in z.iter_mut() {
+        *z = if *z > 0.0 { *z } else { 0.0 };
     }
 }
 
-/// `d *= (z > 0)`.
+/// `d *= (a > 0)`, the ReLU's derivative read off its output `a`.
 #[inline(always)]
-fn mask(d: &mut [f32], z: &[f32]) {
-    for (d, &z) in d.iter_mut().zip(z) {
-        *d = if z > 0.0 { *d } else { 0.0 };
+fn mask(d: &mut [f32], a: &[f32]) {
+    for (d, &a) in d.iter_mut().zip(a) {
+        *d = if a > 0.0 { *d } else { 0.0 };
     }
 }
 
@@ -452,10 +454,12 @@ impl OptState {
         }
     }
 
-    /// Update `it` (0-based).
-    fn step(&mut self, th: &mut [f32], g: &[f32], lr: f32, it: u32) {
+    /// Update `it` (0-based) of the parameters `th`, which start at index `from`.
+    fn step(&mut self, from: usize, th: &mut [f32], g: &[f32], lr: f32, it: u32) {
+        let at = from..from + th.len();
         match self {
             OptState::Adam { m, v } => {
+                let (m, v) = (&mut m[at.clone()], &mut v[at]);
                 let t = f64::from(it) + 1.0;
                 // lr / (1 - beta1^t) and 1 / (1 - beta2^t), folded once per update.
                 let step = (f64::from(lr) / (1.0 - BETA1.powf(t))) as f32;
@@ -469,6 +473,7 @@ impl OptState {
                 }
             }
             OptState::Rprop { delta, prev } => {
+                let (delta, prev) = (&mut delta[at.clone()], &mut prev[at]);
                 for (((p, &g), d), gp) in th.iter_mut().zip(g).zip(delta.iter_mut()).zip(prev.iter_mut()) {
                     let gg = g * *gp;
                     let f = if gg > 0.0 {
@@ -496,7 +501,8 @@ impl OptState {
 
 /// Subnormals to zero. The moments of a parameter whose gradient stays 0 (a dead ReLU's weights, a
 /// one-hot row of a held-out cell) decay geometrically into the subnormal range, where x86
-/// arithmetic is ~100 times slower: flushed, one-hot Adam at width 30 ran 2.4x faster (measured).
+/// arithmetic is ~100 times slower: flushing cut the optimiser's share of one-hot training from 44%
+/// to 10% of the run time (perf, the nine paper networks).
 #[inline(always)]
 fn flush(x: f32) -> f32 {
     if x.abs() < f32::MIN_POSITIVE {
