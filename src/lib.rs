@@ -4,6 +4,7 @@ pub mod bench;
 pub mod dqn;
 pub mod env;
 pub mod error;
+pub mod fit;
 pub mod io;
 pub mod kernels;
 pub mod learn;
