@@ -664,7 +664,7 @@ mod tests {
             ("holdout", FitOptions { holdout: f32::NAN, ..FitOptions::default() }),
             ("holdout", FitOptions { holdout: 0.999_999, ..FitOptions::default() }),
             (
-                "--reward-goal",
+                "reward_goal",
                 FitOptions {
                     rewards: Rewards { goal: f32::NAN, ..Rewards::default() },
                     ..FitOptions::default()
