@@ -93,9 +93,9 @@ impl EpsilonSchedule {
     }
 }
 
-/// Where training stands, for a progress bar.
+/// Where training stands after a dispatch, for a progress bar.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct Progress {
+pub struct Snapshot {
     /// Episodes finished, over all agents.
     pub episodes_done: u64,
     /// Episodes of every agent's budget together.
@@ -136,7 +136,7 @@ pub fn dispatch_loop<S>(
     steps_per_dispatch: u32,
     (k_start, k_min): (u32, u32),
     stop: &AtomicBool,
-    progress: &mut impl FnMut(&Progress),
+    progress: &mut impl FnMut(&Snapshot),
 ) -> Result<Dispatched<S>> {
     let t0 = Instant::now();
     let mut marks = Vec::new();
@@ -149,7 +149,7 @@ pub fn dispatch_loop<S>(
         let seconds = t0.elapsed().as_secs_f64();
         marks.push((clock, seconds));
         let (episodes_done, agents_done, steps) = count(&states);
-        progress(&Progress {
+        progress(&Snapshot {
             episodes_done,
             episodes_total,
             agents_done,

@@ -45,7 +45,7 @@ use crate::kernels::layout::{
 };
 use crate::kernels::mem::{check_host_memory, too_large_host};
 use crate::kernels::{transition_table, Device, MazeSet};
-use crate::learn::{CurveLayout, Progress};
+use crate::learn::{CurveLayout, Snapshot};
 use crate::maze::{Maze, Rewards};
 use crate::rng;
 
@@ -333,12 +333,12 @@ pub fn batch_data(
 pub struct DqnBatch {
     kernel: DqnTrain,
     /// The batch's mazes, parameters, features and agents (offsets filled in), as uploaded.
-    layout: BatchLayout,
+    layout: BatchShape,
 }
 
 /// What a [`DqnBatch`] keeps on the host of the data it was built from: enough to read its buffers.
 #[derive(Clone, Debug)]
-pub struct BatchLayout {
+pub struct BatchShape {
     /// The batch's mazes.
     pub set: MazeSet,
     /// The batch's parameter block.
@@ -358,7 +358,7 @@ impl DqnBatch {
     /// Like [`Self::new`] with at most `max_chunk` agents per GPU chunk (tests cross chunk
     /// boundaries with this; normally the binding limits decide).
     pub fn with_chunk_limit(device: &Device, data: DqnTrainData, max_chunk: usize) -> Result<Self> {
-        let layout = BatchLayout {
+        let layout = BatchShape {
             set: data.set.clone(),
             params: data.params,
             feat: data.feat.clone(),
@@ -373,7 +373,7 @@ impl DqnBatch {
     }
 
     /// The batch's layout: mazes, parameters, features, agents.
-    pub fn layout(&self) -> &BatchLayout {
+    pub fn layout(&self) -> &BatchShape {
         &self.layout
     }
 
@@ -432,7 +432,7 @@ impl DqnBatch {
         eval: &[Maze],
         steps_per_dispatch: u32,
         stop: &AtomicBool,
-        progress: impl FnMut(&Progress),
+        progress: impl FnMut(&Snapshot),
     ) -> Result<DqnTrainResult> {
         train::train(self, mazes, eval, steps_per_dispatch, stop, progress)
     }

@@ -10,7 +10,7 @@ use super::DqnBatch;
 use crate::error::Result;
 use crate::kernels::cpu::dqn_train::{net_region_len, NetLayout};
 use crate::kernels::layout::{DqnAgentState, NEVER};
-use crate::learn::{dispatch_loop, mean, opt, seconds_at, CurveLayout, Progress};
+use crate::learn::{dispatch_loop, mean, opt, seconds_at, CurveLayout, Snapshot};
 use crate::maze::Maze;
 
 /// One point of a DQN learning curve.
@@ -103,7 +103,7 @@ pub(super) fn train(
     eval: &[Maze],
     steps_per_dispatch: u32,
     stop: &AtomicBool,
-    mut progress: impl FnMut(&Progress),
+    mut progress: impl FnMut(&Snapshot),
 ) -> Result<DqnTrainResult> {
     let data = batch.layout.clone();
     let agents = &data.agents;

@@ -8,12 +8,12 @@
 
 use std::collections::BTreeMap;
 
-use super::{BatchLayout, Encoding};
+use super::{BatchShape, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::cpu::dqn_train::NetLayout;
 
 /// The online networks of `data`'s agents, read from the network buffer `nets`.
-pub fn safetensors(nets: &[f32], data: &BatchLayout) -> Result<Vec<u8>> {
+pub fn safetensors(nets: &[f32], data: &BatchShape) -> Result<Vec<u8>> {
     let p = &data.params;
     let mut header = serde_json::Map::new();
     let mut body: Vec<u8> = Vec::new();

@@ -19,7 +19,7 @@ use crate::kernels::layout::{AgentParams, AgentState, QParams, NEVER, PARAM_RAND
 use crate::kernels::mem::{check_host_memory, too_large_host};
 use crate::kernels::q_learn::{QLearn, QLearnData};
 use crate::kernels::{Device, MazeSet};
-use crate::learn::{CurveLayout, Progress};
+use crate::learn::{CurveLayout, Snapshot};
 use crate::maze::Rewards;
 
 /// Largest per-episode step cap with adaptive alpha (its reciprocal table has one entry a step).
@@ -185,7 +185,7 @@ impl QBatch {
         &mut self,
         steps_per_dispatch: u32,
         stop: &AtomicBool,
-        progress: impl FnMut(&Progress),
+        progress: impl FnMut(&Snapshot),
     ) -> Result<TrainResult> {
         train::train(self, steps_per_dispatch, stop, progress)
     }

@@ -9,7 +9,7 @@ use super::QBatch;
 use crate::error::Result;
 use crate::kernels::cpu::common::qlearn::greedy_len;
 use crate::kernels::layout::{AgentState, NEVER};
-use crate::learn::{dispatch_loop, opt, seconds_at, CurveLayout, Progress};
+use crate::learn::{dispatch_loop, opt, seconds_at, CurveLayout, Snapshot};
 
 /// One point of a learning curve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -74,7 +74,7 @@ pub(super) fn train(
     batch: &mut QBatch,
     steps_per_dispatch: u32,
     stop: &AtomicBool,
-    mut progress: impl FnMut(&Progress),
+    mut progress: impl FnMut(&Snapshot),
 ) -> Result<TrainResult> {
     let n = batch.agents.len();
     let params = batch.params;

@@ -7,7 +7,7 @@ use plotters::prelude::DrawingBackend;
 use plotters::style::{RGBColor, WHITE};
 
 use super::axis::{usable, Axis, Rect};
-use super::layout::{draw_box, fill, mesh, place, rule, Frame, SlotLabels};
+use super::frame::{draw_box, fill, mesh, place, rule, Frame, SlotLabels};
 use super::legend::{Entry, Legend, LegendBox, Swatch};
 use super::render::{self, DrawResult, Plan, Target};
 use super::style::{series_style, AXIS, INK};

@@ -8,7 +8,7 @@ use plotters::style::text_anchor::HPos;
 use plotters::style::{RGBColor, WHITE};
 
 use super::axis::{usable, Axis, Format, Rect};
-use super::layout::{draw_box, fill, rule, Frame, SlotLabels, PAD, TICK};
+use super::frame::{draw_box, fill, rule, Frame, SlotLabels, PAD, TICK};
 use super::render::{self, DrawResult, Plan, Target};
 use super::style::{contrast, viridis, AXIS, INK, MISSING, MISSING_INK};
 use super::text::{fit, widest, width, Label, CAP, DESCENT, SMALL, TEXT};

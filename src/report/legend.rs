@@ -9,7 +9,7 @@ use plotters::style::text_anchor::HPos;
 use plotters::style::{Color, RGBColor};
 
 use super::axis::Rect;
-use super::layout::{fill, rule, PAD, RIGHT_MAX};
+use super::frame::{fill, rule, PAD, RIGHT_MAX};
 use super::render::{DrawResult, Target};
 use super::style::{INK, LEGEND_BORDER, WHITE};
 use super::text::{widest, width, wrap, Label, CAP, TEXT};

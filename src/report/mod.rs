@@ -15,8 +15,8 @@
 
 mod axis;
 mod bar;
+mod frame;
 mod heatmap;
-mod layout;
 mod legend;
 mod render;
 mod style;

@@ -10,7 +10,7 @@ use plotters::style::text_anchor::HPos;
 use plotters::style::{Color, RGBColor, WHITE};
 
 use super::axis::{clip_polygon, clip_polyline, usable, Axis, Rect};
-use super::layout::{draw_box, mesh, place, Frame, PAD, TICK_ROW};
+use super::frame::{draw_box, mesh, place, Frame, PAD, TICK_ROW};
 use super::legend::{Entry, Legend, LegendBox, Swatch};
 use super::render::{self, DrawResult, Plan, Target};
 use super::style::{series_style, INK};

@@ -4,7 +4,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use mazerl::dqn::{self, metrics, BatchLayout, DqnBatch, DqnTrainResult};
+use mazerl::dqn::{self, metrics, BatchShape, DqnBatch, DqnTrainResult};
 use mazerl::kernels::cpu::common::policy::max4;
 use mazerl::kernels::cpu::dqn_train::{forward, input, Acts, NetLayout};
 use mazerl::kernels::Device;
@@ -24,7 +24,7 @@ fn batch(mazes: &[Maze], settings: &[DqnSettings]) -> DqnBatch {
     DqnBatch::new(&Device::Cpu, batch_data(mazes, &runs).unwrap()).unwrap()
 }
 
-fn train(mazes: &[Maze], settings: &[DqnSettings], eval: &[Maze]) -> (DqnTrainResult, BatchLayout, Vec<f32>) {
+fn train(mazes: &[Maze], settings: &[DqnSettings], eval: &[Maze]) -> (DqnTrainResult, BatchShape, Vec<f32>) {
     let mut b = batch(mazes, settings);
     let r = b.train(mazes, eval, 0, &AtomicBool::new(false), |_| {}).unwrap();
     let nets = b.nets().unwrap();

@@ -9,7 +9,7 @@ use clap::{Args, Subcommand};
 use super::{check_outputs, emit, json_text, load_or_paper, BackendArg, ReadArgs};
 use mazerl::dqn::DqnBatch;
 use mazerl::env::MazeSet;
-use mazerl::learn::Progress;
+use mazerl::learn::Snapshot;
 use mazerl::maze::Maze;
 use mazerl::progress::{interrupt_flag, rate, Bar};
 use mazerl::qlearn::QBatch;
@@ -118,10 +118,10 @@ fn check_common(c: &Common, files: &[&Option<PathBuf>]) -> Result<()> {
 }
 
 /// The progress bar of a training run, fed by the learner.
-fn bar(total: u64) -> (Bar, impl Fn(&Progress)) {
+fn bar(total: u64) -> (Bar, impl Fn(&Snapshot)) {
     let bar = if std::io::stderr().is_terminal() { Bar::new(total, "episodes") } else { Bar::hidden() };
     let shown = bar.clone_handle();
-    (bar, move |p: &Progress| shown.set(p.episodes_done, &rate(p.steps as f64, p.seconds, "agent-steps")))
+    (bar, move |p: &Snapshot| shown.set(p.episodes_done, &rate(p.steps as f64, p.seconds, "agent-steps")))
 }
 
 fn train_q(a: TrainQArgs) -> Result<()> {
