@@ -3,8 +3,10 @@
 //!
 //! - **R^2 against the TD targets** on the held-out transitions (never trained on):
 //!   `1 - sum (Q(s,a) - y)^2 / sum (y - mean y)^2`, `y` the one-step target of the final networks
-//!   (target network, double DQN if on; held-out transitions are single steps, so no n-step sum). This is our reading of the paper's "regression" (MATLAB's regression plot
-//!   of network outputs against targets).
+//!   (target network, double DQN if on; held-out transitions are single steps, so no n-step sum),
+//!   and Pearson's R of the same pairs, which is what MATLAB's regression plot of outputs against
+//!   targets, and so the paper's Table 5, prints. This is the RL reading of the paper's
+//!   "regression"; `crate::fit` is the supervised one.
 //! - **R^2 against V\***: `max_a Q(s, .)` against value iteration's exact V* over every
 //!   non-goal cell that reaches a goal — an oracle no sample can flatter.
 //! - The **greedy path** (first-max actions) from the start, at most `min(max_steps, cells)` steps.
@@ -21,18 +23,8 @@ use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, ENTRY_CELL, ENTRY_GOAL, FLAG_DOUBLE_Q, NEVER,
 };
 use crate::kernels::MazeSet;
+use crate::learn::{pearson, r_squared};
 use crate::maze::{Cell, Maze, Rewards, SolveOptions};
-
-/// `1 - SS_res / SS_tot` (`None` for fewer than two points or constant targets).
-pub fn r2(pred: &[f64], target: &[f64]) -> Option<f64> {
-    if pred.len() < 2 || pred.len() != target.len() {
-        return None;
-    }
-    let mean = target.iter().sum::<f64>() / target.len() as f64;
-    let ss_tot: f64 = target.iter().map(|y| (y - mean).powi(2)).sum();
-    let ss_res: f64 = pred.iter().zip(target).map(|(p, y)| (p - y).powi(2)).sum();
-    (ss_tot > 0.0).then(|| 1.0 - ss_res / ss_tot)
-}
 
 /// Q-values of every cell of maze `maze` under network `th` (walls included, as the network sees
 /// them), row-major: the `--save-q` layout.
@@ -58,6 +50,8 @@ pub fn q_values(
 pub struct Measured {
     pub path_len: u32,
     pub r2_targets: Option<f64>,
+    /// Pearson's R of the same pairs (what MATLAB's regression plot, and the paper, print).
+    pub r_targets: Option<f64>,
     pub r2_vstar: Option<f64>,
 }
 
@@ -126,7 +120,7 @@ impl<'a> Oracle<'a> {
                     (max4(acts.q) as f64, v)
                 })
                 .unzip();
-            r2(&pred, &want)
+            r_squared(&pred, &want)
         });
         let held = s.held.min(ap.holdout) as usize;
         let base = (ap.replay_offset + ap.capacity) as usize;
@@ -155,7 +149,7 @@ impl<'a> Oracle<'a> {
             pred.push(acts.q[((rec >> 24) & 3) as usize] as f64);
             want.push(y);
         }
-        Measured { path_len, r2_targets: r2(&pred, &want), r2_vstar }
+        Measured { path_len, r2_targets: r_squared(&pred, &want), r_targets: pearson(&pred, &want), r2_vstar }
     }
 }
 

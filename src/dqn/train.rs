@@ -58,6 +58,8 @@ pub struct DqnAgentResult {
     pub final_loss: Option<f32>,
     /// R^2 of Q(s, a) against the TD targets on the held-out transitions (the paper's "regression").
     pub r2_targets: Option<f64>,
+    /// Pearson's R of the same pairs: what MATLAB's regression plot, and the paper's Table 5, print.
+    pub r_targets: Option<f64>,
     /// R^2 of max_a Q(s, .) against value iteration's V* over every cell that reaches a goal.
     pub r2_vstar: Option<f64>,
     /// Success rate of the greedy policy on the evaluation mazes (`None`: none given).
@@ -90,6 +92,8 @@ pub struct DqnTrainResult {
     pub optimal_fraction: f64,
     pub mean_final_path_len: Option<f64>,
     pub r2_targets_mean: Option<f64>,
+    /// Mean over networks of [`DqnAgentResult::r_targets`].
+    pub r_targets_mean: Option<f64>,
     pub r2_vstar_mean: Option<f64>,
     pub eval_success_mean: Option<f64>,
     pub interrupted: bool,
@@ -181,6 +185,7 @@ pub(super) fn train(
                 final_epsilon: s.epsilon,
                 final_loss: curve.iter().rev().find_map(|pt| pt.loss),
                 r2_targets: m.r2_targets,
+                r_targets: m.r_targets,
                 r2_vstar: m.r2_vstar,
                 eval_success: eval_set.as_ref().map(|e| e.success(region, &l, p)),
                 agent_seconds: agent_seconds.as_ref().map(|t| t[i]),
@@ -210,6 +215,7 @@ pub(super) fn train(
         optimal_fraction: frac(&|r| r.optimal),
         mean_final_path_len: mean(rows.iter().filter_map(|r| r.final_path_len.map(|l| l as f64))),
         r2_targets_mean: mean(rows.iter().filter_map(|r| r.r2_targets)),
+        r_targets_mean: mean(rows.iter().filter_map(|r| r.r_targets)),
         r2_vstar_mean: mean(rows.iter().filter_map(|r| r.r2_vstar)),
         eval_success_mean: mean(rows.iter().filter_map(|r| r.eval_success)),
         interrupted,

@@ -3,13 +3,16 @@
 //! Two sweeps through the sweep machinery (so they resume after a crash and leave their raw
 //! `runs.jsonl`): the built-in `examples/paper-q.toml` (Tables 3 and 4: nine cases x 50 repeats,
 //! with and without epsilon-greedy, adaptive alpha/gamma off and on) into `DIR/q`, and
-//! `examples/paper-dqn.toml` (Table 5: nine widths x 2000 iterations x several seeds) into
-//! `DIR/dqn`. Then [`report`] reads both back, puts our figures beside the paper's
-//! ([`reference`]) and writes `DIR/report.md`, its CSV tables and its plots.
+//! `examples/paper-dqn.toml` (Table 5's RL reading: nine widths x 2000 episodes x several seeds)
+//! into `DIR/dqn`; then Table 5 as the paper ran it, nine supervised regressions of Q*
+//! ([`crate::fit`], about a second). [`tables`] reads everything back, [`plots`] draws it, and
+//! [`report`] puts our figures beside the paper's ([`reference`]) in `DIR/report.md` and its CSV
+//! tables.
 
 pub mod plots;
 pub mod reference;
 pub mod report;
+pub mod tables;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -48,6 +51,8 @@ pub const DQN_SEEDS: u32 = 3;
 pub struct PaperTimes {
     pub q_seconds: f64,
     pub dqn_seconds: f64,
+    /// The supervised Table 5 (nine fits of Q*).
+    pub fit_seconds: f64,
     pub report_seconds: f64,
     pub total_seconds: f64,
     pub backend: String,
@@ -151,10 +156,18 @@ pub fn run(opts: &PaperOptions, stop: &AtomicBool, log: &mut dyn FnMut(&str)) ->
         }
     }
     let t = Instant::now();
+    let maze = &q.mazes.values().next().expect("the paper spec names a maze").maze;
+    let fits = crate::fit::table5(maze, &crate::fit::FitOptions::default())?;
+    times.fit_seconds = t.elapsed().as_secs_f64();
+    log(&format!("Table 5 as the paper ran it: nine supervised fits of Q* in {:.2} s", times.fit_seconds));
+    let t = Instant::now();
     sweep::write_summary(&opts.out.join("q"))?;
     sweep::write_summary(&opts.out.join("dqn"))?;
+    let tables = tables::Tables::read(&opts.out, &q, &d, (fits, times.fit_seconds))?;
+    let pictures = plots::draw(&tables, maze, &opts.out)?;
     times.report_seconds = t.elapsed().as_secs_f64();
     times.total_seconds = t0.elapsed().as_secs_f64();
-    report::write(opts, &q, &d, &mut times, log)?;
+    report::write(&tables, opts, &times, &pictures)?;
+    log(&format!("wrote {}/report.md ({} plots, PNG and SVG)", opts.out.display(), pictures.len()));
     Ok(times)
 }

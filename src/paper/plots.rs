@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::reference as paper;
-use super::report::{QRow, Tables};
+use super::tables::{DqnRow, QRow, Tables};
 use crate::error::Result;
 use crate::maze::{render, Maze, Overlay};
 use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series};
@@ -43,6 +43,17 @@ fn mean_or_nan(s: &Option<Stats>) -> f64 {
 
 fn half_ci(s: &Option<Stats>) -> f64 {
     s.and_then(|s| s.ci95).map_or(0.0, |(lo, hi)| (hi - lo) / 2.0)
+}
+
+/// Mean Pearson R per width of the supervised fits (cases of equal width pooled).
+fn supervised_r(fits: &[crate::fit::FitResult]) -> Vec<(f64, f64)> {
+    let mut m: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    for f in fits {
+        if let Some(r) = f.pearson_r {
+            m.entry(f.hidden).or_default().push(r);
+        }
+    }
+    m.into_iter().map(|(h, v)| (h as f64, v.iter().sum::<f64>() / v.len() as f64)).collect()
 }
 
 /// Draws every picture into `out`; returns them in report order.
@@ -141,11 +152,11 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         pics.push(p);
     }
     // DQN: per width (cases of equal width pooled), sorted by width.
-    let mut by_width: BTreeMap<u32, Vec<&super::report::DqnRow>> = BTreeMap::new();
+    let mut by_width: BTreeMap<u32, Vec<&DqnRow>> = BTreeMap::new();
     for r in &t.dqn {
         by_width.entry(r.hidden).or_default().push(r);
     }
-    let pooled = |f: &dyn Fn(&super::report::DqnRow) -> Option<f64>| -> Vec<(f64, f64)> {
+    let pooled = |f: &dyn Fn(&DqnRow) -> Option<f64>| -> Vec<(f64, f64)> {
         by_width
             .iter()
             .filter_map(|(&h, rs)| {
@@ -164,15 +175,25 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
     let ours_t = pooled(&|r| r.seconds.map(|s| s.mean));
     let mut series = vec![Series::new("paper (MATLAB), Table 5", paper_by_width(&paper::TABLE5_SECONDS))];
     if !ours_t.is_empty() {
-        series.push(Series::new("mazerl, this machine", ours_t));
+        series.push(Series::new("mazerl RL reading: 2000 episodes", ours_t));
+    }
+    let mut fit_t: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    for f in &t.supervised {
+        fit_t.entry(f.hidden).or_default().push(f.seconds);
+    }
+    let fit_t: Vec<(f64, f64)> =
+        fit_t.into_iter().map(|(h, v)| (h as f64, v.iter().sum::<f64>() / v.len() as f64)).collect();
+    if !fit_t.is_empty() {
+        series.push(Series::new("mazerl supervised fit: 2000 iterations", fit_t));
     }
     let chart = LineChart {
         title: "DQN: hidden width against time per network".into(),
         x_label: "neurons per hidden layer".into(),
-        y_label: "seconds per network".into(),
+        y_label: "seconds per network (different work per curve)".into(),
         series,
         markers: true,
-        legend: Legend::TopLeft,
+        log_y: true,
+        legend: Legend::Outside,
         ..Default::default()
     };
     pics.push(save(out, "dqn_time", "dqn", "Hidden width against time per network", &chart)?);
@@ -182,26 +203,27 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         y_label: "R / R^2".into(),
         series: vec![
             Series::new("paper R (Table 5)", paper_by_width(&paper::TABLE5_REGRESSION)),
-            Series::new("R² vs TD targets", pooled(&|r| r.r2_targets.map(|s| s.mean))),
-            Series::new("R² vs V*", pooled(&|r| r.r2_vstar.map(|s| s.mean))),
+            Series::new("R, supervised fit of Q* (paper's reading)", supervised_r(&t.supervised)),
+            Series::new("R vs TD targets (RL reading)", pooled(&|r| r.r_targets.map(|s| s.mean))),
+            Series::new("R² vs V* (RL reading)", pooled(&|r| r.r2_vstar.map(|s| s.mean))),
         ],
         markers: true,
         // R^2 below -1 (worse than predicting the mean, by far) is cut off to keep 0..1 readable.
         y_range: Some((-1.0, 1.0)),
-        legend: Legend::BottomRight,
+        legend: Legend::Outside,
         ..Default::default()
     };
     pics.push(save(
         out,
         "dqn_r2",
         "dqn",
-        "Hidden width against regression quality (R² below -1 cut off)",
+        "Hidden width against regression quality, both readings of Table 5 (R² below -1 cut off)",
         &chart,
     )?);
     let curves: Vec<Series> = by_width
         .iter()
         .map(|(&h, rs)| {
-            let mean = super::report::mean_curve(rs.iter().map(|r| r.curve.as_slice()));
+            let mean = super::tables::mean_curve(rs.iter().map(|r| r.curve.as_slice()));
             Series::new(format!("{h} neurons"), curve_points(&mean, rs[0].curve_every))
         })
         .filter(|s| !s.points.is_empty())

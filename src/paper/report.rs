@@ -1,201 +1,24 @@
-//! The reproduction report: our figures from the two sweep folders beside the paper's, what agrees
-//! and what does not, in `report.md` with CSV tables (`table2.csv`, `tables3_4.csv`,
-//! `table5.csv`) and the plots of [`super::plots`].
+//! The reproduction report: our figures ([`super::tables`]) beside the paper's, what agrees and
+//! what does not, in `report.md` with CSV tables (`table2.csv`, `tables3_4.csv`, `table5.csv`,
+//! `table5_supervised.csv`) showing the plots [`super::plots`] drew.
+//!
+//! Where our measure and the paper's differ (R against R^2, RL episodes against training
+//! iterations, wall time of different work on different machines), the text says so next to the
+//! number.
 //!
 //! Time is given two ways. Wall time depends on the machine and on how many runs share a batch,
 //! so every claim about speed is also checked on what a machine cannot change: episodes and
 //! environment steps to convergence.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::plots::Picture;
 use super::reference as paper;
+use super::tables::{QRow, Tables};
 use super::{PaperOptions, PaperTimes};
 use crate::error::Result;
-use crate::maze::Metrics as MazeMetrics;
-use crate::sweep::store::{self, Metrics, RunRecord};
-pub use crate::sweep::summary::mean_curve;
-use crate::sweep::summary::{stats, Stats};
-use crate::sweep::Spec;
-
-/// One Q-learning configuration of the paper's sweep: a case with or without epsilon-greedy, with
-/// adaptive alpha/gamma on or off, over its repeats.
-#[derive(Clone, Debug)]
-pub struct QRow {
-    /// 1..=9.
-    pub case: u32,
-    pub epsilon_greedy: bool,
-    pub adaptive: bool,
-    pub runs: usize,
-    /// Greedy path equal to the BFS shortest path at a check.
-    pub converged_rate: f64,
-    /// Final greedy path reaches the goal.
-    pub success_rate: f64,
-    pub episodes: Option<Stats>,
-    pub steps: Option<Stats>,
-    /// Wall time from the start of the run's batch to its convergence.
-    pub seconds: Option<Stats>,
-    /// Mean steps per episode over the runs, per curve window.
-    pub curve: Vec<Option<f64>>,
-    pub curve_every: u32,
-}
-
-/// One Table 5 network (case) over its seeds.
-#[derive(Clone, Debug)]
-pub struct DqnRow {
-    pub case: u32,
-    pub hidden: u32,
-    pub runs: usize,
-    pub converged_rate: f64,
-    pub success_rate: f64,
-    /// Final greedy path is a shortest path.
-    pub optimal_rate: f64,
-    /// Each network's own compute time (CPU backend).
-    pub seconds: Option<Stats>,
-    pub r2_targets: Option<Stats>,
-    pub r2_vstar: Option<Stats>,
-    pub iterations: Option<Stats>,
-    pub curve: Vec<Option<f64>>,
-    pub loss: Vec<Option<f64>>,
-    pub curve_every: u32,
-}
-
-/// Everything the report shows.
-#[derive(Clone, Debug)]
-pub struct Tables {
-    pub maze: MazeMetrics,
-    pub q: Vec<QRow>,
-    pub dqn: Vec<DqnRow>,
-    pub q_repeats: u32,
-    pub dqn_seeds: u32,
-    pub dqn_iterations: u32,
-    pub q_episodes: u32,
-    /// Backend and adapter the runs were trained on (from runs.jsonl; one entry per distinct pair).
-    pub devices: Vec<String>,
-    /// Training wall time of each sweep as runs.jsonl records it (the sum of its batches' times),
-    /// so a resumed reproduction still reports what the whole training took.
-    pub q_train_seconds: f64,
-    pub dqn_train_seconds: f64,
-}
-
-fn rate(rs: &[&RunRecord], f: impl Fn(&RunRecord) -> bool) -> f64 {
-    rs.iter().filter(|r| f(r)).count() as f64 / rs.len().max(1) as f64
-}
-
-fn stat_of(rs: &[&RunRecord], f: impl Fn(&RunRecord) -> Option<f64>) -> Option<Stats> {
-    stats(&rs.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
-}
-
-fn group(records: &[RunRecord]) -> BTreeMap<u32, Vec<&RunRecord>> {
-    let mut by: BTreeMap<u32, Vec<&RunRecord>> = BTreeMap::new();
-    for r in records {
-        by.entry(r.config).or_default().push(r);
-    }
-    by
-}
-
-fn q_rows(records: &[RunRecord]) -> Vec<QRow> {
-    let mut rows = Vec::new();
-    for rs in group(records).values() {
-        let Some(s) = rs[0].settings.as_q() else { continue };
-        let q = |r: &RunRecord| match &r.metrics {
-            Metrics::Q(m) => Some(m.clone()),
-            Metrics::Dqn(_) => None,
-        };
-        rows.push(QRow {
-            case: rs[0].case.unwrap_or(0),
-            epsilon_greedy: !s.no_epsilon,
-            adaptive: s.adaptive_alpha.is_some() || s.adaptive_gamma.is_some(),
-            runs: rs.len(),
-            converged_rate: rate(rs, |r| r.metrics.converged()),
-            success_rate: rate(rs, |r| r.metrics.final_path_len().is_some()),
-            episodes: stat_of(rs, |r| q(r)?.converged_episode.map(f64::from)),
-            steps: stat_of(rs, |r| q(r)?.converged_steps.map(f64::from)),
-            seconds: stat_of(rs, |r| r.timing.converged_seconds),
-            curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
-            curve_every: rs[0].curve.every,
-        });
-    }
-    rows
-}
-
-fn dqn_rows(records: &[RunRecord]) -> Vec<DqnRow> {
-    let mut rows = Vec::new();
-    for rs in group(records).values() {
-        let Some(s) = rs[0].settings.as_dqn() else { continue };
-        let d = |r: &RunRecord| match &r.metrics {
-            Metrics::Dqn(m) => Some(m.clone()),
-            Metrics::Q(_) => None,
-        };
-        rows.push(DqnRow {
-            case: rs[0].case.unwrap_or(0),
-            hidden: s.hidden,
-            runs: rs.len(),
-            converged_rate: rate(rs, |r| r.metrics.converged()),
-            success_rate: rate(rs, |r| r.metrics.final_path_len().is_some()),
-            optimal_rate: rate(rs, |r| {
-                r.metrics.final_path_len().is_some()
-                    && r.metrics.final_path_len() == r.metrics.shortest_path()
-            }),
-            seconds: stat_of(rs, |r| r.timing.agent_seconds),
-            r2_targets: stat_of(rs, |r| d(r)?.r2_targets),
-            r2_vstar: stat_of(rs, |r| d(r)?.r2_vstar),
-            iterations: stat_of(rs, |r| d(r)?.converged_episode.map(f64::from)),
-            curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
-            loss: mean_curve(rs.iter().map(|r| r.curve.loss.as_deref().unwrap_or(&[]))),
-            curve_every: rs[0].curve.every,
-        });
-    }
-    rows
-}
-
-impl Tables {
-    /// Reads the two sweep folders under `out`.
-    pub fn read(out: &Path, q: &Spec, d: &Spec) -> Result<Self> {
-        let maze = q.mazes.values().next().map(|m| m.maze.metrics()).expect("the paper spec names a maze");
-        let q_episodes = q.configs.first().and_then(|c| c.settings.as_q()).map_or(0, |s| s.episodes);
-        let dqn_iterations = d.configs.first().and_then(|c| c.settings.as_dqn()).map_or(0, |s| s.iterations);
-        let runs = [store::read_runs(&out.join("q"), false)?.0, store::read_runs(&out.join("dqn"), false)?.0];
-        let mut devices = Vec::new();
-        let mut train = [0.0f64; 2];
-        for (k, records) in runs.iter().enumerate() {
-            for r in records {
-                train[k] += r.timing.batch_seconds / r.timing.batch_runs.max(1) as f64;
-                let d = format!(
-                    "{} ({}{})",
-                    r.timing.backend,
-                    r.timing.adapter,
-                    if r.timing.software_adapter {
-                        ", a software adapter: timings are not GPU figures"
-                    } else {
-                        ""
-                    }
-                );
-                if !devices.contains(&d) {
-                    devices.push(d);
-                }
-            }
-        }
-        Ok(Self {
-            devices,
-            q_train_seconds: train[0],
-            dqn_train_seconds: train[1],
-            maze,
-            q: q_rows(&runs[0]),
-            dqn: dqn_rows(&runs[1]),
-            q_repeats: q.repeats,
-            dqn_seeds: d.repeats,
-            dqn_iterations,
-            q_episodes,
-        })
-    }
-
-    /// The row of `case` with these switches.
-    pub fn q_row(&self, case: u32, epsilon_greedy: bool, adaptive: bool) -> Option<&QRow> {
-        self.q.iter().find(|r| r.case == case && r.epsilon_greedy == epsilon_greedy && r.adaptive == adaptive)
-    }
-}
+use crate::sweep::summary::Stats;
 
 fn mean_of(s: &Option<Stats>) -> Option<f64> {
     s.as_ref().map(|s| s.mean)
@@ -449,43 +272,76 @@ pub fn findings(t: &Tables) -> Vec<String> {
             )
         }
     ));
-    // 4. DQN width against time and regression.
+    // 4. Table 5: width against time, in both readings.
     let widths: Vec<f64> = t.dqn.iter().map(|r| r.hidden as f64).collect();
     let secs: Vec<f64> = t.dqn.iter().filter_map(|r| mean_of(&r.seconds)).collect();
     let rho_t = (secs.len() == widths.len()).then(|| spearman(&widths, &secs)).flatten();
     let rho_paper_t = spearman(&paper::TABLE5_HIDDEN.map(f64::from), &paper::TABLE5_SECONDS);
-    out.push(match rho_t {
+    let fit_w: Vec<f64> = t.supervised.iter().map(|f| f.hidden as f64).collect();
+    let fit_s: Vec<f64> = t.supervised.iter().map(|f| f.seconds).collect();
+    let range = |v: &[f64], d: usize| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        format!("{lo:.d$}-{hi:.d$}")
+    };
+    let rl_time = match rho_t {
         Some(rho) => format!(
-            "**Width against time (Table 5).** Wider networks take longer, as in the paper: Spearman's rank \
-             correlation of width and time per network is {rho:.2} here ({:.2} in Table 5). Our networks take \
-             {:.1}-{:.1} s each on this machine against the paper's 6-40 s.",
-            rho_paper_t.unwrap_or(f64::NAN),
-            secs.iter().copied().fold(f64::INFINITY, f64::min),
-            secs.iter().copied().fold(0.0, f64::max)
+            "Under the RL reading ({} training episodes with a gradient step per environment step, about \
+             {} gradient steps per network, against the paper's 2000 iterations) our networks take {} s \
+             each; the rank correlation of width and time is {rho:.2}.",
+            t.dqn_iterations,
+            t.dqn_updates_mean.map_or("?".into(), |u| format!("{:.0}", u)),
+            range(&secs, 1)
         ),
-        None => "**Width against time (Table 5).** Per-network times are measured on the CPU backend only; this \
-                 run used a GPU, where networks share every dispatch."
+        None => "Under the RL reading per-network times are measured on the CPU backend only; this run used a GPU, \
+                 where networks share every dispatch."
             .to_string(),
-    });
-    let r2: Vec<f64> = t.dqn.iter().filter_map(|r| mean_of(&r.r2_targets)).collect();
-    let rho_r = (r2.len() == widths.len()).then(|| spearman(&widths, &r2)).flatten();
-    let rho_paper_r = spearman(&paper::TABLE5_HIDDEN.map(f64::from), &paper::TABLE5_REGRESSION);
-    let best = t
-        .dqn
-        .iter()
-        .filter_map(|r| mean_of(&r.r2_targets).map(|v| (r.hidden, v)))
-        .fold(None, |b: Option<(u32, f64)>, x| if b.is_none_or(|b| x.1 > b.1) { Some(x) } else { b });
+    };
     out.push(format!(
-        "**Width against regression (Table 5).** The paper's R ranges from 0.62 (5 neurons) to 0.90 (10 \
-         neurons); its rank correlation with width is {:.2}. Our R^2 against held-out TD targets ranges from \
-         {:.2} to {:.2}{}; its rank correlation with width is {}. {}",
+        "**Width against time (Table 5).** The paper's networks take 6-40 s (MATLAB, its machine; rank \
+         correlation of width and time {:.2}). Under the paper's reading (2000 full-batch training iterations \
+         of a regression of Q*, `crate::fit`) ours take {} s each, {:.2} s for all nine, rank correlation {}. \
+         {rl_time} Seconds are wall time of different work on different machines: they compare the shape \
+         of the curve, not the speed of MATLAB.",
+        rho_paper_t.unwrap_or(f64::NAN),
+        if fit_s.is_empty() { "–".into() } else { range(&fit_s, 2) },
+        t.supervised_seconds,
+        spearman(&fit_w, &fit_s).map_or("n/a".into(), |r| format!("{r:.2}")),
+    ));
+    // Table 5: width against regression, R against R.
+    let rho_paper_r = spearman(&paper::TABLE5_HIDDEN.map(f64::from), &paper::TABLE5_REGRESSION);
+    let fit_r: Vec<f64> = t.supervised.iter().filter_map(|f| f.pearson_r).collect();
+    let best_fit = t
+        .supervised
+        .iter()
+        .filter_map(|f| f.pearson_r.map(|r| (f.hidden, r)))
+        .fold(None, |b: Option<(u32, f64)>, x| if b.is_none_or(|b| x.1 > b.1) { Some(x) } else { b });
+    let reach = t.supervised.iter().filter(|f| f.reaches_goal).count();
+    let rl_r: Vec<f64> = t.dqn.iter().filter_map(|r| mean_of(&r.r_targets)).collect();
+    let rl_r2: Vec<f64> = t.dqn.iter().filter_map(|r| mean_of(&r.r2_targets)).collect();
+    let rho_fit = (fit_r.len() == fit_w.len()).then(|| spearman(&fit_w, &fit_r)).flatten();
+    let rho_rl = (rl_r.len() == widths.len()).then(|| spearman(&widths, &rl_r)).flatten();
+    out.push(format!(
+        "**Width against regression (Table 5).** The paper's \"regression\" is the R of MATLAB's regression \
+         plot, Pearson's correlation of outputs and targets (not R^2): 0.62 at 5 neurons to 0.90 at 10, rank \
+         correlation with width {:.2}. Under the paper's reading our R against Q* is {}{} (R^2 {}), rank \
+         correlation with width {}; {} of 9 networks' greedy paths reach the goal. Under the RL reading, R of \
+         Q(s, a) against held-out TD targets is {} (R^2 {}), rank correlation with width {}. Both fit far \
+         better than the paper's R and neither peaks at 10 neurons. A good fit is not a solved maze: the \
+         93-step path needs the right action in every one of 93 cells where the values differ by about 0.3%.",
         rho_paper_r.unwrap_or(f64::NAN),
-        r2.iter().copied().fold(f64::INFINITY, f64::min),
-        r2.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        best.map_or(String::new(), |(h, v)| format!(", best at {h} neurons ({v:.3})")),
-        rho_r.map_or("n/a".into(), |r| format!("{r:.2}")),
-        "A fit to the TD targets is not a solved maze: the R^2 against value iteration's exact V* and the \
-         greedy paths below say how far each network is from the true values and the 93-step path."
+        if fit_r.is_empty() { "–".into() } else { range(&fit_r, 4) },
+        best_fit.map_or(String::new(), |(h, r)| format!(", best at {h} neurons ({r:.5})")),
+        if t.supervised.is_empty() {
+            "–".into()
+        } else {
+            range(&t.supervised.iter().map(|f| f.r2).collect::<Vec<_>>(), 3)
+        },
+        rho_fit.map_or("n/a".into(), |r| format!("{r:.2}")),
+        reach,
+        if rl_r.is_empty() { "–".into() } else { range(&rl_r, 3) },
+        if rl_r2.is_empty() { "–".into() } else { range(&rl_r2, 3) },
+        rho_rl.map_or("n/a".into(), |r| format!("{r:.2}")),
     ));
     // 5. DQN against Q-learning.
     let dqn_conv: f64 = t.dqn.iter().map(|r| r.converged_rate * r.runs as f64).sum::<f64>()
@@ -506,26 +362,11 @@ pub fn findings(t: &Tables) -> Vec<String> {
     out
 }
 
-/// Writes `report.md`, the CSV tables and the plots into `opts.out`.
-pub fn write(
-    opts: &PaperOptions,
-    q: &Spec,
-    d: &Spec,
-    times: &mut PaperTimes,
-    log: &mut dyn FnMut(&str),
-) -> Result<()> {
-    let t0 = std::time::Instant::now();
-    let out = &opts.out;
-    let t = Tables::read(out, q, d)?;
-    let maze = &q.mazes.values().next().expect("a maze").maze;
-    let pictures = super::plots::draw(&t, maze, out)?;
-    write_csvs(&t, out)?;
-    times.report_seconds += t0.elapsed().as_secs_f64();
-    times.total_seconds += t0.elapsed().as_secs_f64();
-    let md = markdown(&t, opts, times, &pictures);
-    crate::io::write_file(&out.join("report.md"), md.as_bytes())?;
-    log(&format!("wrote {}/report.md ({} plots, PNG and SVG)", out.display(), pictures.len()));
-    Ok(())
+/// Writes `report.md` (showing `pictures`) and the CSV tables of `t` into `opts.out`.
+pub fn write(t: &Tables, opts: &PaperOptions, times: &PaperTimes, pictures: &[Picture]) -> Result<()> {
+    write_csvs(t, &opts.out)?;
+    let md = markdown(t, opts, times, pictures);
+    crate::io::write_file(&opts.out.join("report.md"), md.as_bytes())
 }
 
 fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
@@ -576,14 +417,14 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
     }
     crate::io::write_file(&out.join("tables3_4.csv"), t34.as_bytes())?;
     let mut t5 = String::from(
-        "case,hidden,runs,converged_rate,success_rate,optimal_rate,seconds_mean,r2_targets_mean,r2_vstar_mean,\
-         paper_seconds,paper_regression\r\n",
+        "case,hidden,runs,converged_rate,success_rate,optimal_rate,seconds_mean,r_targets_mean,r2_targets_mean,\
+         r2_vstar_mean,paper_seconds,paper_regression\r\n",
     );
     for r in &t.dqn {
         let i = (r.case as usize).saturating_sub(1).min(8);
         let _ = write!(
             t5,
-            "{},{},{},{},{},{},{},{},{},{},{}\r\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{}\r\n",
             r.case,
             r.hidden,
             r.runs,
@@ -591,13 +432,55 @@ fn write_csvs(t: &Tables, out: &Path) -> Result<()> {
             r.success_rate,
             r.optimal_rate,
             num(&r.seconds),
+            num(&r.r_targets),
             num(&r.r2_targets),
             num(&r.r2_vstar),
             paper::TABLE5_SECONDS[i],
             paper::TABLE5_REGRESSION[i]
         );
     }
-    crate::io::write_file(&out.join("table5.csv"), t5.as_bytes())
+    crate::io::write_file(&out.join("table5.csv"), t5.as_bytes())?;
+    /// One row of `table5_supervised.csv`: a fitted network beside the paper's numbers (the csv
+    /// crate cannot flatten a struct, so the columns are named here).
+    #[derive(serde::Serialize)]
+    struct Supervised {
+        case: u32,
+        hidden: u32,
+        iterations: u32,
+        encoding: &'static str,
+        optimizer: &'static str,
+        params: u32,
+        pearson_r: Option<f64>,
+        r2: f64,
+        mse: f64,
+        seconds: f64,
+        optimal_actions: f64,
+        reaches_goal: bool,
+        path_len: Option<u32>,
+        paper_seconds: f64,
+        paper_regression: f64,
+    }
+    let rows = t.supervised.iter().map(|f| {
+        let i = (f.case as usize).saturating_sub(1).min(8);
+        Supervised {
+            case: f.case,
+            hidden: f.hidden,
+            iterations: f.iterations,
+            encoding: f.encoding,
+            optimizer: f.optimizer,
+            params: f.params,
+            pearson_r: f.pearson_r,
+            r2: f.r2,
+            mse: f.mse,
+            seconds: f.seconds,
+            optimal_actions: f.optimal_actions,
+            reaches_goal: f.reaches_goal,
+            path_len: f.path_len,
+            paper_seconds: paper::TABLE5_SECONDS[i],
+            paper_regression: paper::TABLE5_REGRESSION[i],
+        }
+    });
+    crate::io::write_csv(&out.join("table5_supervised.csv"), rows)
 }
 
 fn markdown(
@@ -630,13 +513,15 @@ fn markdown(
         md,
         "**Run time:** training took {:.1} s for the Q-learning sweep and {:.1} s for the DQN sweep (wall \
          time of their batches, from runs.jsonl). This invocation took {:.1} s in all ({:.1} s training Q, \
-         {:.1} s training DQN, {:.1} s for summaries, tables and plots; less when it resumed finished \
-         sweeps). The paper's MATLAB runs took 955-1856 s per Q-learning case and 6-40 s per network.\n",
+         {:.1} s training DQN, {:.2} s for Table 5's nine supervised fits, {:.1} s for summaries, tables and \
+         plots; less when it resumed finished sweeps). The paper's MATLAB runs took 955-1856 s per Q-learning \
+         case and 6-40 s per network, on another machine and, for Q-learning, in another unit of work.\n",
         t.q_train_seconds,
         t.dqn_train_seconds,
         times.total_seconds,
         times.q_seconds,
         times.dqn_seconds,
+        times.fit_seconds,
         times.report_seconds
     );
     let _ = writeln!(md, "## What agrees with the paper and what does not\n");
@@ -716,31 +601,78 @@ fn markdown(
     for p in pictures.iter().filter(|p| p.section == "q") {
         let _ = writeln!(md, "![{}]({})\n\n*{}* ([SVG]({}))\n", p.caption, p.png, p.caption, p.svg);
     }
-    let _ = writeln!(md, "## Table 5: Deep Q-learning, hidden width 5-30\n");
+    let _ = writeln!(md, "## Table 5: Deep Q-learning, hidden width 5-30, in two readings\n");
     let _ = writeln!(
         md,
-        "Each network: input (one-hot cell) -> h ReLU -> h ReLU -> 4 linear outputs, trained with the documented \
-         `mazerl train dqn` defaults (docs/dqn.md) but exploring starts throughout (`fixed_tail = 0`, as \
-         examples/paper-dqn.toml explains). Seconds: each network's own compute time on the CPU backend. \
-         R^2 (targets): Q(s, a) against one-step TD targets on held-out transitions, the paper's \"regression\". \
-         R^2 (V*): max_a Q against value iteration's exact values over every open cell.\n"
+        "The paper's Table 5 reads as MATLAB's supervised training of a two-hidden-layer regression network: its \
+         \"Regression\" values, printed to five decimals, are the R of MATLAB's regression plot (Pearson's \
+         correlation of outputs and targets, not R^2), and \"Iterations 2000\" are training iterations. Both \
+         readings below use the section 3.2 network, input (one-hot cell) -> h ReLU -> h ReLU -> 4 linear \
+         Q-values.\n"
+    );
+    let _ = writeln!(md, "### The paper's reading: a regression of Q*, 2000 full-batch iterations\n");
+    let _ = writeln!(
+        md,
+        "Each network is fitted to the exact Q*(s, a) of value iteration (gamma 0.98, goal +1) over every open \
+         cell by 2000 full-batch Adam iterations (MATLAB's Levenberg-Marquardt would be far too slow at these \
+         sizes; `src/fit/` gives the measurements), {:.2} s for all nine. R: Pearson's R of outputs against \
+         targets over all values, as the paper's. Seconds: wall time per network here, not comparable with \
+         MATLAB's on another machine. Optimal actions: share of cells whose greedy action is optimal.\n",
+        t.supervised_seconds
     );
     let _ = writeln!(
         md,
-        "| case | neurons | seeds | seconds | paper s | R^2 (targets) | paper R | R^2 (V*) | converged | reaches goal | optimal path |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "| case | neurons | iterations | seconds | paper s | R (ours) | paper R | R^2 | optimal actions | greedy path |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for f in &t.supervised {
+        let i = (f.case as usize).saturating_sub(1).min(8);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.3} | {} | {} | {} | {:.4} | {} | {} |",
+            f.case,
+            f.hidden,
+            f.iterations,
+            f.seconds,
+            paper::TABLE5_SECONDS[i],
+            f.pearson_r.map_or("–".into(), |r| format!("{r:.5}")),
+            paper::TABLE5_REGRESSION[i],
+            f.r2,
+            pct(f.optimal_actions),
+            match f.path_len {
+                Some(l) => format!("reaches the goal in {l}"),
+                None => "does not reach the goal".into(),
+            }
+        );
+    }
+    let _ = writeln!(md, "\n### The RL reading: a DQN trained for {} episodes\n", t.dqn_iterations);
+    let _ = writeln!(
+        md,
+        "Each network learns by deep Q-learning, one iteration being one training episode with a gradient step \
+         per environment step ({} gradient steps per network on average, against the paper's 2000 iterations), \
+         with the documented `mazerl train dqn` defaults (docs/dqn.md) but exploring starts throughout \
+         (`fixed_tail = 0`, as examples/paper-dqn.toml explains). Seconds: each network's own compute time on \
+         the CPU backend (different work from the paper's). R and R^2 (targets): Q(s, a) against one-step TD \
+         targets on held-out transitions. R^2 (V*): max_a Q against value iteration's exact values over every \
+         open cell.\n",
+        t.dqn_updates_mean.map_or("?".into(), |u| format!("{u:.0}"))
+    );
+    let _ = writeln!(
+        md,
+        "| case | neurons | seeds | seconds | paper s | R (targets) | paper R | R^2 (targets) | R^2 (V*) | converged | reaches goal | optimal path |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for r in &t.dqn {
         let i = (r.case as usize).saturating_sub(1).min(8);
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.case,
             r.hidden,
             r.runs,
             fmt_stat(&r.seconds, 2),
             paper::TABLE5_SECONDS[i],
-            fmt_stat(&r.r2_targets, 3),
+            fmt_stat(&r.r_targets, 3),
             paper::TABLE5_REGRESSION[i],
+            fmt_stat(&r.r2_targets, 3),
             fmt_stat(&r.r2_vstar, 3),
             pct(r.converged_rate),
             pct(r.success_rate),
@@ -805,25 +737,38 @@ fn markdown(
         pct(rate(false)),
         pct(dqn_conv)
     );
-    let _ = writeln!(
-        md,
-        "| regression R^2 | – | – | {} | – / – / 0.84126-0.90177 |\n",
-        if dqn_r2.is_empty() {
+    let span = |v: &[f64]| {
+        if v.is_empty() {
             "–".to_string()
         } else {
             format!(
                 "{:.3}-{:.3}",
-                dqn_r2.iter().copied().fold(f64::INFINITY, f64::min),
-                dqn_r2.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                v.iter().copied().fold(f64::INFINITY, f64::min),
+                v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
             )
         }
+    };
+    let fit_r: Vec<f64> = t.supervised.iter().filter_map(|f| f.pearson_r).collect();
+    let _ = writeln!(
+        md,
+        "| regression: R (supervised fit of Q*) / R^2 (RL, held-out TD targets) | – | – | {} / {} | – / – / \
+         0.62031-0.90177 (R, which Table 6 calls R^2) |\n",
+        span(&fit_r),
+        span(&dqn_r2)
+    );
+    let _ = writeln!(
+        md,
+        "The paper's Table 6 sets a DQN's fixed 2000-iteration budget (18.88 s) against Q-learning's time to \
+         convergence (1048 s): different measures. The wall times above are this machine's, for different work \
+         than MATLAB's.\n"
     );
     let _ = writeln!(md, "## Files\n");
     let _ = writeln!(
         md,
         "- `q/` and `dqn/`: the two sweep folders (`spec.toml`, `manifest.json`, `runs.jsonl` with one line per \
          run, `summary.csv`, `summary.md`); `mazerl sweep summary` reads them again.\n- `table2.csv`, \
-         `tables3_4.csv`, `table5.csv`: the tables above, with the paper's numbers in their own columns.\n- \
+         `tables3_4.csv`, `table5.csv` (RL reading), `table5_supervised.csv` (the paper's reading): the tables \
+         above, with the paper's numbers in their own columns.\n- \
          Plots: {}.",
         pictures.iter().map(|p| format!("`{}` / `{}`", p.png, p.svg)).collect::<Vec<_>>().join(", ")
     );

@@ -388,6 +388,7 @@ fn train_dqn_batch(
                 final_epsilon: row.final_epsilon,
                 final_loss: row.final_loss,
                 r2_targets: row.r2_targets,
+                r_targets: row.r_targets,
                 r2_vstar: row.r2_vstar,
             });
             let batch = (result.backend.as_str(), result.adapter.as_str(), result.software_adapter);

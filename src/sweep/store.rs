@@ -111,6 +111,10 @@ pub struct DqnMetrics {
     pub final_loss: Option<f32>,
     /// R^2 of Q(s, a) against held-out TD targets (the paper's "regression").
     pub r2_targets: Option<f64>,
+    /// Pearson's R of the same pairs (the paper's "regression"; absent from records written
+    /// before it was measured).
+    #[serde(default)]
+    pub r_targets: Option<f64>,
     /// R^2 of max_a Q against value iteration's V*.
     pub r2_vstar: Option<f64>,
 }

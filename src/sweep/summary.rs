@@ -91,6 +91,7 @@ const DQN_METRICS: &[Metric] = &[
     ("converged_steps", |r| d(r)?.converged_steps.map(f64::from)),
     ("final_path_len", |r| d(r)?.final_path_len.map(f64::from)),
     ("r2_targets", |r| d(r)?.r2_targets),
+    ("r_targets", |r| d(r)?.r_targets),
     ("r2_vstar", |r| d(r)?.r2_vstar),
     ("final_loss", |r| d(r)?.final_loss.map(f64::from)),
     ("agent_seconds", |r| r.timing.agent_seconds),
@@ -116,6 +117,7 @@ pub fn metrics(algorithm: Algorithm) -> (&'static [Metric], &'static [&'static s
                 "steps to converge",
                 "final path",
                 "R² vs TD targets",
+                "R vs TD targets",
                 "R² vs V*",
                 "final loss",
                 "seconds per network",
@@ -127,7 +129,7 @@ pub fn metrics(algorithm: Algorithm) -> (&'static [Metric], &'static [&'static s
 /// Decimal places a metric is shown with in Markdown.
 fn digits(metric: &str) -> usize {
     match metric {
-        "converged_seconds" | "agent_seconds" | "r2_targets" | "r2_vstar" => 3,
+        "converged_seconds" | "agent_seconds" | "r2_targets" | "r_targets" | "r2_vstar" => 3,
         "final_loss" => 6,
         _ => 1,
     }

@@ -42,6 +42,8 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
         "| 9 | 0.2 | 0.5 | 0.1 |",
         "1803.50",
         "## Table 5",
+        "### The paper's reading: a regression of Q*, 2000 full-batch iterations",
+        "### The RL reading: a DQN trained for 200 episodes",
         "| 7 | 30 | 1 |",
         "0.88963",
         "## Table 6",
@@ -49,6 +51,7 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
         "**Epsilon-greedy against pure greedy (Tables 3-4).**",
         "**Adaptive alpha and gamma (section 3.1).**",
         "**Width against time (Table 5).**",
+        "**Width against regression (Table 5).**",
         "**Deep Q-learning against Q-learning (Table 6).**",
         "**Run time:**",
     ] {
@@ -68,6 +71,7 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
     assert_eq!(lines("dqn/runs.jsonl"), 9);
     assert_eq!(lines("tables3_4.csv"), 1 + 36);
     assert_eq!(lines("table5.csv"), 1 + 9);
+    assert_eq!(lines("table5_supervised.csv"), 1 + 9);
     assert_eq!(lines("table2.csv"), 1 + 4);
     assert!(out.join("q/summary.csv").exists() && out.join("dqn/summary.md").exists());
     // Running it again trains nothing and writes the same tables.
