@@ -137,7 +137,7 @@ pub fn q_step(s: &mut AgentState, q: &mut [[f32; 4]], curve: &mut [[u32; 2]], cx
 ///   `exp(+beta |dQ|)` while saying alpha decreases as Q stabilises; we use the decreasing form.
 /// - gamma: `gamma +/- eta` as the return rose over the previous episode's or not, kept in
 ///   `[gamma_min, gamma_max]`. The first episode counts as a rise.
-/// - epsilon ([`EPS_ADAPTIVE`]): see the constant.
+/// - epsilon ([`EPS_ADAPTIVE`](crate::kernels::layout::EPS_ADAPTIVE)): see the constant.
 // SYNC: shaders/common/qlearn.wgsl (end_episode)
 #[inline(never)]
 pub fn end_episode(s: &mut AgentState, q: &[[f32; 4]], curve: &mut [[u32; 2]], cx: &QCtx<'_>, goal: bool) {
