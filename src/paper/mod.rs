@@ -35,7 +35,7 @@ pub struct PaperOptions {
     pub quick: bool,
     /// Q-learning repeats per configuration (default: the spec's 50, or the quick value).
     pub q_repeats: Option<u32>,
-    /// DQN seeds per width (default [`DQN_SEEDS`], or 1 with `quick`).
+    /// DQN seeds per width (default [`DQN_SEEDS`]).
     pub dqn_seeds: Option<u32>,
     pub backend: DeviceRequest,
     pub progress: bool,
@@ -43,8 +43,9 @@ pub struct PaperOptions {
 
 pub const QUICK_Q_REPEATS: u32 = 10;
 pub const QUICK_DQN_ITERATIONS: u32 = 200;
-/// Seeds per Table 5 width in the full reproduction.
-pub const DQN_SEEDS: u32 = 3;
+/// Seeds per Table 5 width in the full reproduction: one network per width, as the paper's Table 5
+/// (more seeds show the spread between seeds; each one adds about a minute on two cores).
+pub const DQN_SEEDS: u32 = 1;
 
 /// How long each part took.
 #[derive(Clone, Debug, Default)]
@@ -95,7 +96,7 @@ pub fn q_spec(opts: &PaperOptions) -> Result<Spec> {
 
 /// The DQN spec `mazerl paper` runs with these options.
 pub fn dqn_spec(opts: &PaperOptions) -> Result<Spec> {
-    let seeds = opts.dqn_seeds.unwrap_or(if opts.quick { 1 } else { DQN_SEEDS });
+    let seeds = opts.dqn_seeds.unwrap_or(DQN_SEEDS);
     if seeds == 0 {
         return Err(Error::setting("dqn_seeds", "must be at least 1"));
     }

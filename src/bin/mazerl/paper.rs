@@ -20,7 +20,7 @@ pub struct PaperArgs {
     /// Q-learning repeats per configuration (default 50, the paper's; 10 with --quick).
     #[arg(long)]
     repeats: Option<u32>,
-    /// Seeds per Table 5 network (default 3; 1 with --quick).
+    /// Seeds per Table 5 network (default 1, one network per width as in the paper's Table 5).
     #[arg(long)]
     dqn_seeds: Option<u32>,
     #[command(flatten)]
