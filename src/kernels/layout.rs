@@ -147,8 +147,11 @@ pub struct MazeDesc {
     pub n_open: u32,
     /// The start cell (row-major index).
     pub start: u32,
+    /// Cells of this maze (`width * height`); its transition table has `cells * 4` entries.
     pub cells: u32,
+    /// Columns of the grid (a cell's index is `row * width + col`).
     pub width: u32,
+    /// Rows of the grid.
     pub height: u32,
     /// BFS steps from the start to the nearest goal; `u32::MAX` when no goal is reachable.
     pub shortest: u32,
@@ -164,11 +167,15 @@ pub struct EnvParams {
     pub n_envs: u32,
     /// Steps each environment takes in this dispatch.
     pub k_steps: u32,
+    /// RNG seed of the batch: the first word of every draw (`rng_hash(seed, stream, counter, draw)`).
     pub seed: u32,
     /// The per-episode step cap (truncation).
     pub max_steps: u32,
+    /// Reward of a step that lands on a goal.
     pub reward_goal: f32,
+    /// Reward of any other step that moves.
     pub reward_step: f32,
+    /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
     pub reward_wall: f32,
     /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`].
     pub mode: u32,
@@ -177,7 +184,9 @@ pub struct EnvParams {
     pub stream_offset: u32,
     /// Invocations per row of a 2-D dispatch (`workgroups_x * 64`).
     pub row_width: u32,
+    /// Padding to a 16-byte multiple (uniform layout); always 0.
     pub _pad0: u32,
+    /// Padding; always 0.
     pub _pad1: u32,
 }
 const _: () = assert!(std::mem::size_of::<EnvParams>() == 48);
@@ -191,8 +200,11 @@ pub struct QParams {
     pub n_agents: u32,
     /// Steps each agent takes in this dispatch (fewer once its episode budget is spent).
     pub k_steps: u32,
+    /// Reward of a step that lands on a goal.
     pub reward_goal: f32,
+    /// Reward of any other step that moves.
     pub reward_step: f32,
+    /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
     pub reward_wall: f32,
     /// [`PARAM_RANDOM_START`] only.
     pub mode: u32,
@@ -211,8 +223,11 @@ pub struct QParams {
     /// Always 0: the contraction barrier of `mulb` (see [`super::cpu::common::policy::mulb`]). A value the
     /// shader compiler cannot know stops it from fusing a product into the following add.
     pub zero: u32,
+    /// Padding to a 16-byte multiple (uniform layout); always 0.
     pub _pad0: u32,
+    /// Padding; always 0.
     pub _pad1: u32,
+    /// Padding; always 0.
     pub _pad2: u32,
 }
 const _: () = assert!(std::mem::size_of::<QParams>() == 64);
@@ -230,20 +245,25 @@ pub struct AgentParams {
     pub epsilon: f32,
     /// Adaptive alpha: `alpha *= exp(-alpha_beta * mean|dQ|)` per episode; 0 = fixed.
     pub alpha_beta: f32,
+    /// Floor of the adaptive learning rate (alpha stays within `[alpha_min, 1]`).
     pub alpha_min: f32,
     /// Adaptive gamma step; 0 = fixed.
     pub gamma_eta: f32,
+    /// Floor of the adaptive discount.
     pub gamma_min: f32,
+    /// Ceiling of the adaptive discount.
     pub gamma_max: f32,
     /// `EPS_*`.
     pub eps_mode: u32,
     /// Multiplicative decay: the factor `1 - decay`; linear: the drop per step; adaptive: the rate.
     pub eps_param: f32,
+    /// Floor of the decaying and adaptive epsilon schedules.
     pub eps_min: f32,
     /// Per-episode step cap.
     pub max_steps: u32,
     /// Episode budget; the agent stops after this many episodes.
     pub episodes: u32,
+    /// RNG seed: the first word of every draw of this agent (`rng_hash(seed, stream, counter, draw)`).
     pub seed: u32,
     /// RNG stream (the agent's id in its run or sweep).
     pub stream: u32,
@@ -257,6 +277,7 @@ const _: () = assert!(std::mem::size_of::<AgentParams>() == 64);
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct AgentState {
+    /// Current cell (row-major index into the agent's maze).
     pub pos: u32,
     /// Steps in the current episode.
     pub t: u32,
@@ -268,19 +289,23 @@ pub struct AgentState {
     pub goals: u32,
     /// 1 once the episode budget is spent.
     pub done: u32,
+    /// Return of the current episode so far (sum of rewards, undiscounted).
     pub ret: f32,
     /// Return of the last completed episode (`-f32::MAX` before the first).
     pub prev_ret: f32,
-    /// Current alpha, gamma and epsilon.
+    /// Current learning rate (changes only with adaptive alpha).
     pub alpha: f32,
+    /// Current discount (changes only with adaptive gamma).
     pub gamma: f32,
+    /// Current exploration rate (follows the agent's `eps_mode` schedule).
     pub epsilon: f32,
     /// Sum of |dQ| over the current episode.
     pub dq_sum: f32,
     /// Clock at the first goal (`u32::MAX`: none yet).
     pub first_goal_step: u32,
-    /// Episode count and clock when the greedy path first equalled the BFS shortest path.
+    /// Episode count when the greedy path first equalled the BFS shortest path (`u32::MAX`: not yet).
     pub conv_episode: u32,
+    /// Clock at that check (`u32::MAX` with `conv_episode` until the greedy path converges).
     pub conv_step: u32,
     /// Greedy path length from the start at the last check (`u32::MAX`: it does not reach a goal).
     pub greedy_len: u32,
@@ -296,8 +321,11 @@ pub struct DqnParams {
     pub n_agents: u32,
     /// Environment steps each agent takes in this dispatch (fewer once its budget is spent).
     pub k_steps: u32,
+    /// Reward of a step that lands on a goal.
     pub reward_goal: f32,
+    /// Reward of any other step that moves.
     pub reward_step: f32,
+    /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
     pub reward_wall: f32,
     /// [`PARAM_RANDOM_START`] only.
     pub mode: u32,
@@ -305,8 +333,11 @@ pub struct DqnParams {
     pub row_groups: u32,
     /// Greedy-path convergence check every this many episodes (0: never).
     pub check_every: u32,
+    /// Learning-curve slots per agent.
     pub curve_len: u32,
+    /// Episodes recorded one by one before the curve thins out.
     pub curve_full: u32,
+    /// After `curve_full`, every `curve_stride`-th episode is recorded.
     pub curve_stride: u32,
     /// `ENC_*`.
     pub encoding: u32,
@@ -340,20 +371,34 @@ pub struct DqnAgentParams {
     pub train_every: u32,
     /// Hard target update every this many gradient steps; 0 = soft updates with `tau`.
     pub target_every: u32,
+    /// Soft target update rate: `target += tau * (online - target)` after each gradient step when
+    /// `target_every` is 0.
     pub tau: f32,
+    /// Discount of the TD target.
     pub gamma: f32,
+    /// Initial exploration rate.
     pub epsilon: f32,
+    /// Epsilon schedule: one of the `EPS_*` codes.
     pub eps_mode: u32,
+    /// Schedule parameter: multiplicative decay: the factor `1 - decay`; linear: the drop per step; adaptive:
+    /// the rate.
     pub eps_param: f32,
+    /// Floor of the decaying and adaptive epsilon schedules.
     pub eps_min: f32,
+    /// Initial learning rate (decays linearly to `lr_min` by `lr_slope` per gradient step).
     pub lr: f32,
     /// `OPT_*`.
     pub optimizer: u32,
+    /// Adam's first-moment decay.
     pub beta1: f32,
+    /// Adam's second-moment decay.
     pub beta2: f32,
+    /// Adam's denominator epsilon: the step is `lr_t * m / (sqrt(v) + adam_eps)`.
     pub adam_eps: f32,
     /// `LOSS_*`.
     pub loss: u32,
+    /// Huber loss: the TD error beyond which the loss grows linearly (and the gradient is clipped to
+    /// `±huber_delta`).
     pub huber_delta: f32,
     /// Element-wise gradient clip (0: none).
     pub grad_clip: f32,
@@ -363,13 +408,18 @@ pub struct DqnAgentParams {
     pub flags: u32,
     /// `1 / batch`, computed on the host.
     pub inv_batch: f32,
+    /// Per-episode step cap (truncation).
     pub max_steps: u32,
+    /// Episode budget; the agent stops after this many episodes.
     pub episodes: u32,
+    /// RNG seed: the first word of every draw of this agent (`rng_hash(seed, stream, counter, draw)`).
     pub seed: u32,
+    /// RNG stream (the agent's id in its run or sweep).
     pub stream: u32,
     /// First maze of the agent's training set in the batch's maze set, and how many it cycles
     /// through (episode `e` runs on maze `maze + e % maze_count`).
     pub maze: u32,
+    /// Mazes in the agent's training set (at least 1).
     pub maze_count: u32,
     /// Offset (in f32s) of the agent's network region: online, target, gradient, then Adam's m and v.
     pub net_offset: u32,
@@ -383,6 +433,7 @@ pub struct DqnAgentParams {
     /// Learning-rate floor and the drop per gradient step (host-computed): the rate in use is
     /// `max(lr_min, lr - lr_slope * updates)`.
     pub lr_min: f32,
+    /// Drop of the learning rate per gradient step (see `lr_min`).
     pub lr_slope: f32,
     /// Episodes from this one on start on the maze's start cell, whatever the batch's start mode
     /// (`NEVER`: none); the host computes it from DQN `fixed_tail` setting.
@@ -395,39 +446,54 @@ const _: () = assert!(std::mem::size_of::<DqnAgentParams>() == 148);
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct DqnAgentState {
+    /// Current cell (row-major index into the current maze).
     pub pos: u32,
     /// Steps in the current episode.
     pub t: u32,
     /// Environment steps since the start of training: the RNG counter of acting.
     pub clock: u32,
+    /// Episodes completed.
     pub episodes: u32,
+    /// Episodes that reached a goal.
     pub goals: u32,
     /// 1 once the episode budget is spent.
     pub done: u32,
+    /// Return of the current episode so far (sum of rewards, undiscounted).
     pub ret: f32,
     /// Return of the last completed episode (`-f32::MAX` before the first).
     pub prev_ret: f32,
+    /// Current exploration rate (follows the agent's `eps_mode` schedule).
     pub epsilon: f32,
-    /// Transitions written to the replay memory, and to the held-out memory.
+    /// Transitions written to the replay memory since the start (a ring of `capacity` slots).
     pub stored: u32,
+    /// Transitions written to the held-out memory since the start (a ring of `holdout` slots after the
+    /// replay).
     pub held: u32,
     /// Gradient steps taken: the RNG counter of minibatch sampling.
     pub updates: u32,
-    /// Sum of minibatch losses and gradient steps in the current episode.
+    /// Sum of minibatch losses in the current episode.
     pub loss_sum: f32,
+    /// Gradient steps in the current episode (the divisor of `loss_sum` for the mean loss).
     pub ep_updates: u32,
-    /// beta1^updates and beta2^updates (Adam's bias correction).
+    /// `beta1^updates` (Adam's bias correction).
     pub beta1_t: f32,
+    /// `beta2^updates` (Adam's bias correction).
     pub beta2_t: f32,
     /// The maze of the current episode.
     pub maze_cur: u32,
+    /// Clock at the first goal (`u32::MAX`: none yet).
     pub first_goal_step: u32,
+    /// Episode count when the greedy path first equalled the BFS shortest path (`u32::MAX`: not yet).
     pub conv_episode: u32,
+    /// Clock at that check (`u32::MAX` until the greedy path converges).
     pub conv_step: u32,
     /// Greedy path length at the last check (`u32::MAX`: it does not reach a goal).
     pub greedy_len: u32,
+    /// Padding to a 16-byte multiple; always 0.
     pub _pad0: u32,
+    /// Padding; always 0.
     pub _pad1: u32,
+    /// Padding; always 0.
     pub _pad2: u32,
 }
 const _: () = assert!(std::mem::size_of::<DqnAgentState>() == 96);
@@ -439,7 +505,9 @@ const _: () = assert!(std::mem::size_of::<DqnAgentState>() == 96);
 pub struct RngTestParams {
     /// Words to write (and as many `below` results after them).
     pub count: u32,
+    /// Seed of every draw (the first word of `rng_hash`).
     pub seed: u32,
+    /// Counter of every draw (the third word of `rng_hash`).
     pub counter: u32,
     /// Draw slots per stream: word `i` is `hash(seed, i / draws, counter, i % draws)`.
     pub draws: u32,
@@ -447,7 +515,9 @@ pub struct RngTestParams {
     pub n: u32,
     /// Invocations per row of a 2-D dispatch.
     pub row_width: u32,
+    /// Padding to a 16-byte multiple (uniform layout); always 0.
     pub _pad0: u32,
+    /// Padding; always 0.
     pub _pad1: u32,
 }
 const _: () = assert!(std::mem::size_of::<RngTestParams>() == 32);

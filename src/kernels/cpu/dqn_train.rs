@@ -80,10 +80,15 @@ pub fn net_region_len(p: &DqnParams, ap: &DqnAgentParams) -> usize {
 /// Activations of one forward pass.
 #[derive(Clone, Debug)]
 pub struct Acts {
+    /// Pre-activations of the first hidden layer (the first `h` entries are used).
     pub z1: [f32; HMAX],
+    /// ReLU of `z1`.
     pub a1: [f32; HMAX],
+    /// Pre-activations of the second hidden layer.
     pub z2: [f32; HMAX],
+    /// ReLU of `z2`.
     pub a2: [f32; HMAX],
+    /// The output layer: Q(s, a) of the four actions in action order (0 up, 1 down, 2 left, 3 right).
     pub q: [f32; 4],
 }
 
@@ -96,7 +101,9 @@ impl Default for Acts {
 /// What the network sees of a cell: a one-hot index, or a row of the feature table.
 #[derive(Clone, Copy, Debug)]
 pub enum Input<'a> {
+    /// One-hot input: the cell index (the first layer reads row `cell` of `w1`).
     OneHot(usize),
+    /// A dense input: the cell's `in_dim` features.
     Dense(&'a [f32]),
 }
 
@@ -217,10 +224,15 @@ pub fn random_start(mode: u32, episode: u32, fixed_from: u32) -> bool {
 /// Everything an agent's step reads besides its own state and buffers.
 #[derive(Clone, Copy, Debug)]
 pub struct DqnCtx<'a> {
+    /// The batch's uniform parameters.
     pub p: &'a DqnParams,
+    /// This agent's settings and buffer offsets.
     pub ap: &'a DqnAgentParams,
+    /// The batch's maze tables.
     pub set: Tables<'a>,
+    /// The feature table of dense encodings (one unused entry for one-hot).
     pub feat: &'a [f32],
+    /// Where each weight matrix and bias sits in the agent's network.
     pub l: NetLayout,
 }
 
