@@ -8,50 +8,74 @@ use super::Format;
 #[derive(Clone, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum MazeErrorKind {
+    /// No cells: zero rows or zero columns.
     Empty,
+    /// Wider or taller than [`super::MAX_SIDE`], or more cells than [`super::MAX_CELLS`].
     TooLarge {
+        /// Columns asked for.
         width: usize,
+        /// Rows asked for.
         height: usize,
     },
+    /// A cell vector whose length is not `width * height` (from [`super::Maze::new`]).
     CellCount {
+        /// `width * height`.
         expected: usize,
+        /// Cells given.
         found: usize,
     },
+    /// No start cell (`2` or `S`).
     NoStart,
+    /// More than one start cell; the first two are named.
     SeveralStarts {
+        /// `(row, col)` of the first start in row-major order.
         first: (usize, usize),
+        /// `(row, col)` of the second start.
         second: (usize, usize),
     },
+    /// No goal cell (`3` or `G`).
     NoGoal,
     /// A file could not be read; `message` is the operating system's reason.
     Io {
+        /// The path as given.
         path: String,
+        /// The operating system's reason.
         message: String,
     },
     /// The bytes are not UTF-8 text.
     NotText,
     /// A character that is not part of the detected format.
     UnknownChar {
+        /// The character.
         found: char,
+        /// The format detected from the text (digits or ASCII art).
         format: Format,
     },
     /// Row `row` (0-based) has `found` cells where the first row has `expected`.
     RaggedRow {
+        /// 0-based row.
         row: usize,
+        /// Cells in the first row.
         expected: usize,
+        /// Cells in row `row`.
         found: usize,
     },
     /// A syntax problem of the matrix format (brackets, assignment), described in `message`.
     Syntax {
+        /// What is wrong, as printed.
         message: String,
     },
     /// A goal that no sequence of moves from the start reaches.
     Unreachable {
+        /// `(row, col)` of the goal.
         goal: (usize, usize),
     },
-    /// An option outside its meaningful range; `name` is the option as the CLI spells it.
+    /// An option outside its meaningful range (becomes [`crate::Error::InvalidSetting`], which
+    /// names the setting as each front end spells it).
     InvalidOption {
+        /// The setting key (`wall_density`, `reward_goal`); the CLI spells it as a flag.
         name: String,
+        /// What is wrong and what range is meaningful.
         message: String,
     },
 }
@@ -112,13 +136,18 @@ impl fmt::Display for MazeErrorKind {
 /// A maze error with its location when known. Lines and columns are 1-based.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MazeError {
+    /// What is wrong.
     pub kind: MazeErrorKind,
+    /// The file the maze came from (`None`: text not from a file, or a maze built in code).
     pub file: Option<String>,
+    /// 1-based line of the problem in the text (`None`: not tied to a place).
     pub line: Option<usize>,
+    /// 1-based column (`None`: the whole line, or no place).
     pub column: Option<usize>,
 }
 
 impl MazeError {
+    /// An error without a location (set `file`, or use [`MazeError::at`], to add one).
     pub fn new(kind: MazeErrorKind) -> Self {
         Self { kind, file: None, line: None, column: None }
     }

@@ -36,6 +36,7 @@ pub struct GenOptions {
     pub width: usize,
     /// Rows; odd, at least 3.
     pub height: usize,
+    /// Seed of the generator's RNG stream: the same options and seed give the same maze.
     pub seed: u32,
     /// Target fraction of wall cells, reached exactly up to rounding to whole cells. It can only
     /// go down from the perfect maze's density (about 0.53 for 61x21), and not below the border.

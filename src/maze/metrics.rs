@@ -13,7 +13,9 @@ use super::{Action, Cell, Maze};
 /// "Passable" means open, start or goal. Neighbours are the four in-grid cells next to a cell.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Metrics {
+    /// Columns of the grid.
     pub width: usize,
+    /// Rows of the grid.
     pub height: usize,
     /// Wall cells / all cells (the paper's obstacle density).
     pub wall_density: f64,

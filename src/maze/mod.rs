@@ -29,9 +29,13 @@ pub const MAX_CELLS: usize = 1 << 24;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum Cell {
+    /// A wall: never entered; a move into it bumps and the agent stays (`0`, `#`).
     Wall = 0,
+    /// An open cell (`1`, `.` or space).
     Open = 1,
+    /// The start cell, exactly one per maze (`2`, `S`); passable.
     Start = 2,
+    /// A goal cell, at least one per maze (`3`, `G`); entering it ends the episode.
     Goal = 3,
 }
 
@@ -46,13 +50,18 @@ impl Cell {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum Action {
+    /// One row up (row - 1).
     Up = 0,
+    /// One row down (row + 1).
     Down = 1,
+    /// One column left (column - 1).
     Left = 2,
+    /// One column right (column + 1).
     Right = 3,
 }
 
 impl Action {
+    /// The four actions in index order (`ALL[i] as usize == i`).
     pub const ALL: [Action; 4] = [Action::Up, Action::Down, Action::Left, Action::Right];
 
     /// (row delta, column delta).
@@ -104,10 +113,12 @@ impl Maze {
         Ok(Self { width, height, cells, start })
     }
 
+    /// Columns of the grid.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Rows of the grid (a cell's row-major index is `row * width + col`).
     pub fn height(&self) -> usize {
         self.height
     }
