@@ -48,10 +48,15 @@ pub fn q_values(
 /// One network's measurements.
 #[derive(Clone, Copy, Debug)]
 pub struct Measured {
+    /// Greedy path length from the start after training (`NEVER`: it does not reach a goal within
+    /// `max_steps`).
     pub path_len: u32,
+    /// R^2 of Q(s, a) against the TD targets on the held-out transitions (`None`: no held-out transitions,
+    /// constant targets or a non-finite value).
     pub r2_targets: Option<f64>,
     /// Pearson's R of the same pairs (what MATLAB's regression plot, and the paper, print).
     pub r_targets: Option<f64>,
+    /// R^2 of max_a Q(s, .) against value iteration's V* over every cell that reaches a goal.
     pub r2_vstar: Option<f64>,
 }
 

@@ -18,7 +18,9 @@ use crate::maze::Maze;
 pub struct DqnCurvePoint {
     /// 0-based iteration (episode).
     pub episode: u32,
+    /// Environment steps the episode took.
     pub steps: u32,
+    /// The episode's return (undiscounted sum of rewards); `return` in `curves.csv`.
     #[serde(rename = "return")]
     pub ret: f32,
     /// Mean minibatch loss over the episode's gradient steps (`None`: no step yet).
@@ -28,24 +30,37 @@ pub struct DqnCurvePoint {
 /// What one network did.
 #[derive(Clone, Debug, Serialize)]
 pub struct DqnAgentResult {
+    /// Index of the network in its batch (row order of `agents.csv`).
     pub agent: usize,
+    /// RNG seed the network trained with.
     pub seed: u32,
+    /// RNG stream (the agent's id in its run or sweep).
     pub stream: u32,
+    /// Neurons in each of the two hidden layers.
     pub hidden: u32,
+    /// Discount of the TD target.
     pub gamma: f32,
+    /// Initial learning rate.
     pub lr: f32,
+    /// Minibatch size.
     pub batch_size: u32,
+    /// Episodes completed (the budget, unless training was interrupted or stopped at convergence).
     pub episodes: u32,
+    /// Episodes that reached a goal.
     pub goals: u32,
     /// Environment steps taken.
     pub steps: u32,
     /// Gradient steps taken.
     pub updates: u32,
+    /// Environment steps taken when the first goal was reached (`None`: never).
     pub steps_to_first_goal: Option<u32>,
     /// The greedy path from the start equalled the BFS shortest path at a check.
     pub converged: bool,
+    /// Episodes completed at the check where the greedy path first was a shortest path.
     pub converged_episode: Option<u32>,
+    /// Environment steps taken at that check.
     pub converged_steps: Option<u32>,
+    /// Wall seconds from the start of training to the end of the dispatch in which the network converged.
     pub converged_seconds: Option<f64>,
     /// Greedy path length from the start after training (`None`: it does not reach a goal).
     pub final_path_len: Option<u32>,
@@ -53,6 +68,7 @@ pub struct DqnAgentResult {
     pub success: bool,
     /// The final greedy path is a shortest path.
     pub optimal: bool,
+    /// Exploration rate at the end of training.
     pub final_epsilon: f32,
     /// Mean loss over the last recorded episode with gradient steps.
     pub final_loss: Option<f32>,
@@ -67,36 +83,56 @@ pub struct DqnAgentResult {
     /// Time this agent's own computation took (CPU backend; `None` on the GPU, where agents share
     /// every dispatch).
     pub agent_seconds: Option<f64>,
+    /// The recorded episodes of the learning curve (all up to the curve's `full` count, then every
+    /// `stride`-th); written to `curves.csv`, not to `agents.csv`.
     #[serde(skip)]
     pub curve: Vec<DqnCurvePoint>,
 }
 
-/// The outcome of [`train`].
+/// The outcome of [`DqnBatch::train`].
 #[derive(Clone, Debug, Serialize)]
 pub struct DqnTrainResult {
+    /// Networks trained.
     pub agents: usize,
+    /// Where it ran: `cpu` or `gpu`.
     pub backend: String,
+    /// The GPU adapter's name, or the CPU path's (`cpu (N threads)`).
     pub adapter: String,
+    /// True when the adapter is a software one (llvmpipe/lavapipe): its timings are not a GPU's.
     pub software_adapter: bool,
+    /// State encoding of the inputs: `onehot`, `coords` or `sensors`.
     pub encoding: String,
+    /// Environment steps over all networks.
     pub total_steps: u64,
+    /// Gradient steps over all networks.
     pub total_updates: u64,
+    /// Seconds from the first dispatch to the end of training (measuring not included).
     pub wall_seconds: f64,
     /// Wall time over the largest iteration budget.
     pub seconds_per_iteration: f64,
+    /// Environment steps over all networks per wall second.
     pub agent_steps_per_second: f64,
     /// Minibatch samples x gradient steps per second, over all agents.
     pub sample_gradients_per_second: f64,
+    /// Fraction of networks that converged ([`DqnAgentResult::converged`]).
     pub converged_fraction: f64,
+    /// Fraction whose final greedy path reaches a goal.
     pub success_fraction: f64,
+    /// Fraction whose final greedy path is a shortest path.
     pub optimal_fraction: f64,
+    /// Mean final greedy path length over the networks that reach a goal (`None`: none do).
     pub mean_final_path_len: Option<f64>,
+    /// Mean over networks of [`DqnAgentResult::r2_targets`] (`None`: no network has one).
     pub r2_targets_mean: Option<f64>,
     /// Mean over networks of [`DqnAgentResult::r_targets`].
     pub r_targets_mean: Option<f64>,
+    /// Mean over networks of [`DqnAgentResult::r2_vstar`].
     pub r2_vstar_mean: Option<f64>,
+    /// Mean over networks of [`DqnAgentResult::eval_success`] (`None`: no evaluation mazes).
     pub eval_success_mean: Option<f64>,
+    /// True when the stop flag (Ctrl-C) ended training before every budget was spent.
     pub interrupted: bool,
+    /// One row per network, in batch order.
     pub rows: Vec<DqnAgentResult>,
 }
 
