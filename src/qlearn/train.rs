@@ -16,7 +16,9 @@ use crate::learn::{dispatch_loop, opt, seconds_at, CurveLayout, Snapshot};
 pub struct CurvePoint {
     /// 0-based episode number.
     pub episode: u32,
+    /// Steps the episode took.
     pub steps: u32,
+    /// The episode's return (undiscounted sum of rewards); `return` in `curves.csv`.
     #[serde(rename = "return")]
     pub ret: f32,
 }
@@ -24,13 +26,21 @@ pub struct CurvePoint {
 /// What one agent did.
 #[derive(Clone, Debug, Serialize)]
 pub struct AgentResult {
+    /// Index of the agent in its batch (row order of `agents.csv`).
     pub agent: usize,
+    /// RNG seed the agent trained with.
     pub seed: u32,
+    /// RNG stream (the agent's id in its run or sweep).
     pub stream: u32,
+    /// Initial learning rate.
     pub alpha: f32,
+    /// Initial discount.
     pub gamma: f32,
+    /// Initial exploration rate.
     pub epsilon: f32,
+    /// Episodes completed (the budget, unless training was interrupted).
     pub episodes: u32,
+    /// Episodes that reached a goal.
     pub goals: u32,
     /// Steps taken in all.
     pub steps: u32,
@@ -38,34 +48,50 @@ pub struct AgentResult {
     pub steps_to_first_goal: Option<u32>,
     /// The greedy path from the start equalled the BFS shortest path at a check.
     pub converged: bool,
+    /// Episodes completed at the check where the greedy path first was a shortest path.
     pub converged_episode: Option<u32>,
+    /// Steps taken at that check.
     pub converged_steps: Option<u32>,
     /// Wall time from the start of training to the end of the dispatch in which it converged.
     pub converged_seconds: Option<f64>,
     /// Greedy path length from the start after training (`None`: it does not reach a goal).
     pub final_path_len: Option<u32>,
+    /// Learning rate at the end of training (differs from `alpha` only with adaptive alpha).
     pub final_alpha: f32,
+    /// Discount at the end of training (differs from `gamma` only with adaptive gamma).
     pub final_gamma: f32,
+    /// Exploration rate at the end of training.
     pub final_epsilon: f32,
+    /// The recorded episodes of the learning curve (all up to the curve's `full` count, then every
+    /// `stride`-th); written to `curves.csv`, not to `agents.csv`.
     #[serde(skip)]
     pub curve: Vec<CurvePoint>,
 }
 
-/// The outcome of [`train`].
+/// The outcome of [`QBatch::train`].
 #[derive(Clone, Debug, Serialize)]
 pub struct TrainResult {
+    /// Agents trained.
     pub agents: usize,
+    /// Where it ran: `cpu` or `gpu`.
     pub backend: String,
+    /// The GPU adapter's name, or the CPU path's (`cpu (N threads)`).
     pub adapter: String,
+    /// True when the adapter is a software one (llvmpipe/lavapipe): its timings are not a GPU's.
     pub software_adapter: bool,
+    /// Steps over all agents.
     pub total_steps: u64,
+    /// Seconds from the first dispatch to the end of training.
     pub wall_seconds: f64,
+    /// Steps over all agents per wall second.
     pub agent_steps_per_second: f64,
+    /// Fraction of agents that converged ([`AgentResult::converged`]).
     pub converged_fraction: f64,
     /// Mean over agents whose greedy path reaches a goal.
     pub mean_final_path_len: Option<f64>,
     /// True when training was stopped before every budget was spent.
     pub interrupted: bool,
+    /// One row per agent, in batch order.
     pub rows: Vec<AgentResult>,
 }
 
