@@ -6,8 +6,8 @@
 //! `examples/paper-dqn.toml` (Table 5's RL reading: nine widths x 2000 episodes x several seeds)
 //! into `DIR/dqn`; then Table 5 as the paper ran it, nine supervised regressions of Q*
 //! ([`crate::fit`], about a second). [`tables`] reads everything back, [`plots`] draws it, and
-//! [`report`] puts our figures beside the paper's ([`reference`]) in `DIR/report.md` and its CSV
-//! tables.
+//! [`report`] puts our figures beside the paper's ([`reference`](mod@reference)) in
+//! `DIR/report.md` and its CSV tables.
 
 pub mod plots;
 pub mod reference;
@@ -23,12 +23,17 @@ use crate::kernels::DeviceRequest;
 use crate::sweep::{self, RunOptions, Spec};
 
 /// The two shipped specs, built in so `mazerl paper` runs from any folder.
+///
+/// `examples/paper-q.toml`: Tables 3 and 4 (nine cases x 50 repeats, with and without
+/// epsilon-greedy, adaptive alpha/gamma off and on).
 pub const PAPER_Q_SPEC: &str = include_str!("../../examples/paper-q.toml");
+/// `examples/paper-dqn.toml`: Table 5's RL reading (nine hidden widths, seeds x 2000 episodes).
 pub const PAPER_DQN_SPEC: &str = include_str!("../../examples/paper-dqn.toml");
 
 /// What `mazerl paper` runs.
 #[derive(Clone, Debug)]
 pub struct PaperOptions {
+    /// The output folder: the sweeps go to `out/q` and `out/dqn`, the report to `out/report.md`.
     pub out: PathBuf,
     /// A smaller reproduction: [`QUICK_Q_REPEATS`] repeats, [`QUICK_DQN_ITERATIONS`] DQN
     /// iterations, one seed per width.
@@ -37,11 +42,15 @@ pub struct PaperOptions {
     pub q_repeats: Option<u32>,
     /// DQN seeds per width (default [`DQN_SEEDS`], or 1 with `quick`).
     pub dqn_seeds: Option<u32>,
+    /// The device to train on (`auto`, `cpu` or `gpu`).
     pub backend: DeviceRequest,
+    /// Show progress bars (they stay hidden anyway when stderr is not a terminal).
     pub progress: bool,
 }
 
+/// Q-learning repeats per configuration with `--quick` (the full run has 50).
 pub const QUICK_Q_REPEATS: u32 = 10;
+/// DQN episodes per network with `--quick` (the full run has 2000).
 pub const QUICK_DQN_ITERATIONS: u32 = 200;
 /// Seeds per Table 5 width in the full reproduction.
 pub const DQN_SEEDS: u32 = 3;
@@ -49,12 +58,17 @@ pub const DQN_SEEDS: u32 = 3;
 /// How long each part took.
 #[derive(Clone, Debug, Default)]
 pub struct PaperTimes {
+    /// Wall seconds of the Q-learning sweep in this invocation (runs found done cost nothing).
     pub q_seconds: f64,
+    /// Wall seconds of the DQN sweep in this invocation.
     pub dqn_seconds: f64,
     /// The supervised Table 5 (nine fits of Q*).
     pub fit_seconds: f64,
+    /// Wall seconds of the supervised fits, reading back, plotting and writing the report.
     pub report_seconds: f64,
+    /// Wall seconds of the whole command.
     pub total_seconds: f64,
+    /// The device kind the sweeps trained on (`cpu` or `gpu`; empty when every run was already done).
     pub backend: String,
     /// Set when `stop` ended the run early: what is saved and how to resume. No report is written.
     pub interrupted: Option<String>,

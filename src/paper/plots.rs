@@ -17,9 +17,11 @@ use crate::sweep::summary::Stats;
 pub struct Picture {
     /// Which part of the report shows it: `maze`, `q` or `dqn`.
     pub section: &'static str,
+    /// The caption the report prints under the picture.
     pub caption: String,
-    /// File names, relative to the report folder.
+    /// The PNG file name, relative to the report folder.
     pub png: String,
+    /// The SVG file name, relative to the report folder.
     pub svg: String,
 }
 

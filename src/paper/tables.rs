@@ -19,59 +19,84 @@ use crate::sweep::Spec;
 pub struct QRow {
     /// 1..=9.
     pub case: u32,
+    /// Trained with epsilon-greedy exploration (Table 3); false: purely greedy (Table 4).
     pub epsilon_greedy: bool,
+    /// Adaptive alpha or gamma was on.
     pub adaptive: bool,
+    /// Runs (repeats) found for this configuration.
     pub runs: usize,
     /// Greedy path equal to the BFS shortest path at a check.
     pub converged_rate: f64,
     /// Final greedy path reaches the goal.
     pub success_rate: f64,
+    /// Episodes to convergence, over the runs that converged (`None`: none did).
     pub episodes: Option<Stats>,
+    /// Steps to convergence, over the runs that converged.
     pub steps: Option<Stats>,
     /// Wall time from the start of the run's batch to its convergence.
     pub seconds: Option<Stats>,
     /// Mean steps per episode over the runs, per curve window.
     pub curve: Vec<Option<f64>>,
+    /// Episodes per window of `curve`.
     pub curve_every: u32,
 }
 
 /// One Table 5 network (case) over its seeds.
 #[derive(Clone, Debug)]
 pub struct DqnRow {
+    /// Table 5 case, 1..=9.
     pub case: u32,
+    /// Neurons in each of the two hidden layers.
     pub hidden: u32,
+    /// Runs (seeds) found for this case.
     pub runs: usize,
+    /// Fraction of runs whose greedy path equalled the BFS shortest path at a check.
     pub converged_rate: f64,
+    /// Fraction of runs whose final greedy path reaches the goal.
     pub success_rate: f64,
     /// Final greedy path is a shortest path.
     pub optimal_rate: f64,
     /// Each network's own compute time (CPU backend).
     pub seconds: Option<Stats>,
+    /// R^2 of Q(s, a) against the TD targets on held-out transitions, over the runs that have one.
     pub r2_targets: Option<Stats>,
     /// Pearson's R of the same pairs (what the paper's "regression" is).
     pub r_targets: Option<Stats>,
+    /// R^2 of max_a Q(s, .) against value iteration's V*, over the runs that have one.
     pub r2_vstar: Option<Stats>,
+    /// Episodes to convergence, over the runs that converged.
     pub iterations: Option<Stats>,
+    /// Mean steps per episode over the runs, per curve window.
     pub curve: Vec<Option<f64>>,
+    /// Mean minibatch loss over the runs, per curve window.
     pub loss: Vec<Option<f64>>,
+    /// Episodes per window of `curve` and `loss`.
     pub curve_every: u32,
 }
 
 /// Everything the report shows.
 #[derive(Clone, Debug)]
 pub struct Tables {
+    /// Table 2: the metrics of the paper's maze.
     pub maze: MazeMetrics,
+    /// Tables 3 and 4: one row per Q-learning configuration, in config order.
     pub q: Vec<QRow>,
+    /// Table 5 (RL reading): one row per network, in config order.
     pub dqn: Vec<DqnRow>,
+    /// Q-learning repeats per configuration the spec asked for.
     pub q_repeats: u32,
+    /// DQN seeds per network the spec asked for.
     pub dqn_seeds: u32,
+    /// DQN episodes per network.
     pub dqn_iterations: u32,
+    /// Q-learning episode budget per run.
     pub q_episodes: u32,
     /// Backend and adapter the runs were trained on (from runs.jsonl; one entry per distinct pair).
     pub devices: Vec<String>,
-    /// Training wall time of each sweep as runs.jsonl records it (the sum of its batches' times),
+    /// Training wall time of the Q-learning sweep as runs.jsonl records it (the sum of its batches' times),
     /// so a resumed reproduction still reports what the whole training took.
     pub q_train_seconds: f64,
+    /// Training wall time of the DQN sweep, summed the same way.
     pub dqn_train_seconds: f64,
     /// Mean gradient steps per DQN run (the work an RL-reading "iteration" count hides).
     pub dqn_updates_mean: Option<f64>,
