@@ -31,10 +31,12 @@ pub struct BenchRow {
     pub n: usize,
     /// Steps timed in total (n x steps per environment).
     pub steps: u64,
+    /// Wall seconds of the timed run (through completion: submit and wait on the GPU).
     pub seconds: f64,
     /// Units timed per second: env-steps (env_step), agent-steps (q_learn) or sample-gradients
     /// (dqn: minibatch samples x gradient steps), as `unit` says.
     pub steps_per_second: f64,
+    /// The unit of `steps_per_second`: `env-steps/s`, `agent-steps/s` or `sample-gradients/s`.
     pub unit: String,
 }
 

@@ -44,7 +44,12 @@ pub enum Error {
     /// A chart that could not be drawn although its data was fine: a failure inside the plotting
     /// library, or the embedded font. `chart` names the chart (its kind and title).
     #[error("cannot draw {chart}: {message}")]
-    Chart { chart: String, message: String },
+    Chart {
+        /// The chart: its kind and title.
+        chart: String,
+        /// What the plotting library (or the font) reported.
+        message: String,
+    },
     /// Reading or writing a file.
     #[error("{path}: {source}")]
     Io {
