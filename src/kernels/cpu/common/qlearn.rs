@@ -83,10 +83,15 @@ pub fn curve_slot(p: &QParams, e: u32) -> Option<u32> {
 /// Everything one agent's step reads besides its own state and table.
 #[derive(Clone, Copy, Debug)]
 pub struct QCtx<'a> {
+    /// The dispatch's shared parameters (rewards, mode, check interval, curve layout).
     pub p: &'a QParams,
+    /// This agent's own settings (rates, schedules, seed and stream, budget).
     pub ap: &'a AgentParams,
+    /// The agent's maze: size, start, BFS shortest path, offsets into `trans` and `open`.
     pub desc: &'a MazeDesc,
+    /// Transition entries of every maze of the batch, four per cell (see `ENTRY_*`).
     pub trans: &'a [u32],
+    /// Open non-goal cells of every maze (random episode starts draw from them).
     pub open: &'a [u32],
     /// `recip[t] = 1 / t` (host-computed), `t` up to the largest `max_steps`.
     pub recip: &'a [f32],
