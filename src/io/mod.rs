@@ -7,6 +7,7 @@
 //!
 //! Also here: [`npy`] arrays, CSV tables from serde rows ([`write_csv`]).
 
+pub mod lock;
 pub mod npy;
 
 use std::fs::{File, OpenOptions};

@@ -9,7 +9,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::spec::run_seed;
 use super::store::{self, Manifest, RunRecord, RunsWriter};
 use crate::error::{Error, Result};
 
@@ -38,9 +37,9 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
             format!("{} already holds a sweep; merge into a new folder", out.display()),
         ));
     }
+    crate::io::check_dir(out)?;
     let first = store::require_manifest(first_dir)?;
-    let spec_path = first_dir.join(store::SPEC_FILE);
-    let spec_text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
+    let spec = store::folder_spec(first_dir, &first)?;
     let mut runs: BTreeMap<u32, (RunRecord, &Path)> = BTreeMap::new();
     let mut report = MergeReport {
         folders: dirs.len(),
@@ -70,11 +69,17 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
         if torn {
             report.torn.push(dir.clone());
         }
+        let file = dir.join(store::RUNS_FILE);
         for r in records {
-            if r.id >= first.total_runs || r.seed != run_seed(first.seed, r.id) {
+            store::check_record(&spec, &r, &file)?;
+            if !m.expected(r.id) {
                 return Err(Error::invalid(
-                    dir.join(store::RUNS_FILE).display().to_string(),
-                    format!("run {} with seed {} does not belong to this sweep", r.id, r.seed),
+                    file.display().to_string(),
+                    format!(
+                        "run {} does not belong to this folder's {}",
+                        r.id,
+                        m.shard.map_or("sweep".to_string(), |s| format!("shard {s}"))
+                    ),
                 ));
             }
             match runs.get(&r.id) {
@@ -99,7 +104,15 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
             }
         }
     }
-    store::write_header(out, &Manifest { shard: None, ..first.clone() }, &spec_text)?;
+    crate::io::make_dir(out)?;
+    let _lock = crate::io::lock::lock_dir(out, "OUT")?;
+    if store::read_manifest(out)?.is_some() || out.join(store::RUNS_FILE).exists() {
+        return Err(Error::invalid(
+            "OUT",
+            format!("{} already holds a sweep; merge into a new folder", out.display()),
+        ));
+    }
+    store::write_header(out, &Manifest { shard: None, ..first.clone() }, &spec.text)?;
     let records: Vec<RunRecord> = runs.into_values().map(|(r, _)| r).collect();
     RunsWriter::open(out)?.append(&records)?;
     report.merged = records.len() as u32;

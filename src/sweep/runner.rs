@@ -6,7 +6,7 @@
 //! Results never depend on how runs are packed: every agent's draws are keyed by its own seed and
 //! stream, and a batch's shared settings are the same for all its runs.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -17,6 +17,7 @@ use super::spec::{run_seed, Spec};
 use super::store::{self, Curve, DqnMetrics, Manifest, Metrics, QMetrics, RunRecord, RunsWriter, Timing};
 use crate::dqn::{self, DqnBatch};
 use crate::error::{Error, Result};
+use crate::io::lock::FolderLock;
 use crate::kernels::{self, Device, DeviceRequest};
 use crate::learn::CurveLayout;
 use crate::progress::{rate, Bar};
@@ -64,16 +65,31 @@ pub struct RunReport {
     pub backend: String,
 }
 
-/// Opens or creates the output folder, returning which of its runs are done.
-fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<(Manifest, Vec<bool>)> {
+/// Names a fresh sweep may find in its folder: the lock, temporary files of an interrupted write
+/// and the spec copy of a start that crashed before its manifest (when it is this spec's).
+fn leftover_of_a_start(dir: &std::path::Path, name: &str, spec: &Spec) -> bool {
+    name == crate::io::lock::LOCK_FILE
+        || (name.starts_with('.') && name.ends_with(".tmp"))
+        || (name == store::SPEC_FILE && std::fs::read_to_string(dir.join(name)).is_ok_and(|t| t == spec.text))
+}
+
+/// Opens or creates the output folder, locked for this process, returning which of its runs are
+/// done (every record checked against the spec).
+fn prepare(
+    spec: &Spec,
+    opts: &RunOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<(Manifest, HashSet<u32>, FolderLock)> {
     let shard = (opts.shard != Shard::ALL).then_some(opts.shard);
     let manifest = Manifest::new(spec, shard);
     let dir = &opts.out;
-    let mut done = vec![false; spec.total_runs() as usize];
+    crate::io::make_dir(dir)?;
+    let lock = crate::io::lock::lock_dir(dir, "--out")?;
+    let mut done = HashSet::new();
     match store::read_manifest(dir)? {
         Some(old) => {
-            let (records, _) = store::read_runs(dir, false)?;
             if !opts.resume {
+                let (records, _) = store::read_runs(dir, false)?;
                 return Err(Error::invalid(
                     "--out",
                     format!(
@@ -111,51 +127,110 @@ fn prepare(spec: &Spec, opts: &RunOptions, log: &mut dyn FnMut(&str)) -> Result<
             if torn {
                 log("runs.jsonl ended in a torn line (a crash mid-write): cut it off; its run trains again");
             }
+            let file = dir.join(store::RUNS_FILE);
             for r in records {
-                if !manifest.expected(r.id) || r.seed != run_seed(spec.seed, r.id) {
+                store::check_record(spec, &r, &file)?;
+                if !manifest.expected(r.id) {
                     return Err(Error::invalid(
-                        store::RUNS_FILE,
-                        format!("run {} with seed {} does not belong to this sweep or shard", r.id, r.seed),
+                        file.display().to_string(),
+                        format!("run {} does not belong to this folder's shard", r.id),
                     ));
                 }
-                if std::mem::replace(&mut done[r.id as usize], true) {
+                if !done.insert(r.id) {
                     return Err(Error::invalid(
-                        store::RUNS_FILE,
+                        file.display().to_string(),
                         format!("run {} appears twice; remove one of its lines", r.id),
                     ));
                 }
             }
         }
         None => {
-            if dir.join(store::RUNS_FILE).exists() {
-                return Err(Error::invalid(
-                    "--out",
-                    format!("{} has a runs.jsonl but no manifest.json; choose another --out", dir.display()),
-                ));
+            let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+            for entry in entries {
+                let entry = entry.map_err(|e| Error::io(dir, e))?;
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if !leftover_of_a_start(dir, &name, spec) {
+                    return Err(Error::invalid(
+                        "--out",
+                        format!(
+                            "{} is not empty ({name}) and holds no sweep; choose a new or empty folder",
+                            dir.display()
+                        ),
+                    ));
+                }
             }
             store::write_header(dir, &manifest, &spec.text)?;
         }
     }
-    Ok((manifest, done))
+    Ok((manifest, done, lock))
 }
 
-/// Groups `todo` (ascending ids) by batch key in order of first appearance, then cuts each group
-/// into batches of at most `size`.
-fn pack(spec: &Spec, todo: &[u32], size: usize) -> Vec<Vec<u32>> {
-    let mut groups: Vec<Vec<u32>> = Vec::new();
-    let mut index: HashMap<String, usize> = HashMap::new();
-    for &id in todo {
-        let g = *index.entry(spec.settings(id).batch_key()).or_insert_with(|| {
-            groups.push(Vec::new());
-            groups.len() - 1
-        });
-        groups[g].push(id);
+/// The ids still to train, batch by batch, without ever listing them all: configurations are
+/// grouped by batch key in order of first appearance, each group's ids (ascending) cut into batches
+/// of at most `size`. Memory depends on the number of configurations, not of runs.
+struct Batches<'a> {
+    spec: &'a Spec,
+    manifest: &'a Manifest,
+    done: &'a HashSet<u32>,
+    /// Configurations per group.
+    groups: Vec<Vec<u32>>,
+    size: usize,
+    /// Position: group, configuration within it, repeat.
+    at: (usize, usize, u32),
+}
+
+impl<'a> Batches<'a> {
+    fn new(spec: &'a Spec, manifest: &'a Manifest, done: &'a HashSet<u32>, size: usize) -> Self {
+        let mut groups: Vec<Vec<u32>> = Vec::new();
+        let mut index: HashMap<String, usize> = HashMap::new();
+        for (c, config) in spec.configs.iter().enumerate() {
+            let g = *index.entry(config.settings.batch_key()).or_insert_with(|| {
+                groups.push(Vec::new());
+                groups.len() - 1
+            });
+            groups[g].push(c as u32);
+        }
+        Self { spec, manifest, done, groups, size: size.max(1), at: (0, 0, 0) }
     }
-    groups.iter().flat_map(|g| g.chunks(size.max(1)).map(<[u32]>::to_vec)).collect()
+}
+
+impl Iterator for Batches<'_> {
+    type Item = Vec<u32>;
+
+    fn next(&mut self) -> Option<Vec<u32>> {
+        let mut batch = Vec::new();
+        let (mut g, mut c, mut r) = self.at;
+        while g < self.groups.len() {
+            if c == self.groups[g].len() {
+                // A batch never spans two groups.
+                (g, c, r) = (g + 1, 0, 0);
+                if !batch.is_empty() {
+                    break;
+                }
+                continue;
+            }
+            let id = self.groups[g][c] * self.spec.repeats + r;
+            r += 1;
+            if r == self.spec.repeats {
+                (c, r) = (c + 1, 0);
+            }
+            if self.manifest.expected(id) && !self.done.contains(&id) {
+                batch.push(id);
+                if batch.len() == self.size {
+                    break;
+                }
+            }
+        }
+        self.at = (g, c, r);
+        (!batch.is_empty()).then_some(batch)
+    }
 }
 
 /// Runs the sweep `spec` into `opts.out`. `stop` ends it after the dispatch in flight (that batch
 /// is dropped, to be trained again on resume); `log` receives one-line notes.
+///
+/// Every option is checked, and the device found, before the folder is made or touched; the folder
+/// is then locked until the sweep ends, so a second process on it is refused.
 pub fn run_sweep(
     spec: &Spec,
     opts: &RunOptions,
@@ -163,11 +238,14 @@ pub fn run_sweep(
     log: &mut dyn FnMut(&str),
 ) -> Result<RunReport> {
     let t0 = Instant::now();
-    let (manifest, done) = prepare(spec, opts, log)?;
+    if opts.batch == Some(0) {
+        return Err(Error::setting("batch", "must be at least 1"));
+    }
+    crate::io::check_dir(&opts.out)?;
+    let selected = kernels::select(opts.backend)?;
+    let (manifest, done, _lock) = prepare(spec, opts, log)?;
     let expected = manifest.expected_count();
-    let todo: Vec<u32> =
-        (0..spec.total_runs()).filter(|&id| manifest.expected(id) && !done[id as usize]).collect();
-    let done_before = expected - todo.len() as u32;
+    let done_before = done.len() as u32;
     let mut report = RunReport {
         expected,
         done_before,
@@ -177,10 +255,9 @@ pub fn run_sweep(
         seconds: 0.0,
         backend: String::new(),
     };
-    if todo.is_empty() {
+    if done_before == expected {
         return Ok(report);
     }
-    let selected = kernels::select(opts.backend)?;
     log(&selected.reason);
     let device = selected.device;
     report.backend = device.kind().into();
@@ -191,9 +268,6 @@ pub fn run_sweep(
         (Algorithm::Dqn, false) => DEFAULT_BATCH_DQN_CPU,
         (Algorithm::Dqn, true) => DEFAULT_BATCH_DQN_GPU,
     });
-    if cap == 0 {
-        return Err(Error::setting("batch", "must be at least 1"));
-    }
     let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1);
     let per_run = match spec.algorithm {
         Algorithm::Q => qlearn::bytes_per_agent(cells, CurveLayout::DEFAULT_LEN) + 256,
@@ -212,17 +286,17 @@ pub fn run_sweep(
     };
     // Half the available memory at most, so the host keeps room for everything else.
     let fit = kernels::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
-    let batches = pack(spec, &todo, cap.min(fit));
+    let batches = Batches::new(spec, &manifest, &done, cap.min(fit));
     let mut writer = RunsWriter::open(&opts.out)?;
     let bar = if opts.progress { Bar::new(expected as u64, "runs") } else { Bar::hidden() };
     let t_runs = Instant::now();
     let mut done = done_before as f64;
-    for ids in &batches {
+    for ids in batches {
         let mut draw = |frac: f64| {
             let now = done + frac * ids.len() as f64;
             bar.set(now as u64, &rate(now - done_before as f64, t_runs.elapsed().as_secs_f64(), "runs"));
         };
-        let records = match train_batch(spec, &device, ids, stop, &mut draw)? {
+        let records = match train_batch(spec, &device, &ids, stop, &mut draw)? {
             Some(r) => r,
             None => {
                 report.interrupted = true;

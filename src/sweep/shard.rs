@@ -71,6 +71,22 @@ impl Shard {
                 )
             })?;
             let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            // A stepped (0-6:2) or listed (1,3,5) array leaves holes: its tasks would run some shards
+            // twice and never run others.
+            let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1);
+            let max = num("SLURM_ARRAY_TASK_MAX")?;
+            let span = max.map(|m| m as u64 + 1 - min.min(m) as u64);
+            if step != 1 || span.is_some_and(|s| s != count as u64) {
+                return Err(Error::invalid(
+                    "--shard",
+                    format!(
+                        "auto needs a contiguous Slurm array, but this one runs {count} tasks from {min} to {} \
+                         in steps of {step}; submit with --array={min}-{} (no step, no list)",
+                        max.map_or("?".into(), |m| m.to_string()),
+                        min as u64 + count as u64 - 1
+                    ),
+                ));
+            }
             let index = id.checked_sub(min).ok_or_else(|| {
                 Error::invalid("SLURM_ARRAY_TASK_ID", format!("{id} is below SLURM_ARRAY_TASK_MIN {min}"))
             })?;

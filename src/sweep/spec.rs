@@ -112,6 +112,17 @@ impl Spec {
 
     /// Parses and expands spec `text`; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        Self::parse_with(text, origin, true)
+    }
+
+    /// Parses and expands spec `text` without loading its mazes, to check a folder's records
+    /// against the settings it gives (`sweep merge` and `summary` run where the mazes may not be):
+    /// [`Self::mazes`] is empty and [`Self::hash`] is empty.
+    pub fn parse_settings(text: &str, origin: &str) -> Result<Self> {
+        Self::parse_with(text, origin, false)
+    }
+
+    fn parse_with(text: &str, origin: &str, with_mazes: bool) -> Result<Self> {
         let table: toml::Table = toml::from_str(text).map_err(|e| Error::invalid(origin, e.to_string()))?;
         let algorithm = match table.get("algorithm") {
             None => {
@@ -153,7 +164,13 @@ impl Spec {
         if n_configs * raw.repeats as u64 > u32::MAX as u64 {
             return Err(Error::invalid(
                 "repeats",
-                format!("{n_configs} configurations x {} repeats pass 2^32 runs", raw.repeats),
+                format!(
+                    "{n_configs} configurations x {} repeats = {} runs, more than a sweep can number \
+                     ({}, ids are 32-bit); lower repeats or split the sweep",
+                    raw.repeats,
+                    n_configs * raw.repeats as u64,
+                    u32::MAX
+                ),
             ));
         }
         let mut configs = Vec::with_capacity(n_configs as usize);
@@ -171,8 +188,13 @@ impl Spec {
                 }
             }
         }
-        let mazes = load_mazes(&configs)?;
-        let hash = digest(algorithm, &raw, &configs, &mazes);
+        let (mazes, hash) = if with_mazes {
+            let mazes = load_mazes(&configs)?;
+            let hash = digest(algorithm, &raw, &configs, &mazes);
+            (mazes, hash)
+        } else {
+            (BTreeMap::new(), String::new())
+        };
         Ok(Self {
             algorithm,
             name: raw.name.unwrap_or_else(|| origin.to_string()),

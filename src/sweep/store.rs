@@ -346,3 +346,115 @@ impl RunsWriter {
             .map_err(|e| Error::io(&self.path, e))
     }
 }
+
+/// `value` as JSON through its text, so an f32 reads as written (0.3, not 0.30000001192092896).
+fn json_value<T: Serialize>(value: &T) -> Option<serde_json::Value> {
+    serde_json::from_str(&serde_json::to_string(value).ok()?).ok()
+}
+
+/// What `value` looks like in a message (JSON text, `none` for null).
+fn shown<T: Serialize>(value: &T) -> String {
+    match json_value(value).ok_or(()) {
+        Ok(serde_json::Value::Null) => "none".into(),
+        Ok(v) => v.to_string(),
+        Err(_) => "?".into(),
+    }
+}
+
+/// Checks that record `r` (read from `file`) is what `spec` gives for its id: the id is one of
+/// the spec's runs, and its algorithm, configuration, case, repeat, seed and every setting equal
+/// the spec's. A mismatch names the run, the field and both values.
+pub fn check_record(spec: &Spec, r: &RunRecord, file: &Path) -> Result<()> {
+    let what = file.display().to_string();
+    let mismatch = |field: &str, found: String, want: String| {
+        Error::invalid(
+            what.clone(),
+            format!(
+                "run {}: {field} is {found} here but the spec gives {want}; the folder holds results of \
+                 another spec or edited lines (remove them, or use a new folder)",
+                r.id
+            ),
+        )
+    };
+    if r.id >= spec.total_runs() {
+        return Err(Error::invalid(
+            what,
+            format!("run {} is not a run of this sweep (it has {} runs)", r.id, spec.total_runs()),
+        ));
+    }
+    let run = spec.run(r.id);
+    let algo = |a: super::Algorithm| a.name().to_string();
+    if r.settings.algorithm() != spec.algorithm {
+        return Err(mismatch("algorithm", algo(r.settings.algorithm()), algo(spec.algorithm)));
+    }
+    let metrics_algorithm = match r.metrics {
+        Metrics::Q(_) => super::Algorithm::Q,
+        Metrics::Dqn(_) => super::Algorithm::Dqn,
+    };
+    if metrics_algorithm != spec.algorithm {
+        return Err(mismatch("metrics", algo(metrics_algorithm), algo(spec.algorithm)));
+    }
+    let case = spec.configs[run.config as usize].case;
+    for (field, found, want) in [
+        ("config", shown(&r.config), shown(&run.config)),
+        ("case", shown(&r.case), shown(&case)),
+        ("repeat", shown(&r.repeat), shown(&run.repeat)),
+        ("seed", shown(&r.seed), shown(&run.seed)),
+    ] {
+        if found != want {
+            return Err(mismatch(field, found, want));
+        }
+    }
+    let want = spec.settings(r.id);
+    if &r.settings != want {
+        let field = match (json_value(&r.settings), json_value(want)) {
+            (Some(serde_json::Value::Object(a)), Some(serde_json::Value::Object(b))) => b
+                .iter()
+                .find(|(k, v)| a.get(*k) != Some(v))
+                .map(|(k, v)| (k.clone(), a.get(k).map_or("none".into(), |x| x.to_string()), v.to_string())),
+            _ => None,
+        };
+        let (k, found, want) = field.unwrap_or_else(|| ("settings".into(), shown(&r.settings), shown(want)));
+        return Err(mismatch(&format!("settings.{k}"), found, want));
+    }
+    Ok(())
+}
+
+/// The spec a sweep folder was run with, read from its `spec.toml` to check its records. When the
+/// spec's mazes can be loaded from here, its hash must be the manifest's (a `spec.toml` edited
+/// after the run is refused); otherwise only its settings are read.
+pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
+    let path = dir.join(SPEC_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let origin = path.display().to_string();
+    let spec = match Spec::parse(&text, &origin) {
+        Ok(spec) => {
+            if spec.hash != manifest.spec_hash {
+                return Err(Error::invalid(
+                    origin,
+                    format!(
+                        "has hash {} but {MANIFEST_FILE} records {}: the spec was edited after the run; \
+                         restore it",
+                        spec.hash, manifest.spec_hash
+                    ),
+                ));
+            }
+            spec
+        }
+        Err(_) => Spec::parse_settings(&text, &origin)?,
+    };
+    if spec.total_runs() != manifest.total_runs || spec.seed != manifest.seed {
+        return Err(Error::invalid(
+            origin,
+            format!(
+                "gives {} runs with seed {} but {MANIFEST_FILE} records {} runs with seed {}; restore the \
+                 spec the folder was run with",
+                spec.total_runs(),
+                spec.seed,
+                manifest.total_runs,
+                manifest.seed
+            ),
+        ));
+    }
+    Ok(spec)
+}

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use super::settings::Algorithm;
 use super::store::{self, Metrics, RunRecord};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Mean, spread and centre of one metric over a configuration's runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,7 +169,38 @@ pub struct Summary {
 /// Summarises the runs in `dir`.
 pub fn summarize(dir: &Path) -> Result<Summary> {
     let manifest = store::require_manifest(dir)?;
-    let (records, _) = store::read_runs(dir, false)?;
+    let spec = store::folder_spec(dir, &manifest)?;
+    let (lines, _) = store::read_runs(dir, false)?;
+    let file = dir.join(store::RUNS_FILE);
+    // Every line checked against the spec; a run found twice counts once when both lines agree
+    // (timing aside), and is an error when they differ.
+    let mut by_id: BTreeMap<u32, RunRecord> = BTreeMap::new();
+    for r in lines {
+        store::check_record(&spec, &r, &file)?;
+        if !manifest.expected(r.id) {
+            return Err(Error::invalid(
+                file.display().to_string(),
+                format!(
+                    "run {} does not belong to this folder's {}",
+                    r.id,
+                    manifest.shard.map_or("sweep".to_string(), |s| format!("shard {s}"))
+                ),
+            ));
+        }
+        match by_id.get(&r.id) {
+            None => {
+                by_id.insert(r.id, r);
+            }
+            Some(kept) if *kept == RunRecord { timing: kept.timing.clone(), ..r.clone() } => {}
+            Some(_) => {
+                return Err(Error::invalid(
+                    file.display().to_string(),
+                    format!("run {} appears twice with different results; remove one of its lines", r.id),
+                ))
+            }
+        }
+    }
+    let records: Vec<RunRecord> = by_id.into_values().collect();
     let mut by_config: BTreeMap<u32, Vec<&RunRecord>> = BTreeMap::new();
     for r in &records {
         by_config.entry(r.config).or_default().push(r);

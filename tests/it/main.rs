@@ -22,3 +22,4 @@ mod q_learning;
 mod q_parity;
 mod rng;
 mod sweep;
+mod sweep_trust;

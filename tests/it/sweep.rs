@@ -13,29 +13,31 @@ use mazerl::kernels::DeviceRequest;
 use mazerl::maze::{GenOptions, Maze};
 use mazerl::sweep::{run_sweep, RunOptions, Shard, Spec};
 
-fn manifest_path(p: &str) -> String {
+pub(crate) fn manifest_path(p: &str) -> String {
     format!("{}/{p}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// A fresh folder for one test.
-fn tmp(name: &str) -> PathBuf {
+pub(crate) fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mazerl-sweep-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
 
-fn mazerl(args: &[&str]) -> (i32, String) {
+pub(crate) fn mazerl(args: &[&str]) -> (i32, String) {
     mazerl_env(args, &[])
 }
 
-fn mazerl_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
+pub(crate) fn mazerl_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_mazerl"));
     // Only the variables a test sets: a test run inside a Slurm or Kubernetes job must not see its own.
     for var in [
         "SLURM_ARRAY_TASK_ID",
         "SLURM_ARRAY_TASK_MIN",
         "SLURM_ARRAY_TASK_COUNT",
+        "SLURM_ARRAY_TASK_MAX",
+        "SLURM_ARRAY_TASK_STEP",
         "JOB_COMPLETION_INDEX",
         "MAZERL_SHARD_COUNT",
     ] {
@@ -47,12 +49,12 @@ fn mazerl_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     (out.status.code().unwrap_or(-1), text)
 }
 
-fn p(path: &Path) -> &str {
+pub(crate) fn p(path: &Path) -> &str {
     path.to_str().unwrap()
 }
 
 /// The deterministic content of a sweep folder: each line without `timing`, sorted by id.
-fn canonical(dir: &Path) -> Vec<String> {
+pub(crate) fn canonical(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("runs.jsonl")).unwrap();
     let mut rows: Vec<(u64, String)> = text
         .lines()
@@ -70,13 +72,13 @@ fn canonical(dir: &Path) -> Vec<String> {
     rows.into_iter().map(|r| r.1).collect()
 }
 
-fn line_count(dir: &Path) -> usize {
+pub(crate) fn line_count(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("runs.jsonl")).map_or(0, |t| t.matches('\n').count())
 }
 
 /// A small spec on the 5x5 maze: 2 cases x 2 schedules x 3 repeats = 12 runs, two batch keys
 /// (episodes differ between cases).
-fn tiny_spec(dir: &Path, seed: u32) -> PathBuf {
+pub(crate) fn tiny_spec(dir: &Path, seed: u32) -> PathBuf {
     let text = format!(
         r#"
 algorithm = "q"
@@ -103,7 +105,13 @@ no_epsilon = [false, true]
     path
 }
 
-fn lib_run(spec: &Path, out: &Path, batch: usize, shard: Shard, resume: bool) -> mazerl::sweep::RunReport {
+pub(crate) fn lib_run(
+    spec: &Path,
+    out: &Path,
+    batch: usize,
+    shard: Shard,
+    resume: bool,
+) -> mazerl::sweep::RunReport {
     let spec = Spec::load(spec).unwrap();
     let opts = RunOptions {
         out: out.to_path_buf(),
@@ -363,7 +371,7 @@ fn results_do_not_depend_on_batch_size() {
 }
 
 /// A sweep that takes over a second on one core in small batches: a generated 31x31 maze.
-fn slow_spec(dir: &Path) -> PathBuf {
+pub(crate) fn slow_spec(dir: &Path) -> PathBuf {
     let maze = Maze::generate(&GenOptions::new(31, 31, 3)).unwrap();
     let maze_path = dir.join("maze.txt");
     std::fs::write(&maze_path, maze.to_digits()).unwrap();

@@ -117,6 +117,14 @@ fn check_common(c: &Common, files: &[&Option<PathBuf>]) -> Result<()> {
     Ok(())
 }
 
+/// Makes `--out` and locks it for the whole run, once every option is checked and the device found
+/// (a second process writing the same folder is refused, naming this one's pid).
+fn lock_out(c: &Common) -> Result<Option<mazerl::io::lock::FolderLock>> {
+    let Some(dir) = &c.out else { return Ok(None) };
+    mazerl::io::make_dir(dir)?;
+    mazerl::io::lock::lock_dir(dir, "--out").map(Some)
+}
+
 /// The progress bar of a training run, fed by the learner.
 fn bar(total: u64) -> (Bar, impl Fn(&Snapshot)) {
     let bar = if std::io::stderr().is_terminal() { Bar::new(total, "episodes") } else { Bar::hidden() };
@@ -139,6 +147,7 @@ fn train_q(a: TrainQArgs) -> Result<()> {
         .collect();
     let data = mazerl::settings::q::batch_data(MazeSet::single(&maze)?, &runs)?;
     let device = a.common.backend.select()?.device;
+    let _lock = lock_out(&a.common)?;
     let mut batch = QBatch::new(&device, data)?;
     let stop = interrupt_flag();
     let (shown, progress) = bar(a.agents as u64 * a.settings.episodes as u64);
@@ -217,6 +226,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         .collect();
     let data = mazerl::settings::dqn::batch_data(&mazes, &runs)?;
     let device = a.common.backend.select()?.device;
+    let _lock = lock_out(&a.common)?;
     let mut batch = DqnBatch::new(&device, data)?;
     let stop = interrupt_flag();
     let (shown, progress) = bar(a.agents as u64 * a.settings.iterations as u64);
