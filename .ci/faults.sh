@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# CI: fault injection on `mazerl sweep run`. Every trial must end identical to the uninterrupted
+# sweep on every field but timing (lines sorted by id):
+#   - kill -9 at $KILLS (default 20) random moments, each followed by --resume (odd trials kill the
+#     resume too, at another random moment, before the final resume);
+#   - SIGINT: exit 130, then --resume;
+#   - a full disk: a small tmpfs in a private mount namespace (unshare -m, needs root): a clear
+#     error, then the same --resume after the tmpfs grows;
+#   - two concurrent writers on one folder: the second is refused, naming the first one's pid.
+# Usage: bash .ci/faults.sh   (builds mazerl with cargo unless MAZERL names a binary)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+KILLS=${KILLS:-20}
+D=${FAULTS_DIR:-/tmp/mazerl-faults}
+fail() { echo "faults.sh: FAILED: $*" >&2; exit 1; }
+say() { echo "[faults] $*"; }
+
+if [ -z "${MAZERL:-}" ]; then
+  cargo build --quiet --bin mazerl
+  MAZERL=$ROOT/target/debug/mazerl
+fi
+export MAZERL_BACKEND=cpu
+rm -rf "$D"; mkdir -p "$D"
+
+"$MAZERL" maze gen --width 21 --height 21 --seed 3 --out "$D/maze.txt" 2>/dev/null
+SPEC=$D/faults.toml
+cat > "$SPEC" <<EOF
+algorithm = "q"
+name = "faults"
+seed = 17
+repeats = 8
+[fixed]
+maze = "$D/maze.txt"
+episodes = 150
+max_steps = 2000
+[grid]
+alpha = [0.3, 0.9]
+no_epsilon = [false, true]
+EOF
+
+canon() {  # canon DIR: runs.jsonl without timing, sorted by id, one run once
+  python3 - "$1/runs.jsonl" <<'EOF'
+import json, sys
+rows = []
+for line in open(sys.argv[1]):
+    r = json.loads(line)
+    del r["timing"]
+    rows.append((r["id"], json.dumps(r, sort_keys=True)))
+rows.sort()
+ids = [i for i, _ in rows]
+assert len(ids) == len(set(ids)), "a run appears twice"
+for _, r in rows:
+    print(r)
+EOF
+}
+same() {  # same DIR WHAT: DIR equals the reference
+  canon "$1" > "$1.canon" || fail "$2: unreadable runs.jsonl"
+  cmp -s "$1.canon" "$D/ref.canon" || fail "$2: differs from the uninterrupted sweep"
+}
+
+t0=$(date +%s%N)
+"$MAZERL" sweep run "$SPEC" --out "$D/ref" --batch 2 2>/dev/null
+ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+canon "$D/ref" > "$D/ref.canon"
+[ "$(wc -l < "$D/ref.canon")" = 32 ] || fail "the reference sweep does not hold 32 runs"
+say "reference: 32 runs in $ms ms"
+
+# Starts the sweep into $1 in the background, kills it with signal $2 after a random delay below
+# the reference run's time, and returns its exit status.
+interrupt() {
+  local out=$1 sig=$2 pid delay rc
+  "$MAZERL" sweep run "$SPEC" --out "$out" --batch 2 --resume 2>>"$D/log" &
+  pid=$!
+  delay=$(awk -v ms="$ms" -v r="$RANDOM" 'BEGIN { printf "%.3f", r / 32768 * ms / 1000 }')
+  sleep "$delay"
+  kill "-$sig" "$pid" 2>/dev/null || true
+  rc=0; wait "$pid" 2>/dev/null || rc=$?
+  echo "$rc"
+}
+
+killed=0
+for i in $(seq 1 "$KILLS"); do
+  out=$D/kill-$i
+  rc=$(interrupt "$out" KILL)
+  [ "$rc" = 137 ] && killed=$((killed + 1))
+  [ $((i % 2)) = 1 ] && interrupt "$out" KILL >/dev/null
+  "$MAZERL" sweep run "$SPEC" --out "$out" --batch 3 --resume 2>>"$D/log" || fail "resume after kill $i"
+  same "$out" "kill -9 trial $i"
+done
+[ "$killed" -ge $((KILLS / 2)) ] || fail "only $killed of $KILLS kills hit a running sweep; slow the spec"
+say "kill -9: $KILLS trials ($killed killed mid-run), each resumed to the uninterrupted result"
+
+out=$D/sigint
+"$MAZERL" sweep run "$SPEC" --out "$out" --batch 2 2>>"$D/log" &
+pid=$!
+for _ in $(seq 200); do [ -s "$out/runs.jsonl" ] && break; sleep 0.01; done
+kill -INT "$pid"
+rc=0; wait "$pid" || rc=$?
+[ "$rc" = 130 ] || fail "SIGINT: exit $rc, not 130"
+"$MAZERL" sweep run "$SPEC" --out "$out" --resume 2>>"$D/log" || fail "resume after SIGINT"
+same "$out" "SIGINT"
+say "SIGINT: exit 130, resumed to the uninterrupted result"
+
+# A full disk: the first run fills a 48 KiB tmpfs, the resume runs after it grows to 8 MiB.
+unshare -m bash -euc '
+  mkdir -p "$0/disk"
+  mount -t tmpfs -o size=48k tmpfs "$0/disk"
+  rc=0; "$1" sweep run "$2" --out "$0/disk/out" --batch 2 2>"$0/full.err" || rc=$?
+  [ "$rc" != 0 ] || { echo "a full disk was not reported"; exit 1; }
+  grep -q "No space left" "$0/full.err" || { cat "$0/full.err"; exit 1; }
+  [ "$(grep -c . "$0/full.err")" -le 3 ] || { cat "$0/full.err"; exit 1; }
+  mount -o remount,size=8m "$0/disk"
+  "$1" sweep run "$2" --out "$0/disk/out" --resume 2>>"$0/log"
+  cp -r "$0/disk/out" "$0/full"
+' "$D" "$MAZERL" "$SPEC" || fail "full disk"
+same "$D/full" "full disk"
+say "full disk: $(tail -n 1 "$D/full.err")"
+say "full disk: resumed after space was freed to the uninterrupted result"
+
+out=$D/two
+"$MAZERL" sweep run "$SPEC" --out "$out" --batch 1 2>>"$D/log" &
+pid=$!
+for _ in $(seq 500); do [ "$(cat "$out/.mazerl.lock" 2>/dev/null)" = "$pid" ] && break; sleep 0.01; done
+rc=0; msg=$("$MAZERL" sweep run "$SPEC" --out "$out" --resume 2>&1) || rc=$?
+wait "$pid" || fail "the first writer failed"
+[ "$rc" = 1 ] && grep -q "in use by another mazerl process (pid $pid)" <<<"$msg" || fail "second writer: rc $rc: $msg"
+same "$out" "two writers"
+say "two writers: the second refused: $(grep error <<<"$msg")"
+echo "faults.sh: OK"
