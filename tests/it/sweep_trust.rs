@@ -277,3 +277,23 @@ fn a_stepped_slurm_array_is_refused_by_every_task_before_any_work() {
     assert_eq!(line_count(&out), 3);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn gpu_probes_print_no_loader_noise_without_xdg_runtime_dir() {
+    let maze = manifest_path("mazes/tiny-5x5.txt");
+    let runs: [&[&str]; 2] = [
+        &["devices"],
+        &["train", "q", "--maze", &maze, "--agents", "1", "--episodes", "2", "--backend", "auto"],
+    ];
+    for args in runs {
+        let out = Command::new(env!("CARGO_BIN_EXE_mazerl"))
+            .args(args)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("MAZERL_BACKEND")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {text}");
+        assert!(!text.contains("XDG_RUNTIME_DIR"), "{args:?} printed the loader's noise: {text}");
+    }
+}

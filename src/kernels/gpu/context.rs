@@ -35,7 +35,35 @@ impl AdapterSummary {
 }
 
 fn instance() -> wgpu::Instance {
+    quiet_runtime_dir();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle())
+}
+
+/// The window-system code a Vulkan driver loads (libwayland, via Mesa's lavapipe among others)
+/// prints `error: XDG_RUNTIME_DIR is invalid or not set in the environment.` on every probe when
+/// the variable is unset or not an absolute path (a fresh container, `sudo`, cron), which makes a
+/// newcomer's first run look broken. mazerl draws on no display, so before the first probe it
+/// points an unusable variable at a private folder of its own (mode 700, per user, in the temp
+/// folder). A valid one is left as it is.
+fn quiet_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let usable =
+            std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_absolute());
+        if usable {
+            return;
+        }
+        let uid = std::fs::metadata("/proc/self").map_or(0, |m| m.uid());
+        let dir = std::env::temp_dir().join(format!("mazerl-runtime-{uid}"));
+        let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        // Only a folder of our own: another user's (or a link) is not used.
+        let ours = std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir() && m.uid() == uid);
+        if ours {
+            // Set once, before the first GPU probe starts the driver's threads.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    });
 }
 
 /// Preference order: discrete, integrated, virtual, other, software.
