@@ -16,7 +16,6 @@ pub mod qlearn;
 mod report;
 pub mod rng;
 pub mod settings;
-#[allow(missing_docs, reason = "owned by another branch now; drop once documented (issue 11.8)")]
 pub mod sweep;
 
 pub use error::{Error, Result};

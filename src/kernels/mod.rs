@@ -13,7 +13,6 @@ pub mod device;
 pub mod dqn_train;
 pub mod env_step;
 pub mod exec;
-#[allow(missing_docs, reason = "owned by another branch now; drop once documented (issue 11.8)")]
 pub mod gpu;
 pub mod layout;
 pub mod maze_set;

@@ -6,7 +6,6 @@
 //! Every kernel's mirror has a `run` entry point that takes the same buffers the GPU binds, in
 //! the kernel table's binding order ([`CpuArgs`]), so one executor drives both devices.
 
-#[allow(missing_docs, reason = "owned by another branch now; drop once documented (issue 11.8)")]
 pub mod common;
 pub mod dqn_train;
 pub mod env_step;
