@@ -13,9 +13,13 @@ use crate::kernels::table::{Kernel, WORKGROUP};
 /// What is known about an adapter, for `mazerl devices` and logs.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct AdapterSummary {
+    /// The adapter's name as the driver reports it (e.g. `llvmpipe (LLVM 15.0.7, 256 bits)`).
     pub name: String,
+    /// The wgpu backend it runs on, as wgpu spells it (`Vulkan`, `Metal`, `Dx12`, `Gl`).
     pub backend: String,
+    /// The wgpu device type (`DiscreteGpu`, `IntegratedGpu`, `VirtualGpu`, `Other`, `Cpu`).
     pub device_type: String,
+    /// The driver's name and version info joined by a space (empty when the driver gives none).
     pub driver: String,
     /// True for CPU (software) adapters such as llvmpipe/lavapipe: fine for correctness, never
     /// for timing.
@@ -95,8 +99,11 @@ pub fn no_adapter_message() -> String {
 
 /// Device, queue, limits and the compiled pipelines of one adapter.
 pub struct GpuContext {
+    /// The logical device: buffers, shader modules and pipelines are made on it.
     pub device: wgpu::Device,
+    /// The device's queue: buffer writes and command submissions go through it.
     pub queue: wgpu::Queue,
+    /// What the opened adapter is, for `mazerl devices`, logs and the software check.
     pub adapter: AdapterSummary,
     /// The device's real limits (requested as the adapter's own, not wgpu's defaults).
     pub limits: wgpu::Limits,

@@ -32,24 +32,41 @@ pub fn episode_start(
 // SYNC: shaders/common/env.wgsl (struct EnvLocal)
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnvLocal {
+    /// Current cell (row-major index `row * width + col`); state field `FIELD_POS`.
     pub pos: u32,
+    /// Steps taken in the current episode (0 right after a reset); state field `FIELD_T`.
     pub t: u32,
+    /// Steps of this environment, reset steps included: the counter of random action draws
+    /// (wraps at `u32::MAX`); state field `FIELD_CLOCK`.
     pub clock: u32,
+    /// Episodes ended so far, by goal or truncation (wraps); state field `FIELD_EPISODES`.
     pub episodes: u32,
+    /// Episodes that ended on a goal (wraps); state field `FIELD_GOALS`.
     pub goals: u32,
+    /// `FLAG_*` bits of the last step (terminated, truncated, bumped, needs reset); state field
+    /// `FIELD_FLAGS`.
     pub flags: u32,
+    /// Sum of the rewards of the current episode so far; state field `FIELD_RET`.
     pub ret: f32,
+    /// Return of the last ended episode (0 before the first ends); state field `FIELD_LAST_RET`.
     pub last_ret: f32,
+    /// Reward of the last step (0 after a reset step); state field `FIELD_REWARD`.
     pub reward: f32,
 }
 
 /// The tables a step reads: the batch's shared mazes plus one env's descriptor and stream.
 #[derive(Clone, Copy, Debug)]
 pub struct StepCtx<'a> {
+    /// The dispatch's parameters: rewards, step cap, seed and the `PARAM_*` mode bits.
     pub params: &'a EnvParams,
+    /// The descriptor of this environment's maze (its table offsets, start cell and size).
     pub desc: &'a MazeDesc,
+    /// Every maze's transition table: 4 `ENTRY_*` words per cell, indexed from
+    /// `desc.trans_offset` by `cell * 4 + action`.
     pub trans: &'a [u32],
+    /// Every maze's start candidates (passable, non-goal cells), indexed from `desc.open_offset`.
     pub open: &'a [u32],
+    /// This environment's RNG stream: the dispatch's `stream_offset` plus its index in the batch.
     pub stream: u32,
 }
 
