@@ -15,8 +15,11 @@ use crate::error::{Error, Result};
 /// What a merge found.
 #[derive(Clone, Debug)]
 pub struct MergeReport {
+    /// Folders given to merge.
     pub folders: usize,
+    /// Runs of the whole sweep (the manifests' `total_runs`).
     pub total_runs: u32,
+    /// Distinct runs written to the merged runs.jsonl.
     pub merged: u32,
     /// Lines dropped because another folder (or the same one) already had that run.
     pub duplicates: u32,

@@ -1,8 +1,9 @@
 //! `sweep run`: the runs a folder still lacks, packed into `qlearn` or `dqn` batches, trained, and
 //! appended to runs.jsonl batch by batch.
 //!
-//! Runs that share a [`BatchKey`] (maze, rewards, start mode, check interval, episode budget; for
-//! DQN also the encoding) can train side by side; a batch holds at most `--batch` of them, fewer when host memory is short.
+//! Runs that share a [batch key](Settings::batch_key) (maze, rewards, start mode, check interval,
+//! episode budget; for DQN also the encoding) can train side by side; a batch holds at most
+//! `--batch` of them, fewer when host memory is short.
 //! Results never depend on how runs are packed: every agent's draws are keyed by its own seed and
 //! stream, and a batch's shared settings are the same for all its runs.
 
@@ -38,10 +39,13 @@ pub const DEFAULT_BATCH_DQN_GPU: usize = 4096;
 /// How to run a sweep.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
+    /// The output folder (`--out`): created when missing, locked while the sweep runs.
     pub out: PathBuf,
+    /// Which device to train on (`--backend`).
     pub backend: DeviceRequest,
     /// Continue the sweep already in `out` (a folder without one starts fresh).
     pub resume: bool,
+    /// The shard of the runs to train (`--shard`); [`Shard::ALL`] for the whole sweep.
     pub shard: Shard,
     /// Most runs per batch (`None`: [`DEFAULT_BATCH_CPU`] or [`DEFAULT_BATCH_GPU`]).
     pub batch: Option<usize>,
@@ -58,10 +62,13 @@ pub struct RunReport {
     pub done_before: u32,
     /// Trained and written now.
     pub trained: u32,
+    /// Batches trained and written now.
     pub batches: usize,
     /// Stopped by `stop` before the end (the batch in flight was not written).
     pub interrupted: bool,
+    /// Wall seconds of the whole call, checks and folder setup included.
     pub seconds: f64,
+    /// The device kind trained on (`cpu` or `gpu`); empty when nothing was left to train.
     pub backend: String,
 }
 
@@ -327,7 +334,6 @@ fn train_batch(
     }
 }
 
-/// A record's fields that come from the spec alone.
 /// A run's [`Timing`]: its batch's device `(backend, adapter, software)`, size and wall time, and
 /// its own times.
 fn batch_timing(
@@ -348,6 +354,7 @@ fn batch_timing(
     }
 }
 
+/// Run `id`'s record: the fields that come from the spec alone, with what it measured.
 fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) -> RunRecord {
     let run = spec.run(id);
     RunRecord {

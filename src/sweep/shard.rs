@@ -9,7 +9,9 @@ use crate::error::{Error, Result};
 /// Shard `index` of `count` (0-based).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// This shard's index, in `0..count`; it holds the runs whose id % count == index.
     pub index: u32,
+    /// Shards the sweep is split into (at least 1).
     pub count: u32,
 }
 
@@ -23,6 +25,8 @@ impl Shard {
     /// The whole sweep.
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 
+    /// Shard `index` of `count`, or an error naming `what` (where the numbers came from) when
+    /// `count` is 0 or `index` is not below it.
     pub fn new(index: u32, count: u32, what: &str) -> Result<Self> {
         if count == 0 || index >= count {
             return Err(Error::invalid(

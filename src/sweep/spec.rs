@@ -32,32 +32,45 @@ const MAX_RANGE: u64 = 100_000;
 pub struct Config {
     /// 1-based index into the spec's cases, when it has cases.
     pub case: Option<u32>,
+    /// Every setting of its runs: the spec's `fixed` table, its grid point and its case together
+    /// (each setting comes from one of them), the rest at their defaults; validated.
     pub settings: Settings,
 }
 
 /// One run: a configuration and a repeat, with its seed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Run {
+    /// The run's id, `config * repeats + repeat`; also its RNG stream.
     pub id: u32,
+    /// The 0-based index of its configuration in [`Spec::configs`].
     pub config: u32,
+    /// The 0-based repeat within the configuration (below [`Spec::repeats`]).
     pub repeat: u32,
+    /// The run's seed, [`run_seed`] of the sweep seed and the id.
     pub seed: u32,
 }
 
 /// A maze a spec uses, loaded once.
 #[derive(Clone, Debug)]
 pub struct SpecMaze {
+    /// The maze as parsed from its file (or built-in name).
     pub maze: Maze,
+    /// Its device tables (transitions, start candidates), a set of this one maze.
     pub set: MazeSet,
 }
 
 /// A parsed, checked and expanded spec.
 #[derive(Clone, Debug)]
 pub struct Spec {
+    /// The spec's `algorithm`: `q` or `dqn`.
     pub algorithm: Algorithm,
+    /// The spec's `name`; its path (the `origin` given to [`Spec::parse`]) when it sets none.
     pub name: String,
+    /// The spec's `seed` (default 0), the sweep seed every run's seed is drawn from.
     pub seed: u32,
+    /// The spec's `repeats` (default 1, at least 1): runs, each with its own seed, per configuration.
     pub repeats: u32,
+    /// The configurations in expansion order (cases, then the grid, see the module docs).
     pub configs: Vec<Config>,
     /// By the `maze` setting's value.
     pub mazes: BTreeMap<String, SpecMaze>,

@@ -16,8 +16,11 @@ use super::shard::Shard;
 use super::spec::Spec;
 use crate::error::{Error, Result};
 
+/// The copy of the spec a folder was started with, byte for byte as given.
 pub const SPEC_FILE: &str = "spec.toml";
+/// The folder's [`Manifest`] as pretty-printed JSON.
 pub const MANIFEST_FILE: &str = "manifest.json";
+/// The finished runs, one [`RunRecord`] JSON object per line.
 pub const RUNS_FILE: &str = "runs.jsonl";
 /// The manifest's `format`, bumped when the layout changes.
 pub const FORMAT: &str = "mazerl-sweep/1";
@@ -25,21 +28,30 @@ pub const FORMAT: &str = "mazerl-sweep/1";
 /// What the results in a folder belong to.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// JSON key `format`: the layout version, [`FORMAT`]; another value is refused on read.
     pub format: String,
+    /// JSON key `name`: the spec's `name` (the spec's path when it sets none).
     pub name: String,
+    /// JSON key `algorithm`: `q` or `dqn`.
     pub algorithm: String,
     /// [`Spec::hash`]: results of two folders can be joined only when these agree.
     pub spec_hash: String,
+    /// JSON key `total_runs`: runs of the whole sweep (configurations x repeats), not of the shard.
     pub total_runs: u32,
+    /// JSON key `configs`: configurations the spec expands to.
     pub configs: u32,
+    /// JSON key `repeats`: runs (seeds) per configuration.
     pub repeats: u32,
+    /// JSON key `seed`: the sweep seed every run's seed is drawn from.
     pub seed: u32,
     /// `None`: the whole sweep.
     pub shard: Option<Shard>,
+    /// JSON key `mazerl_version`: the crate version of the mazerl that wrote the folder.
     pub mazerl_version: String,
 }
 
 impl Manifest {
+    /// The manifest of `spec`'s folder for `shard` (`None`: the whole sweep).
     pub fn new(spec: &Spec, shard: Option<Shard>) -> Self {
         Self {
             format: FORMAT.into(),
@@ -60,6 +72,7 @@ impl Manifest {
         id < self.total_runs && self.shard.is_none_or(|s| s.contains(id))
     }
 
+    /// How many runs this folder is meant to hold: `total_runs`, or the ids of its shard.
     pub fn expected_count(&self) -> u32 {
         match self.shard {
             None => self.total_runs,
@@ -75,19 +88,29 @@ impl Manifest {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QMetrics {
+    /// Episodes completed (the `episodes` budget).
     pub episodes: u32,
+    /// Episodes that reached a goal.
     pub goals: u32,
+    /// Environment steps taken in all.
     pub steps: u32,
+    /// Step (1-based) at which the agent first reached a goal; `None` when it never did.
     pub steps_to_first_goal: Option<u32>,
+    /// True when the greedy path from the start equalled the BFS shortest path at a check.
     pub converged: bool,
+    /// Episodes completed at the first check where it did; `None` when it never converged.
     pub converged_episode: Option<u32>,
+    /// Steps taken at that check; `None` when it never converged.
     pub converged_steps: Option<u32>,
     /// Greedy path length from the start after training; `None` when it does not reach a goal.
     pub final_path_len: Option<u32>,
     /// The maze's BFS shortest path, what convergence is measured against.
     pub shortest_path: Option<u32>,
+    /// Learning rate at the end of training (differs from the setting only with adaptive alpha).
     pub final_alpha: f32,
+    /// Discount at the end of training (differs from the setting only with adaptive gamma).
     pub final_gamma: f32,
+    /// Exploration rate at the end of training.
     pub final_epsilon: f32,
 }
 
@@ -97,17 +120,27 @@ pub struct QMetrics {
 pub struct DqnMetrics {
     /// Iterations (training episodes).
     pub episodes: u32,
+    /// Iterations that reached a goal.
     pub goals: u32,
+    /// Environment steps taken in all.
     pub steps: u32,
     /// Gradient steps.
     pub updates: u32,
+    /// Environment steps taken when the first goal was reached; `None` when it never was.
     pub steps_to_first_goal: Option<u32>,
+    /// True when the greedy path from the start equalled the BFS shortest path at a check.
     pub converged: bool,
+    /// Iterations completed at the first check where it did; `None` when it never converged.
     pub converged_episode: Option<u32>,
+    /// Environment steps taken at that check; `None` when it never converged.
     pub converged_steps: Option<u32>,
+    /// Greedy path length from the start after training; `None` when it does not reach a goal.
     pub final_path_len: Option<u32>,
+    /// The maze's BFS shortest path, what convergence is measured against.
     pub shortest_path: Option<u32>,
+    /// Exploration rate at the end of training.
     pub final_epsilon: f32,
+    /// Mean loss over the last recorded iteration with gradient steps; `None` when none had any.
     pub final_loss: Option<f32>,
     /// R^2 of Q(s, a) against held-out TD targets (the paper's "regression").
     pub r2_targets: Option<f64>,
@@ -123,11 +156,14 @@ pub struct DqnMetrics {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Metrics {
+    /// A Q-learning run's.
     Q(QMetrics),
+    /// A DQN run's.
     Dqn(DqnMetrics),
 }
 
 impl Metrics {
+    /// True when the run converged (its greedy path was a shortest path at a check).
     pub fn converged(&self) -> bool {
         match self {
             Metrics::Q(m) => m.converged,
@@ -135,6 +171,7 @@ impl Metrics {
         }
     }
 
+    /// Greedy path length after training; `None` when it does not reach a goal.
     pub fn final_path_len(&self) -> Option<u32> {
         match self {
             Metrics::Q(m) => m.final_path_len,
@@ -142,6 +179,7 @@ impl Metrics {
         }
     }
 
+    /// The maze's BFS shortest path length.
     pub fn shortest_path(&self) -> Option<u32> {
         match self {
             Metrics::Q(m) => m.shortest_path,
@@ -156,8 +194,13 @@ impl Metrics {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Curve {
+    /// JSON key `every`: episodes per window (at least 1).
     pub every: u32,
+    /// JSON key `steps`: mean steps per recorded episode, one per window; `None` for a window
+    /// without a recorded episode.
     pub steps: Vec<Option<f64>>,
+    /// JSON key `loss` (DQN only, absent for Q-learning): mean loss per window; `None` for a
+    /// window without a recorded loss.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loss: Option<Vec<Option<f64>>>,
 }
@@ -195,11 +238,15 @@ impl Curve {
 /// Machine-dependent facts of a run: they differ between two runs of the same spec.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
+    /// Where the batch ran: `cpu` or `gpu`.
     pub backend: String,
+    /// The GPU adapter's name, or the CPU path's (`cpu (N threads)`).
     pub adapter: String,
+    /// True when the adapter is a software one (llvmpipe/lavapipe): its times are not a GPU's.
     pub software_adapter: bool,
     /// Runs trained together with this one.
     pub batch_runs: u32,
+    /// Wall seconds of the batch's training, from its first dispatch to its end.
     pub batch_seconds: f64,
     /// Wall time from the start of the batch to the end of the dispatch in which the run converged.
     pub converged_seconds: Option<f64>,
@@ -211,15 +258,24 @@ pub struct Timing {
 /// One line of runs.jsonl.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
+    /// JSON key `id`: the run's id in the sweep, `config * repeats + repeat`; also its RNG stream.
     pub id: u32,
+    /// JSON key `config`: the 0-based configuration index in expansion order.
     pub config: u32,
+    /// JSON key `case`: the configuration's 1-based case, `null` when the spec has no cases.
     pub case: Option<u32>,
+    /// JSON key `repeat`: the 0-based repeat within the configuration.
     pub repeat: u32,
+    /// JSON key `seed`: the run's seed, [`super::spec::run_seed`] of the sweep seed and the id.
     pub seed: u32,
+    /// JSON key `settings`: every setting of the run, by its spec key.
     pub settings: Settings,
+    /// JSON key `metrics`: what the run measured.
     pub metrics: Metrics,
+    /// JSON key `curve`: the thinned learning curve (`every` 0 and no windows when a line has none).
     #[serde(default)]
     pub curve: Curve,
+    /// JSON key `timing`: the machine-dependent times and device; leave it out when comparing.
     pub timing: Timing,
 }
 
@@ -324,6 +380,7 @@ pub struct RunsWriter {
 }
 
 impl RunsWriter {
+    /// Opens (creating it when missing) `dir`'s runs.jsonl for appending.
     pub fn open(dir: &Path) -> Result<Self> {
         let path = dir.join(RUNS_FILE);
         let file =

@@ -17,10 +17,13 @@ use crate::error::{Error, Result};
 /// Mean, spread and centre of one metric over a configuration's runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stats {
+    /// Values summarised (at least 1).
     pub n: usize,
+    /// Arithmetic mean.
     pub mean: f64,
     /// Sample standard deviation (n - 1); `None` for a single value.
     pub std: Option<f64>,
+    /// Median (the mean of the two middle values for an even `n`).
     pub median: f64,
     /// 95% confidence interval of the mean; `None` for a single value.
     pub ci95: Option<(f64, f64)>,
@@ -138,31 +141,42 @@ fn digits(metric: &str) -> usize {
 /// One configuration's row.
 #[derive(Clone, Debug)]
 pub struct Row {
+    /// The configuration's 0-based index (column `config`).
     pub config: u32,
+    /// Its 1-based case (column `case`), `None` when the spec has no cases.
     pub case: Option<u32>,
     /// The values of the settings that vary between configurations, as JSON text.
     pub settings: Vec<String>,
+    /// Distinct runs of this configuration found in the folder (column `runs`).
     pub runs: usize,
     /// Runs whose greedy path equalled the BFS shortest path at a check.
     pub converged_rate: f64,
     /// Runs whose final greedy path reaches a goal.
     pub success_rate: f64,
+    /// Statistics of each of [`metrics`]'s metrics, in its order; `None` when no run has it.
     pub metrics: Vec<Option<Stats>>,
     /// Mean steps per episode over the runs, per learning-curve window of `curve_every` episodes.
     pub curve: Vec<Option<f64>>,
+    /// Episodes per curve window (the first run's `curve.every`).
     pub curve_every: u32,
 }
 
 /// The summary of a sweep folder.
 #[derive(Clone, Debug)]
 pub struct Summary {
+    /// The sweep's name, from its manifest.
     pub name: String,
+    /// The learner of its runs.
     pub algorithm: Algorithm,
+    /// Runs the folder is meant to hold (its shard of the sweep).
     pub expected: u32,
+    /// Distinct runs found in its runs.jsonl.
     pub found: usize,
+    /// True when a run has a case, so the tables get a `case` column.
     pub has_cases: bool,
     /// Names of the settings columns.
     pub varying: Vec<String>,
+    /// One row per configuration found, by configuration index.
     pub rows: Vec<Row>,
 }
 
