@@ -1,7 +1,9 @@
 // env_step: one invocation per environment, k_steps steps in a loop, state kept in registers and
 // written back once. Actions are drawn from the counter RNG or read from a step-major buffer
-// (actions[k * n_envs + i]). Prepended by the kernel table (src/kernels/table.rs):
-// common/layout.wgsl, common/rng.wgsl, common/env.wgsl.
+// (actions[k * n_envs + i]). With PARAM_ENV_SEEDS each environment draws with its own seed
+// (env_seed[i]) on stream 0, so its draws do not depend on where it sits in the batch.
+// Prepended by the kernel table (src/kernels/table.rs): common/layout.wgsl, common/rng.wgsl,
+// common/env.wgsl.
 // SYNC: src/kernels/cpu/env_step.rs
 
 @group(0) @binding(0) var<uniform> params: EnvParams;
@@ -11,6 +13,7 @@
 @group(0) @binding(4) var<storage, read> env_maze: array<u32>;
 @group(0) @binding(5) var<storage, read> actions: array<u32>;
 @group(0) @binding(6) var<storage, read_write> state: array<u32>;
+@group(0) @binding(7) var<storage, read> env_seed: array<u32>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -19,9 +22,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= n) {
         return;
     }
-    let p = params;
+    var p = params;
     let desc = descs[env_maze[i]];
-    let stream = p.stream_offset + i;
+    var stream = p.stream_offset + i;
+    if ((p.mode & PARAM_ENV_SEEDS) != 0u) {
+        p.seed = env_seed[i];
+        stream = 0u;
+    }
     let supplied = (p.mode & PARAM_SUPPLIED_ACTIONS) != 0u;
 
     var s: EnvLocal;

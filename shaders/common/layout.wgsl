@@ -20,6 +20,7 @@ const PARAM_RANDOM_START: u32 = 1u;
 const PARAM_SAME_STEP: u32 = 2u;
 const PARAM_SUPPLIED_ACTIONS: u32 = 4u;
 const PARAM_ALTERNATE_START: u32 = 8u;
+const PARAM_ENV_SEEDS: u32 = 16u;      // env_step: env i draws with env_seed[i] on stream 0
 
 // Env state is structure-of-arrays in one u32 buffer: field f of env i at f * n_envs + i.
 const FIELD_POS: u32 = 0u;

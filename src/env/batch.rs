@@ -4,7 +4,7 @@
 //! Each environment points at one maze of a [`MazeSet`] (`env_maze[i]`), so a batch runs on one
 //! maze replicated or on thousands of different (even differently sized) mazes.
 
-use super::{EnvConfig, EnvState, MazeSet, StartMode};
+use super::{EnvConfig, EnvState, MazeSet, StartMode, StateView};
 use crate::error::{Error, Result};
 use crate::kernels::env_step::EnvStep;
 use crate::kernels::Device;
@@ -105,6 +105,8 @@ pub struct EnvBatch {
     env_maze: Vec<u32>,
     config: EnvConfig,
     kernel: EnvStep,
+    /// Per-environment seeds since [`Self::reset_each`] (`None`: the batch's seed).
+    seeds: Option<Vec<u32>>,
 }
 
 impl EnvBatch {
@@ -126,7 +128,7 @@ impl EnvBatch {
         let state = EnvState::initial(&set, &env_maze, &config, 0).to_words();
         let params = config.params(env_maze.len() as u32, 0, false);
         let kernel = EnvStep::new(device, &set, &env_maze, state, params, max_chunk)?;
-        Ok(Self { set, env_maze, config, kernel })
+        Ok(Self { set, env_maze, config, kernel, seeds: None })
     }
 
     /// Number of environments.
@@ -147,8 +149,51 @@ impl EnvBatch {
     /// Puts every environment at the start of its episode 0 with `seed`, all counters zero.
     pub fn reset(&mut self, seed: u32) -> Result<()> {
         self.config.seed = seed;
+        self.seeds = None;
+        self.kernel.set_seeds(None)?;
         let state = EnvState::initial(&self.set, &self.env_maze, &self.config, 0).to_words();
         self.kernel.reset(&state, self.config.params(self.len() as u32, 0, false))
+    }
+
+    /// Gives environment `i` its own seed `seeds[i]` and puts it at the start of episode
+    /// `episodes[i]` (other counters zero). From then on it draws with that seed on stream 0, as a
+    /// batch of one would: its trajectory depends on its seed, its maze and its actions only, never
+    /// on the batch's size or its place in it. (A Gymnasium front end seeds env `i` with
+    /// `seed + i`, and a reset without a seed moves on to the next episode's draw.)
+    pub fn reset_each(&mut self, seeds: &[u32], episodes: &[u32]) -> Result<()> {
+        let n = self.len();
+        for (what, len) in [("seeds", seeds.len()), ("episodes", episodes.len())] {
+            if len != n {
+                return Err(Error::invalid(
+                    what,
+                    format!("expected {n} values (one per environment), got {len}"),
+                ));
+            }
+        }
+        let state = EnvState::start_each(&self.set, &self.env_maze, &self.config, seeds, episodes).to_words();
+        self.kernel.set_seeds(Some(seeds))?;
+        self.seeds = Some(seeds.to_vec());
+        self.kernel.reset(&state, self.config.params(n as u32, 0, false))
+    }
+
+    /// The per-environment seeds of the last [`Self::reset_each`] (`None`: the batch's seed).
+    pub fn seeds(&self) -> Option<&[u32]> {
+        self.seeds.as_deref()
+    }
+
+    /// The batch's settings.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The batch's mazes.
+    pub fn maze_set(&self) -> &MazeSet {
+        &self.set
+    }
+
+    /// The maze of every environment (an index into [`Self::maze_set`]).
+    pub fn env_maze(&self) -> &[u32] {
+        &self.env_maze
     }
 
     /// Takes `k` steps in every environment.
@@ -168,6 +213,11 @@ impl EnvBatch {
     /// The current state (a readback on a GPU).
     pub fn state(&self) -> Result<EnvState> {
         Ok(EnvState::from_words(&self.kernel.state()?))
+    }
+
+    /// Runs `f` on a view of the current state: borrowed on the CPU (no copy), read back on a GPU.
+    pub fn with_state<R>(&self, f: impl FnOnce(StateView<'_>) -> R) -> Result<R> {
+        self.kernel.with_state(|words| f(StateView::new(words)))
     }
 
     /// Blocks until all submitted steps have run (a no-op on the CPU, where `run` is synchronous).

@@ -9,7 +9,9 @@
 //!   *truncates* it. The two are distinct flags ([`FLAG_TERMINATED`], [`FLAG_TRUNCATED`]); a step
 //!   that reaches the goal exactly at the cap is terminated, not truncated.
 //! - Starts ([`StartMode`]): the maze's start cell, or a uniformly random passable non-goal cell
-//!   drawn with `rng::hash(seed, stream, episode, DRAW_START)`.
+//!   drawn with `rng::hash(seed, stream, episode, DRAW_START)`: the batch's seed on stream `i` for
+//!   environment `i`, or, after [`EnvBatch::reset_each`], the environment's own seed on stream 0,
+//!   so that an environment's draws depend on its seed alone, not on its place in the batch.
 //! - Auto-reset ([`AutoReset`]): `NextStep` (as Gymnasium's default): the step that ends an episode
 //!   leaves the agent on its final cell with [`FLAG_NEEDS_RESET`] set, and the next step ignores its
 //!   action, moves to the new start, gives reward 0 and clears the flags. `SameStep`: the step that
@@ -21,6 +23,7 @@
 //! [`ENTRY_BUMP`].
 
 mod batch;
+pub mod obs;
 
 pub use crate::kernels::layout::{
     ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED, FLAG_NEEDS_RESET, FLAG_TERMINATED, FLAG_TRUNCATED,
@@ -29,6 +32,7 @@ pub use crate::kernels::layout::{
 pub use crate::kernels::MazeSet;
 pub use crate::maze::Rewards;
 pub use batch::{check_actions, replicate, Actions, EnvBatch, MAX_ENVS};
+pub use obs::{ObsKind, Observer};
 
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::episode_start;
@@ -116,6 +120,39 @@ impl EnvConfig {
             reward_wall: self.rewards.wall,
             mode,
             ..EnvParams::default()
+        }
+    }
+}
+
+/// A batch's env state as borrowed views of its device words (see [`EnvBatch::with_state`]).
+#[derive(Clone, Copy, Debug)]
+pub struct StateView<'a> {
+    /// Current cell of every environment.
+    pub pos: &'a [u32],
+    /// Steps taken in the current episode.
+    pub t: &'a [u32],
+    /// Episodes ended.
+    pub episodes: &'a [u32],
+    /// `FLAG_*` bits of the last step.
+    pub flags: &'a [u32],
+    /// Return of the current episode so far.
+    pub ret: &'a [f32],
+    /// Reward of the last step.
+    pub reward: &'a [f32],
+}
+
+impl<'a> StateView<'a> {
+    /// The views of `words`, the state as the device holds it (`N_FIELDS * n` words, field-major).
+    pub fn new(words: &'a [u32]) -> Self {
+        let n = words.len() / (N_FIELDS as usize);
+        let field = |f: u32| &words[f as usize * n..(f as usize + 1) * n];
+        Self {
+            pos: field(FIELD_POS),
+            t: field(FIELD_T),
+            episodes: field(FIELD_EPISODES),
+            flags: field(FIELD_FLAGS),
+            ret: bytemuck::cast_slice(field(FIELD_RET)),
+            reward: bytemuck::cast_slice(field(FIELD_REWARD)),
         }
     }
 }
@@ -211,6 +248,27 @@ impl EnvState {
             last_ret: floats(FIELD_LAST_RET as usize),
             reward: floats(FIELD_REWARD as usize),
         }
+    }
+
+    /// The state of every environment at the start of episode `episodes[i]`, each drawing with its
+    /// own seed `seeds[i]` on stream 0 (see [`EnvBatch::reset_each`]); `episodes` is kept as the
+    /// count of ended episodes, every other counter is zero.
+    pub fn start_each(
+        set: &MazeSet,
+        env_maze: &[u32],
+        config: &EnvConfig,
+        seeds: &[u32],
+        episodes: &[u32],
+    ) -> Self {
+        let random = config.start == StartMode::RandomOpen;
+        let n = env_maze.len();
+        let mut s = Self::initial(set, env_maze, &EnvConfig { start: StartMode::Fixed, ..*config }, 0);
+        for i in 0..n {
+            let desc = &set.descs[env_maze[i] as usize];
+            s.pos[i] = episode_start(&set.open, desc, random, seeds[i], 0, episodes[i]);
+        }
+        s.episodes.copy_from_slice(episodes);
+        s
     }
 
     /// First environment whose state differs from `other` bit for bit, with the field name.

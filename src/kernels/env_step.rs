@@ -2,12 +2,15 @@
 //! state lives on the device, stepped with random or supplied actions. The state is read back only
 //! when asked.
 //!
+//! Environments draw with the batch's seed on stream `index`, or each with its own seed on stream 0
+//! ([`EnvStep::set_seeds`], mode bit [`PARAM_ENV_SEEDS`]).
+//!
 //! A batch whose state would pass the device's storage binding limit runs in chunks; a chunk's RNG
 //! streams start at its first environment's index, so the split never shows in the results.
 
 use super::exec::{params_block, Exec};
 use super::gpu::Part;
-use super::layout::{EnvParams, N_FIELDS, PARAM_SUPPLIED_ACTIONS};
+use super::layout::{EnvParams, N_FIELDS, PARAM_ENV_SEEDS, PARAM_SUPPLIED_ACTIONS};
 use super::table::ENV_STEP;
 use super::{Device, MazeSet};
 use crate::error::Result;
@@ -18,6 +21,7 @@ pub const MAX_STEPS_PER_DISPATCH: u32 = 1024;
 
 const ACTIONS: usize = 5;
 const STATE: usize = 6;
+const ENV_SEED: usize = 7;
 
 /// The env_step kernel's buffers on a device.
 #[derive(Debug)]
@@ -48,6 +52,7 @@ impl EnvStep {
             env_maze.to_vec(),
             Vec::new(),
             state,
+            vec![0; n],
         ];
         let parts = vec![
             Part::Shared,
@@ -57,6 +62,7 @@ impl EnvStep {
             Part::stride(1, n),
             Part::Fields(0),
             Part::Fields(N_FIELDS),
+            Part::Fields(1),
         ];
         Ok(Self { exec: Exec::new(device, &ENV_STEP, host, parts, &[], n, max_chunk)?, params })
     }
@@ -117,9 +123,31 @@ impl EnvStep {
         self.exec.read(STATE)
     }
 
-    /// Replaces the state of every environment (field-major), and the parameters.
+    /// Runs `f` on the state of every environment, field-major: borrowed on the CPU (no copy),
+    /// read back on a GPU.
+    pub fn with_state<R>(&self, f: impl FnOnce(&[u32]) -> R) -> Result<R> {
+        self.exec.with_words(STATE, f)
+    }
+
+    /// Replaces the state of every environment (field-major), and the parameters (their
+    /// [`PARAM_ENV_SEEDS`] bit is kept as [`Self::set_seeds`] last set it).
     pub fn reset(&mut self, state: &[u32], params: EnvParams) -> Result<()> {
-        self.params = params;
+        let own = self.params.mode & PARAM_ENV_SEEDS;
+        self.params = EnvParams { mode: (params.mode & !PARAM_ENV_SEEDS) | own, ..params };
         self.exec.write(STATE, state)
+    }
+
+    /// `Some(seeds)`: environment `i` draws with `seeds[i]` on stream 0 from now on (one seed per
+    /// environment, checked by the caller); `None`: every environment draws with the batch's seed
+    /// on its own stream, as at construction.
+    pub fn set_seeds(&mut self, seeds: Option<&[u32]>) -> Result<()> {
+        match seeds {
+            Some(s) => {
+                self.exec.write(ENV_SEED, s)?;
+                self.params.mode |= PARAM_ENV_SEEDS;
+            }
+            None => self.params.mode &= !PARAM_ENV_SEEDS,
+        }
+        Ok(())
     }
 }

@@ -125,6 +125,14 @@ impl Exec {
         }
     }
 
+    /// Runs `f` on binding `b`'s words: borrowed on the CPU (no copy), read back on a GPU.
+    pub fn with_words<R>(&self, b: usize, f: impl FnOnce(&[u32]) -> R) -> Result<R> {
+        match &self.imp {
+            Imp::Cpu(args) => Ok(f(&args.bufs[b])),
+            Imp::Gpu(g) => Ok(f(&g.read(b)?)),
+        }
+    }
+
     /// Binding `b` as a vector of `T`.
     pub fn read_as<T: bytemuck::Pod>(&self, b: usize) -> Result<Vec<T>> {
         match &self.imp {

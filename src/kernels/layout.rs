@@ -50,6 +50,9 @@ device_consts! {
     PARAM_SUPPLIED_ACTIONS = 4;
     /// DQN: odd episodes start on a random open cell, even ones on the start cell.
     PARAM_ALTERNATE_START = 8;
+    /// env_step: every environment draws with its own seed (`env_seed[i]`) on stream 0, as a batch
+    /// of one would, instead of the shared seed on stream `stream_offset + i`.
+    PARAM_ENV_SEEDS = 16;
 
     // -- Env state, structure of arrays in one u32 buffer: field `f` of env `i` at `f * n + i`.
     /// Current cell.
@@ -177,7 +180,7 @@ pub struct EnvParams {
     pub reward_step: f32,
     /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
     pub reward_wall: f32,
-    /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`].
+    /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`] | [`PARAM_ENV_SEEDS`].
     pub mode: u32,
     /// Added to the environment index to form its RNG stream (so a batch split in chunks draws
     /// the same numbers as the whole).

@@ -141,6 +141,7 @@ pub const ENV_STEP: Kernel = Kernel {
         read("env_maze"),
         read("actions"),
         read_write("state"),
+        read("env_seed"),
     ],
     threads_per_item: 1,
     cpu: cpu::env_step::run,

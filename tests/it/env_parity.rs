@@ -183,3 +183,62 @@ fn chunked(device: &Device) {
     assert_same("chunks of 100, after a reset with another seed", &cpu, &gpu);
 }
 test_device!(chunked_batches_match_the_cpu, chunked);
+
+fn own_seeds(device: &Device) {
+    // Per-environment seeds (`reset_each`): random starts and random actions drawn with env i's own
+    // seed on stream 0, the same on every device, in chunks, and whatever the env's place in the
+    // batch: env i of a batch equals a batch of one with env i's seed and episode.
+    let maze = common::random_maze(61, 21, 0.35, 5);
+    let set = MazeSet::single(&maze).unwrap();
+    for autoreset in [AutoReset::NextStep, AutoReset::SameStep] {
+        let config = EnvConfig {
+            start: StartMode::RandomOpen,
+            autoreset,
+            max_steps: 30,
+            seed: 2,
+            ..EnvConfig::default()
+        };
+        let n = 129;
+        let seeds: Vec<u32> = (0..n as u32).map(|i| hash(3, i, 0, 0)).collect();
+        let episodes: Vec<u32> = (0..n as u32).map(|i| i % 5).collect();
+        let mut cpu = cpu(&set, vec![0; n], config);
+        let mut gpu = EnvBatch::with_chunk_limit(device, set.clone(), vec![0; n], config, 50).unwrap();
+        cpu.reset_each(&seeds, &episodes).unwrap();
+        gpu.reset_each(&seeds, &episodes).unwrap();
+        assert_same(&format!("{autoreset:?}, own seeds, after reset"), &cpu, &gpu);
+        cpu.run(Actions::Random, 150).unwrap();
+        gpu.run(Actions::Random, 100).unwrap();
+        gpu.run(Actions::Random, 50).unwrap();
+        assert_same(&format!("{autoreset:?}, own seeds, random actions"), &cpu, &gpu);
+        let actions: Vec<u32> = (0..40 * n).map(|j| hash(8, j as u32, 1, 0) & 3).collect();
+        cpu.run(Actions::Supplied(&actions), 40).unwrap();
+        gpu.run(Actions::Supplied(&actions), 40).unwrap();
+        assert_same(&format!("{autoreset:?}, own seeds, supplied actions"), &cpu, &gpu);
+        let all = cpu.state().unwrap();
+        assert!(all.episodes.iter().zip(&episodes).any(|(a, b)| a > b), "no episode ended; test too weak");
+        for i in [0, 1, 64, 128] {
+            let mut one = EnvBatch::new(device, set.clone(), vec![0], config).unwrap();
+            one.reset_each(&seeds[i..=i], &episodes[i..=i]).unwrap();
+            one.run(Actions::Random, 150).unwrap();
+            let mine: Vec<u32> = (0..40).map(|k| actions[k * n + i]).collect();
+            one.run(Actions::Supplied(&mine), 40).unwrap();
+            let s = one.state().unwrap();
+            assert_eq!(
+                pick(&s, 0),
+                pick(&all, i),
+                "{autoreset:?}: env {i} alone differs from env {i} of {n}"
+            );
+        }
+        // A plain reset goes back to the batch's seed on per-env streams.
+        cpu.reset(2).unwrap();
+        assert_eq!(cpu.seeds(), None);
+        assert_eq!(
+            cpu.state().unwrap(),
+            EnvBatch::new(&Device::Cpu, set.clone(), vec![0; n], config).unwrap().state().unwrap()
+        );
+    }
+    let mut b = cpu(&set, vec![0; 3], EnvConfig::default());
+    let e = b.reset_each(&[1, 2], &[0, 0, 0]).unwrap_err().to_string();
+    assert!(e.contains("expected 3 values"), "{e}");
+}
+test_device!(own_seeds_match_on_every_device_and_batch_size, own_seeds);

@@ -16,7 +16,7 @@ use super::common::env::{random_action, refresh_action_word, step_one, EnvLocal,
 use super::{params, CpuArgs, Tables};
 use crate::kernels::layout::{
     EnvParams, MazeDesc, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED, FLAG_NEEDS_RESET, N_FIELDS,
-    PARAM_SUPPLIED_ACTIONS,
+    PARAM_ENV_SEEDS, PARAM_SUPPLIED_ACTIONS,
 };
 
 /// Environments a thread steps side by side. One environment's step is a chain of dependent
@@ -38,16 +38,17 @@ struct Fields<'a> {
 
 /// The kernel table's entry point: the bindings of `shaders/env_step.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, descs, trans, open, env_maze, actions, state] = &mut a.bufs[..] else {
-        unreachable!("env_step has 7 bindings")
+    let [p, descs, trans, open, env_maze, actions, state, env_seed] = &mut a.bufs[..] else {
+        unreachable!("env_step has 8 bindings")
     };
     let p: EnvParams = params(p);
-    env_step(&p, bytemuck::cast_slice(descs), trans, open, env_maze, actions, state);
+    env_step(&p, bytemuck::cast_slice(descs), trans, open, env_maze, actions, state, env_seed);
 }
 
 /// Runs `params.k_steps` steps of every environment of `state` (all `params.n_envs` of them; the
 /// state is field-major, field `f` of env `i` at `f * n + i`). `actions` is step-major
-/// (`actions[k * n + i]`) when `params.mode` has [`PARAM_SUPPLIED_ACTIONS`], and ignored otherwise.
+/// (`actions[k * n + i]`) when `params.mode` has [`PARAM_SUPPLIED_ACTIONS`], and ignored otherwise;
+/// `env_seed` (one seed per environment) is read when it has [`PARAM_ENV_SEEDS`].
 pub fn env_step(
     params: &EnvParams,
     descs: &[MazeDesc],
@@ -56,6 +57,7 @@ pub fn env_step(
     env_maze: &[u32],
     actions: &[u32],
     state: &mut [u32],
+    env_seed: &[u32],
 ) {
     let n = env_maze.len();
     debug_assert_eq!(n, params.n_envs as usize);
@@ -90,11 +92,11 @@ pub fn env_step(
             let len = f.pos.len();
             let mut j = 0;
             while j + LANES <= len {
-                run_lanes::<LANES>(params, &set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                run_lanes::<LANES>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
                 j += LANES;
             }
             while j < len {
-                run_lanes::<1>(params, &set, env_maze, actions, c * chunk + j, n, &mut f, j);
+                run_lanes::<1>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
                 j += 1;
             }
         },
@@ -108,17 +110,22 @@ fn run_lanes<const G: usize>(
     set: &Tables<'_>,
     env_maze: &[u32],
     actions: &[u32],
+    env_seed: &[u32],
     first: usize,
     n: usize,
     f: &mut Fields<'_>,
     j: usize,
 ) {
+    // Each lane's parameters: the batch's, with its own seed under PARAM_ENV_SEEDS.
+    let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
+    let lane_p: [EnvParams; G] =
+        std::array::from_fn(|g| if own_seeds { EnvParams { seed: env_seed[first + g], ..*p } } else { *p });
     let cx: [StepCtx<'_>; G] = std::array::from_fn(|g| StepCtx {
-        params: p,
+        params: &lane_p[g],
         desc: &set.descs[env_maze[first + g] as usize],
         trans: set.trans,
         open: set.open,
-        stream: p.stream_offset.wrapping_add((first + g) as u32),
+        stream: if own_seeds { 0 } else { p.stream_offset.wrapping_add((first + g) as u32) },
     });
     let base: [u32; G] = std::array::from_fn(|g| cx[g].desc.trans_offset);
     let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
@@ -140,7 +147,7 @@ fn run_lanes<const G: usize>(
             a[g] = if supplied {
                 actions[k as usize * n + first + g] & 3
             } else {
-                word[g] = refresh_action_word(word[g], k == 0, p.seed, cx[g].stream, clock[g]);
+                word[g] = refresh_action_word(word[g], k == 0, cx[g].params.seed, cx[g].stream, clock[g]);
                 random_action(word[g], clock[g])
             };
         }
