@@ -1,0 +1,18 @@
+//! `mazerl._core`, the compiled half of the `mazerl` Python package (the Python half is
+//! `python/mazerl/`): mazes, the vector environment's core, the learners and sweeps.
+
+use pyo3::prelude::*;
+
+mod errors;
+mod learners;
+mod maze;
+mod venv;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    maze::register(m)?;
+    m.add_class::<venv::VecCore>()?;
+    m.add_function(wrap_pyfunction!(learners::train_q, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

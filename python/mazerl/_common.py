@@ -1,0 +1,107 @@
+"""What MazeEnv and VectorEnv share: maze arguments, spaces, seeds."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Sequence, Union
+
+import numpy as np
+from gymnasium import spaces
+
+from mazerl._core import Maze
+
+MazeLike = Union[Maze, str, "os.PathLike[str]", np.ndarray, None]
+
+OBS_KINDS = ("coords", "onehot", "sensors", "grid")
+
+
+def as_maze(m: MazeLike) -> Maze:
+    """A Maze from a Maze, a file path, a 0/1/2/3 array, or None (the paper's 61x21 maze)."""
+    if m is None:
+        return Maze.paper()
+    if isinstance(m, Maze):
+        return m
+    if isinstance(m, (str, os.PathLike)):
+        return Maze.load(os.fspath(m))
+    if isinstance(m, np.ndarray):
+        return Maze.from_array(m)
+    raise TypeError(f"invalid maze: expected a mazerl.Maze, a file path or a 0/1/2/3 array, got {type(m).__name__}")
+
+
+def maze_list(maze: Any, num_envs: int) -> tuple[list[Maze], list[int]]:
+    """The mazes and each environment's maze index: one maze for all, or one per environment."""
+    if isinstance(maze, (list, tuple)):
+        mazes = [as_maze(m) for m in maze]
+        if len(mazes) != num_envs:
+            raise ValueError(
+                f"invalid maze: a list of mazes needs one per environment ({num_envs}), got {len(mazes)}"
+            )
+        return mazes, list(range(num_envs))
+    return [as_maze(maze)], [0] * num_envs
+
+
+def check_count(key: str, v: Any, low: int = 1) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"invalid {key}: expected a whole number, got {type(v).__name__}")
+    if not low <= int(v) <= 2**32 - 1:
+        raise ValueError(f"invalid {key}: {v} must be between {low} and {2**32 - 1}")
+    return int(v)
+
+
+def check_reward(key: str, v: Any) -> float:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise TypeError(f"invalid {key}: expected a number, got {type(v).__name__}") from None
+    if not np.isfinite(x):
+        raise ValueError(f"invalid {key}: {v} is not a finite number")
+    return x
+
+
+def check_obs(obs: Any) -> str:
+    if obs not in OBS_KINDS:
+        raise ValueError(f"invalid obs: {obs!r} is not one of {', '.join(OBS_KINDS)}")
+    return obs
+
+
+def obs_space(core: Any) -> spaces.Box:
+    low, high = core.obs_bounds
+    dtype = np.uint8 if core.obs_is_u8 else np.float32
+    return spaces.Box(low=dtype(low), high=dtype(high), shape=tuple(core.obs_shape), dtype=dtype)
+
+
+def seed_word(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"invalid seed: expected a whole number or None, got {type(seed).__name__}")
+    if seed < 0:
+        raise ValueError(f"invalid seed: {seed} must be >= 0")
+    return int(seed)
+
+
+def env_seeds(seed: int, n: int) -> list[int]:
+    """Gymnasium's rule: environment i of a vector env reset with `seed` gets `seed + i` (mod 2^32)."""
+    return [(seed + i) & 0xFFFFFFFF for i in range(n)]
+
+
+def fresh_seed() -> int:
+    return int.from_bytes(os.urandom(4), "little")
+
+
+def check_actions(actions: Any, n: int) -> np.ndarray:
+    a = np.asarray(actions)
+    if a.shape != (n,):
+        if a.shape == () and n == 1:
+            a = a.reshape(1)
+        else:
+            raise ValueError(f"invalid actions: expected shape ({n},) (one action per environment), got {a.shape}")
+    if a.dtype != np.int64:
+        if a.dtype.kind not in "iu":
+            raise ValueError(f"invalid actions: expected integers 0..=3, got dtype {a.dtype}")
+        a = a.astype(np.int64)
+    return a
+
+
+def check_names(kwargs: dict, allowed: Sequence[str], what: str) -> None:
+    for k in kwargs:
+        if k not in allowed:
+            raise TypeError(f"{what} got an unexpected keyword argument {k!r}; it takes: {', '.join(allowed)}")

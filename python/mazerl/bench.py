@@ -1,0 +1,107 @@
+"""`python -m mazerl.bench`: env-steps/s through VectorEnv.step (one Python call per step of every
+environment) for coords and onehot observations, beside the Rust-native `mazerl bench` env_step
+rate (multi-step dispatches, no Python) and Gymnasium's SyncVectorEnv over as many MazeEnvs.
+
+    python -m mazerl.bench [--sizes 1,64,1024,4096] [--seconds 0.5] [--mazerl PATH] [--json]
+
+Timings are wall-clock over repeated calls after one warm-up; actions are drawn before timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import time
+
+import numpy as np
+
+import mazerl
+
+
+def rate(step, n: int, seconds: float) -> float:
+    step()
+    calls, t0 = 0, time.perf_counter()
+    while True:
+        for _ in range(8):
+            step()
+        calls += 8
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            return n * calls / dt
+
+
+def vector_rate(n: int, obs: str, seconds: float, backend: str) -> float:
+    env = mazerl.VectorEnv(None, num_envs=n, obs=obs, backend=backend)
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 4, size=(64, n))
+    i = [0]
+
+    def step():
+        env.step(acts[i[0] & 63])
+        i[0] += 1
+
+    return rate(step, n, seconds)
+
+
+def sync_rate(n: int, seconds: float) -> float:
+    import gymnasium
+
+    env = gymnasium.vector.SyncVectorEnv([lambda: mazerl.MazeEnv() for _ in range(n)])
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 4, size=(64, n))
+    i = [0]
+
+    def step():
+        env.step(acts[i[0] & 63])
+        i[0] += 1
+
+    return rate(step, n, seconds)
+
+
+def native_rates(binary: str | None, sizes: list[int]) -> dict[int, float]:
+    binary = binary or os.environ.get("MAZERL_BIN") or shutil.which("mazerl")
+    if not binary:
+        return {}
+    out = subprocess.run(
+        [binary, "bench", "--backend", "cpu", "--sizes", ",".join(map(str, sizes)), "--dqn-sizes", "1",
+         "--dqn-hidden", "10", "--quick", "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    return {r["n"]: r["steps_per_second"] for r in json.loads(out) if r["workload"] == "env_step"}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(prog="python -m mazerl.bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", default="1,64,1024,4096")
+    p.add_argument("--seconds", type=float, default=0.5)
+    p.add_argument("--backend", default="cpu")
+    p.add_argument("--mazerl", help="the mazerl binary, for the native rate (default: $MAZERL_BIN or PATH)")
+    p.add_argument("--no-sync", action="store_true", help="skip SyncVectorEnv")
+    p.add_argument("--json", action="store_true")
+    a = p.parse_args()
+    sizes = [int(s) for s in a.sizes.split(",")]
+    native = native_rates(a.mazerl, sizes)
+    rows = []
+    for n in sizes:
+        row = {"n": n, "coords": vector_rate(n, "coords", a.seconds, a.backend),
+               "onehot": vector_rate(n, "onehot", a.seconds, a.backend),
+               "native": native.get(n), "sync": None if a.no_sync else sync_rate(n, a.seconds)}
+        rows.append(row)
+    if a.json:
+        print(json.dumps(rows))
+        return
+    dev = mazerl.VectorEnv(None, num_envs=1, backend=a.backend).device
+    print(f"env-steps/s, paper maze 61x21, VectorEnv on {dev}")
+    print(f"{'envs':>6} {'coords':>10} {'onehot':>10} {'native':>10} {'sync':>10} {'coords/native':>14} {'coords/sync':>12}")
+    for r in rows:
+        f = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+        cn = "-" if not r["native"] else f"{r['coords'] / r['native']:.2f}"
+        cs = "-" if not r["sync"] else f"{r['coords'] / r['sync']:.0f}x"
+        print(f"{r['n']:>6} {f(r['coords']):>10} {f(r['onehot']):>10} {f(r['native']):>10} {f(r['sync']):>10} {cn:>14} {cs:>12}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,153 @@
+"""mazerl.VectorEnv: N maze environments stepped in Rust, as a gymnasium.vector.VectorEnv."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from mazerl import _common as c
+from mazerl._core import VecCore
+
+_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+}
+
+
+def _mode(m: Any) -> AutoresetMode:
+    if isinstance(m, AutoresetMode):
+        mode = m
+    else:
+        names = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
+                 "disabled": AutoresetMode.DISABLED}
+        key = str(m).replace("-", "_").lower()
+        key = {"nextstep": "next_step", "samestep": "same_step"}.get(key, key)
+        if key not in names:
+            raise ValueError(f"invalid autoreset_mode: {m!r} is not one of next_step, same_step")
+        mode = names[key]
+    if mode not in _MODES:
+        raise ValueError(
+            f"invalid autoreset_mode: {mode} is not supported (use AutoresetMode.NEXT_STEP or SAME_STEP)"
+        )
+    return mode
+
+
+class VectorEnv(gymnasium.vector.VectorEnv):
+    """`num_envs` maze environments stepped together in Rust (CPU threads or a GPU).
+
+    Args:
+        maze: a Maze, a file path, a 0/1/2/3 array, None (the paper's maze), or a list of them,
+            one per environment.
+        num_envs: environments.
+        obs: "coords" (row, column) / (H-1, W-1); "onehot" (one float per cell); "sensors" (walls
+            around, position, offset to the goal: what mazerl's DQN sees); "grid" (H x W x 3 uint8:
+            walls, agent, goal).
+        autoreset_mode: AutoresetMode.NEXT_STEP (Gymnasium's default) or SAME_STEP.
+        random_start: start episodes on random open cells instead of the start cell.
+        max_episode_steps: steps after which an episode is truncated.
+        reward_goal, reward_step, reward_wall: what a move pays.
+        backend: "auto" (a hardware GPU, else the CPU), "cpu" or "gpu".
+        seed: the seed of the first reset when it is given none (default: from the OS).
+        render_mode: "ansi" or "rgb_array".
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        maze: Any = None,
+        num_envs: int = 1,
+        obs: str = "coords",
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        random_start: bool = False,
+        max_episode_steps: int = 10_000,
+        reward_goal: float = 1.0,
+        reward_step: float = 0.0,
+        reward_wall: float = 0.0,
+        backend: str = "auto",
+        seed: Optional[int] = None,
+        render_mode: Optional[str] = None,
+    ):
+        n = c.check_count("num_envs", num_envs)
+        mode = _mode(autoreset_mode)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"invalid render_mode: {render_mode!r} is not one of ansi, rgb_array (or None)")
+        mazes, env_maze = c.maze_list(maze, n)
+        self._core = VecCore(
+            mazes,
+            env_maze,
+            obs=c.check_obs(obs),
+            autoreset_mode=_MODES[mode],
+            random_start=bool(random_start),
+            max_episode_steps=c.check_count("max_episode_steps", max_episode_steps),
+            reward_goal=c.check_reward("reward_goal", reward_goal),
+            reward_step=c.check_reward("reward_step", reward_step),
+            reward_wall=c.check_reward("reward_wall", reward_wall),
+            backend=backend,
+        )
+        self.mazes = mazes
+        self.num_envs = n
+        self.obs_kind = obs
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.single_observation_space = c.obs_space(self._core)
+        self.single_action_space = spaces.Discrete(4)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._seed = None if seed is None else c.seed_word(seed)
+        self._seeded = False
+        self._same_step = mode == AutoresetMode.SAME_STEP
+
+    @property
+    def device(self) -> str:
+        """The device that steps the environments."""
+        return self._core.device
+
+    def reset(self, *, seed: Any = None, options: Optional[dict] = None):
+        """Starts a new episode in every environment. `seed`: an int (environment i gets seed + i)
+        or one int per environment; None moves every environment on to its next episode."""
+        if options:
+            raise ValueError(
+                f"invalid options: {sorted(options)} are not supported (mazerl has no disabled "
+                "autoreset mode, so no reset_mask)"
+            )
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = [c.seed_word(s) for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"invalid seed: expected {self.num_envs} seeds, got {len(seeds)}")
+            super().reset(seed=seeds[0])
+        else:
+            if seed is None and not self._seeded:
+                seed = self._seed if self._seed is not None else c.fresh_seed()
+            super().reset(seed=None if seed is None else c.seed_word(seed))
+            seeds = None if seed is None else c.env_seeds(c.seed_word(seed), self.num_envs)
+        obs = self._core.reset(seeds)
+        self._seeded = True
+        return obs, {}
+
+    def step(self, actions: Any):
+        """One step of every environment: `(obs, rewards, terminations, truncations, infos)`."""
+        obs, rew, term, trunc, fin = self._core.step(c.check_actions(actions, self.num_envs))
+        infos: dict = {}
+        if fin is not None:
+            idx, final_obs = fin
+            for k, i in enumerate(idx.tolist()):
+                infos = self._add_info(infos, {"final_obs": final_obs[k], "final_info": {}}, i)
+        return obs, rew, term, trunc, infos
+
+    def render(self):
+        """Every environment's frame: ASCII text ("ansi") or an RGB array ("rgb_array")."""
+        if self.render_mode == "ansi":
+            return tuple(self._core.render_ansi(i) for i in range(self.num_envs))
+        if self.render_mode == "rgb_array":
+            return tuple(self._core.render_rgb(i) for i in range(self.num_envs))
+        return None
+
+    def state(self) -> dict:
+        """The Rust batch's state arrays (pos, t, episodes, flags, ret, reward, ...)."""
+        return self._core.state()
