@@ -74,6 +74,30 @@ pub fn hash(seed: u32, stream: u32, counter: u32, draw: u32) -> u32 {
     lowbias32(pcg4d([seed, stream, counter, draw])[0])
 }
 
+/// [`hash`] of `N` keys at once, written op by op across the keys so the compiler keeps each
+/// step in SIMD lanes (AVX2: eight 32-bit multiplies per instruction). Equal to `N` calls of
+/// [`hash`], bit for bit (only the words [`hash`] reads are computed: pcg4d's first round, its
+/// shifts, the second round's `x`, then [`lowbias32`]).
+#[inline(always)]
+pub fn hash_lanes<const N: usize>(
+    seed: [u32; N],
+    stream: [u32; N],
+    counter: [u32; N],
+    draw: u32,
+) -> [u32; N] {
+    let lcg = |v: u32| v.wrapping_mul(1664525).wrapping_add(1013904223);
+    let (mut x, mut y, mut z, mut w) = (seed.map(lcg), stream.map(lcg), counter.map(lcg), [lcg(draw); N]);
+    for l in 0..N {
+        x[l] = x[l].wrapping_add(y[l].wrapping_mul(w[l]));
+        y[l] = y[l].wrapping_add(z[l].wrapping_mul(x[l]));
+        z[l] = z[l].wrapping_add(x[l].wrapping_mul(y[l]));
+        w[l] = w[l].wrapping_add(y[l].wrapping_mul(z[l]));
+    }
+    let shift = |v: u32| v ^ (v >> 16);
+    let (x, y, w) = (x.map(shift), y.map(shift), w.map(shift));
+    std::array::from_fn(|l| lowbias32(x[l].wrapping_add(y[l].wrapping_mul(w[l]))))
+}
+
 /// A word to `f32` in `[0, 1)` from its top 24 bits (exact: every result is a multiple of 2^-24).
 #[inline(always)]
 pub fn unit_f32(word: u32) -> f32 {
@@ -132,6 +156,19 @@ impl Stream {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hash_lanes_equals_hash() {
+        for k in 0..2000u32 {
+            let seed: [u32; 8] = std::array::from_fn(|l| k.wrapping_mul(2654435761) ^ l as u32);
+            let stream: [u32; 8] = std::array::from_fn(|l| (k + l as u32).wrapping_mul(40503));
+            let counter: [u32; 8] = std::array::from_fn(|l| u32::MAX - k - l as u32);
+            let got = hash_lanes(seed, stream, counter, k % 7);
+            for l in 0..8 {
+                assert_eq!(got[l], hash(seed[l], stream[l], counter[l], k % 7), "key {k} lane {l}");
+            }
+        }
+    }
 
     #[test]
     fn unit_f32_range_is_half_open() {

@@ -41,12 +41,24 @@ fn mixed(i: usize) -> QSettings {
 /// The buffers of `settings` (agent `i` with stream `i`, seed 77), with a short learning curve so
 /// its thinning is exercised.
 fn data(maze: &Maze, settings: &[QSettings], random_start: bool, check_every: u32) -> QLearnData {
+    let streams: Vec<u32> = (0..settings.len() as u32).collect();
+    data_streams(maze, settings, &streams, random_start, check_every)
+}
+
+/// [`data`] with agent `i` on stream `streams[i]`.
+fn data_streams(
+    maze: &Maze,
+    settings: &[QSettings],
+    streams: &[u32],
+    random_start: bool,
+    check_every: u32,
+) -> QLearnData {
     let agents: Vec<_> = settings
         .iter()
-        .enumerate()
-        .map(|(i, s)| {
+        .zip(streams)
+        .map(|(s, &stream)| {
             s.validate().unwrap();
-            s.agent_params(77, i as u32, 0)
+            s.agent_params(77, stream, 0)
         })
         .collect();
     let q_init: Vec<f32> = settings.iter().map(QSettings::q_init).collect();
@@ -133,3 +145,36 @@ fn one_long_run(device: &Device) {
     compare("3 agents, one 70000-step run", &cpu, &dev);
 }
 test_device!(one_long_run_is_split_without_losing_steps, one_long_run);
+
+/// The CPU path steps agents in lockstep groups of `LANES` (with the last, partial group one at a
+/// time): every agent of a mixed batch must end exactly as it does alone, in a batch of one.
+#[test]
+fn lockstep_lanes_change_no_bit() {
+    use mazerl::kernels::cpu::q_learn::LANES;
+    let maze = common::ascii(&["S...#......", ".##.#.####.", ".#.......#.", ".#.###.#.#.", "...#...#..G"]);
+    let n = 2 * LANES + 5;
+    // One episode budget for all, so a batch of one thins its learning curve as the batch of n does.
+    let settings: Vec<QSettings> = (0..n).map(|i| QSettings { episodes: 18, ..mixed(i) }).collect();
+    let mut all = QBatch::new(&Device::Cpu, data(&maze, &settings, true, 2)).unwrap();
+    for k in [1, 333, 5000, 20_000] {
+        all.run(k).unwrap();
+    }
+    let (states, q, curves) = (all.states().unwrap(), all.q_tables().unwrap(), all.curves().unwrap());
+    let cells = q.len() / n;
+    let curve_len = curves.len() / n;
+    for i in 0..n {
+        // Agent i alone, on its own stream, in one call.
+        let d = data_streams(&maze, &settings[i..=i], &[i as u32], true, 2);
+        let mut alone = QBatch::new(&Device::Cpu, d).unwrap();
+        alone.run(25_334).unwrap();
+        let (s1, q1, c1) = (alone.states().unwrap(), alone.q_tables().unwrap(), alone.curves().unwrap());
+        assert_eq!(bytemuck::bytes_of(&s1[0]), bytemuck::bytes_of(&states[i]), "agent {i} state");
+        assert_eq!(
+            bytemuck::cast_slice::<_, u32>(&q1),
+            bytemuck::cast_slice::<_, u32>(&q[i * cells..(i + 1) * cells]),
+            "agent {i} Q-table"
+        );
+        assert_eq!(c1[..], curves[i * curve_len..(i + 1) * curve_len], "agent {i} learning curve");
+    }
+    assert!(states.iter().all(|s| s.done == 1), "budgets not spent; test too short");
+}

@@ -79,29 +79,45 @@ pub fn argmax_first(q: [f32; 4]) -> u32 {
 }
 
 /// The greedy action, ties broken uniformly: the `k`-th of the tied actions (in index order),
-/// `k = below(hash(seed, stream, clock, DRAW_TIE), ties)`. The hash is drawn only on a tie.
+/// `k = below(hash(seed, stream, clock, DRAW_TIE), ties)`. The WGSL twin draws the hash only on a
+/// tie; here it is always drawn (`below(w, 1)` is 0 for any `w`, so the bits are the same) and
+/// [`argmax_pick`] makes the choice without a branch.
 // SYNC: shaders/common/policy.wgsl (argmax_tie)
 #[inline(always)]
 pub fn argmax_tie(q: [f32; 4], seed: u32, stream: u32, clock: u32) -> u32 {
+    argmax_pick(q, rng::hash(seed, stream, clock, DRAW_TIE))
+}
+
+/// `TIE_PICK[mask * 4 + k]`: the `k`-th set bit of the 4-bit `mask` (0 for `mask == 0`).
+const TIE_PICK: [u8; 64] = {
+    let mut t = [0u8; 64];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut k, mut a) = (0, 0);
+        while a < 4 {
+            if mask & (1 << a) != 0 {
+                t[mask * 4 + k] = a as u8;
+                k += 1;
+            }
+            a += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// [`argmax_tie`] with its tie word `tie_word = hash(seed, stream, clock, DRAW_TIE)` already
+/// drawn (so a batch of agents can draw theirs together), branch-free: the tied actions' mask and
+/// `k = below(tie_word, ties)` index a 64-entry table.
+#[inline(always)]
+pub fn argmax_pick(q: [f32; 4], tie_word: u32) -> u32 {
     let m = max4(q);
     let mask = (q[0] == m) as u32
         | ((q[1] == m) as u32) << 1
         | ((q[2] == m) as u32) << 2
         | ((q[3] == m) as u32) << 3;
-    let ties = mask.count_ones();
-    if ties <= 1 {
-        return if mask == 0 { 0 } else { mask.trailing_zeros() };
-    }
-    let mut k = rng::below(rng::hash(seed, stream, clock, DRAW_TIE), ties);
-    for a in 0..4 {
-        if mask & (1 << a) != 0 {
-            if k == 0 {
-                return a;
-            }
-            k -= 1;
-        }
-    }
-    0
+    let k = rng::below(tie_word, mask.count_ones().max(1));
+    TIE_PICK[(mask * 4 + k) as usize] as u32
 }
 
 /// Length of the walk from the maze's start that takes `action(cell)` at each cell, as

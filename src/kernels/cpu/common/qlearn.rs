@@ -21,11 +21,11 @@
 
 use super::env::{episode_start, reward_of};
 use super::policy::{
-    argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, walk_len,
+    argmax_first, argmax_pick, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb, walk_len,
 };
 use crate::kernels::layout::{
-    AgentParams, AgentState, MazeDesc, QParams, DRAW_EXPLORE, ENTRY_CELL, ENTRY_GOAL, EPS_NONE, NEVER,
-    PARAM_RANDOM_START,
+    AgentParams, AgentState, MazeDesc, QParams, DRAW_EXPLORE, DRAW_TIE, ENTRY_CELL, ENTRY_GOAL, EPS_NONE,
+    NEVER, PARAM_RANDOM_START,
 };
 use crate::rng;
 
@@ -102,13 +102,33 @@ pub struct QCtx<'a> {
 // SYNC: shaders/common/qlearn.wgsl (q_step)
 #[inline(always)]
 pub fn q_step(s: &mut AgentState, q: &mut [[f32; 4]], curve: &mut [[u32; 2]], cx: &QCtx<'_>) {
+    let [word, tie_word] = step_words(cx.ap, s.clock);
+    q_step_drawn(s, q, curve, cx, word, tie_word);
+}
+
+/// The two random words of the step at `clock`: the explore coin and the tie-breaker.
+#[inline(always)]
+pub fn step_words(ap: &AgentParams, clock: u32) -> [u32; 2] {
+    [rng::hash(ap.seed, ap.stream, clock, DRAW_EXPLORE), rng::hash(ap.seed, ap.stream, clock, DRAW_TIE)]
+}
+
+/// [`q_step`] with the step's words ([`step_words`]) already drawn, so that a group of agents
+/// stepped in lockstep draws its words together in SIMD lanes (see `kernels/cpu/q_learn.rs`).
+#[inline(always)]
+pub fn q_step_drawn(
+    s: &mut AgentState,
+    q: &mut [[f32; 4]],
+    curve: &mut [[u32; 2]],
+    cx: &QCtx<'_>,
+    word: u32,
+    tie_word: u32,
+) {
     let (p, ap) = (cx.p, cx.ap);
     let cell = s.pos;
     let qs = q[cell as usize];
-    let word = rng::hash(ap.seed, ap.stream, s.clock, DRAW_EXPLORE);
     let explore = ap.eps_mode != EPS_NONE && rng::unit_f32(word) < s.epsilon;
     // Both candidates, then a select: the explore coin is unpredictable, a branch on it is not.
-    let greedy = argmax_tie(qs, ap.seed, ap.stream, s.clock);
+    let greedy = argmax_pick(qs, tie_word);
     let a = if explore { word & 3 } else { greedy };
     let entry = cx.trans[(cx.desc.trans_offset + cell * 4 + a) as usize];
     let goal = entry & ENTRY_GOAL != 0;
@@ -192,6 +212,7 @@ pub fn end_episode(s: &mut AgentState, q: &[[f32; 4]], curve: &mut [[u32; 2]], c
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernels::cpu::common::policy::argmax_tie;
 
     #[test]
     fn exp_neg_is_accurate() {
@@ -220,6 +241,29 @@ mod tests {
         assert_eq!(seen[1], 0);
         for a in [0, 2, 3] {
             assert!((seen[a] as f64 / 4000.0 - 1.0 / 3.0).abs() < 0.03, "{seen:?}");
+        }
+    }
+
+    /// `argmax_pick` (a table) against the WGSL's loop over the tied actions, for every tie mask.
+    #[test]
+    fn argmax_pick_is_the_kth_tied_action() {
+        for mask in 0u32..16 {
+            let q: [f32; 4] = std::array::from_fn(|a| if mask & (1 << a) != 0 { 2.0 } else { 1.0 });
+            let tied = if mask == 0 { 15 } else { mask }; // all equal: every action ties
+            for w in (0..64u32).map(|i| crate::rng::hash(9, mask, i, 0)).chain([0, u32::MAX]) {
+                let mut k = crate::rng::below(w, tied.count_ones());
+                let mut want = 0;
+                for a in 0..4 {
+                    if tied & (1 << a) != 0 {
+                        if k == 0 {
+                            want = a;
+                            break;
+                        }
+                        k -= 1;
+                    }
+                }
+                assert_eq!(argmax_pick(q, w), want, "mask {mask:04b} word {w:#x}");
+            }
         }
     }
 
