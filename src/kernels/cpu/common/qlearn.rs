@@ -10,7 +10,7 @@
 //! 1. `w = hash(seed, stream, clock, DRAW_EXPLORE)`; explore when `unit_f32(w) < epsilon` (never
 //!    in mode [`EPS_NONE`]), taking action `w & 3` (the low bits, disjoint from the 24 high bits of
 //!    the coin); otherwise the greedy action, ties broken uniformly by
-//!    `hash(seed, stream, clock, DRAW_TIE)` ([`argmax_tie`]).
+//!    `hash(seed, stream, clock, DRAW_TIE)` ([`argmax_tie`](super::policy::argmax_tie)).
 //! 2. Move by the environment rules ([`super::env`]); `target = r` on reaching a goal (terminal),
 //!    else `r + gamma * max_a Q(s', a)` (a truncated episode still bootstraps).
 //! 3. `Q(s,a) <- Q(s,a) + alpha * (target - Q(s,a))`; `|alpha * (target - Q)|` adds to the
