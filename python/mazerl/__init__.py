@@ -11,7 +11,8 @@ See docs/python.md for the API and the semantics.
 from mazerl._core import Maze, MazeError, __version__
 from mazerl.env import MazeEnv
 from mazerl.vector import VectorEnv
-from mazerl.learners import QResult, train_q
+from mazerl.learners import DqnResult, QResult, train_dqn, train_q
+from mazerl.sweeps import sweep_run, sweep_summary
 
 __all__ = [
     "Maze",
@@ -19,7 +20,11 @@ __all__ = [
     "MazeEnv",
     "VectorEnv",
     "train_q",
+    "train_dqn",
     "QResult",
+    "DqnResult",
+    "sweep_run",
+    "sweep_summary",
     "__version__",
 ]
 

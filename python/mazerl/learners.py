@@ -1,11 +1,13 @@
 """mazerl's learners from Python: keywords are the spec keys (`mazerl train q --foo-bar` is
-`foo_bar=`), checked by the same settings struct the CLI and sweeps use."""
+`foo_bar=`), checked by the same settings struct the CLI and sweeps use. Training runs without the
+GIL; Ctrl-C stops it after the dispatch in flight and raises KeyboardInterrupt whose `result`
+attribute holds the partial result."""
 
 from __future__ import annotations
 
 import json
 import math
-from typing import Any, Optional
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -24,7 +26,33 @@ def _keywords(settings: dict) -> str:
     return json.dumps(settings)
 
 
-class QResult:
+def _optional(rows: list, key: str, dtype: Any) -> np.ndarray:
+    """A per-agent column of the summary rows; -1 (integers) or NaN (floats) where a row has None."""
+    missing = -1 if np.issubdtype(dtype, np.integer) else np.nan
+    return np.array([missing if r[key] is None else r[key] for r in rows], dtype=dtype)
+
+
+class _Result:
+    """What the two learners' results share: the summary, Q-values, curves, per-agent columns."""
+
+    def __init__(self, d: dict):
+        self.summary = d["summary"]
+        self.q = d["q"]
+        self.curve_episode = d["curve_episode"]
+        self.curve_steps = d["curve_steps"]
+        self.curve_return = d["curve_return"]
+        rows = self.summary["rows"]
+        self.converged_episode = _optional(rows, "converged_episode", np.int64)
+        self.final_path_len = _optional(rows, "final_path_len", np.int64)
+        self.interrupted = bool(self.summary["interrupted"])
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (f"{type(self).__name__}(agents={s['agents']}, converged_fraction={s['converged_fraction']:.3f}, "
+                f"mean_final_path_len={s['mean_final_path_len']}, interrupted={self.interrupted})")
+
+
+class QResult(_Result):
     """What train_q returns.
 
     Attributes:
@@ -36,22 +64,41 @@ class QResult:
         interrupted: True when Ctrl-C stopped training early.
     """
 
-    def __init__(self, d: dict):
-        self.summary = d["summary"]
-        self.q = d["q"]
-        self.curve_episode = d["curve_episode"]
-        self.curve_steps = d["curve_steps"]
-        self.curve_return = d["curve_return"]
-        rows = self.summary["rows"]
-        opt = lambda k: np.array([-1 if r[k] is None else r[k] for r in rows], dtype=np.int64)  # noqa: E731
-        self.converged_episode = opt("converged_episode")
-        self.final_path_len = opt("final_path_len")
-        self.interrupted = bool(self.summary["interrupted"])
 
-    def __repr__(self) -> str:
-        s = self.summary
-        return (f"QResult(agents={s['agents']}, converged_fraction={s['converged_fraction']:.3f}, "
-                f"mean_final_path_len={s['mean_final_path_len']}, interrupted={self.interrupted})")
+class DqnResult(_Result):
+    """What train_dqn returns.
+
+    Attributes:
+        summary: the `mazerl train dqn --json` summary (dict), per-network rows under "rows".
+        q: float32 Q-values [agents, H, W, 4] of every network at every cell of the first maze.
+        weights: one dict per network of float32 arrays w1 [in, h], b1 [h], w2 [h, h], b2 [h],
+            w3 [h, 4], b3 [4] (input-major: `relu(x @ w1 + b1)` is layer 1), as --save-weights.
+        hidden: int64 [agents], each network's hidden width.
+        converged_episode, final_path_len: int64 [agents], -1 where there is none.
+        r_targets, r2_targets, r2_vstar: float64 [agents], NaN where there is none.
+        curve_episode, curve_steps, curve_return, curve_loss: [agents, points] (-1 / NaN pad).
+        interrupted: True when Ctrl-C stopped training early.
+    """
+
+    def __init__(self, d: dict):
+        super().__init__(d)
+        rows = self.summary["rows"]
+        self.weights = d["weights"]
+        self.curve_loss = d["curve_loss"]
+        self.hidden = np.array([r["hidden"] for r in rows], dtype=np.int64)
+        self.r_targets = _optional(rows, "r_targets", np.float64)
+        self.r2_targets = _optional(rows, "r2_targets", np.float64)
+        self.r2_vstar = _optional(rows, "r2_vstar", np.float64)
+
+
+def _call(result: type, f: Any, *args: Any) -> Any:
+    """`result(f(*args))`, and the partial result of a Ctrl-C as a `result` too."""
+    try:
+        return result(f(*args))
+    except KeyboardInterrupt as e:
+        if isinstance(getattr(e, "result", None), dict):
+            e.result = result(e.result)
+        raise
 
 
 def train_q(maze: Any = None, agents: int = 50, *, seed: int = 0, backend: str = "auto",
@@ -64,10 +111,31 @@ def train_q(maze: Any = None, agents: int = 50, *, seed: int = 0, backend: str =
     """
     m = c.as_maze(maze)
     n = c.check_count("agents", agents)
-    try:
-        d = _core.train_q(m, n, c.seed_word(seed) & 0xFFFFFFFF, backend, c.check_count("steps_per_dispatch", steps_per_dispatch, 0), _keywords(dict(settings)))
-    except KeyboardInterrupt as e:
-        if isinstance(getattr(e, "result", None), dict):
-            e.result = QResult(e.result)
-        raise
-    return QResult(d)
+    spd = c.check_count("steps_per_dispatch", steps_per_dispatch, 0)
+    return _call(QResult, _core.train_q, m, n, c.seed_word(seed) & 0xFFFFFFFF, backend, spd,
+                 _keywords(dict(settings)))
+
+
+TABLE5_WIDTHS = (20, 20, 15, 10, 25, 5, 30, 18, 15)
+
+
+def train_dqn(maze: Any = None, agents: int = 9, *, hidden: Any = TABLE5_WIDTHS, seed: int = 0,
+              backend: str = "auto", steps_per_dispatch: int = 0, eval_mazes: Sequence[Any] = (),
+              **settings: Any) -> DqnResult:
+    """Trains `agents` DQNs side by side, as `mazerl train dqn` (network i on RNG stream i, width
+    hidden[i % len(hidden)]; the default widths are the paper's Table 5).
+
+    `maze` is one maze or a list of them (every network trains on all, one per iteration in turn);
+    `eval_mazes` are mazes the networks never see, for the greedy success rate. `settings` are
+    DqnSettings keys: iterations, max_steps, encoding, gamma, epsilon, lr, batch_size, ... (see
+    docs/python.md). Ctrl-C stops after the dispatch in flight and raises KeyboardInterrupt whose
+    `result` attribute holds the partial DqnResult.
+    """
+    mazes = [c.as_maze(m) for m in maze] if isinstance(maze, (list, tuple)) else [c.as_maze(maze)]
+    evals = [c.as_maze(m) for m in eval_mazes]
+    widths = [hidden] if isinstance(hidden, (int, np.integer)) else list(hidden)
+    widths = [c.check_count("hidden", h) for h in widths]
+    n = c.check_count("agents", agents)
+    spd = c.check_count("steps_per_dispatch", steps_per_dispatch, 0)
+    return _call(DqnResult, _core.train_dqn, mazes, n, widths, c.seed_word(seed) & 0xFFFFFFFF, backend, spd,
+                 _keywords(dict(settings)), evals)

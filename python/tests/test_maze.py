@@ -69,3 +69,21 @@ def test_render_modes():
     env.reset(seed=0)
     frames = env.render()
     assert len(frames) == 2 and frames[0].shape == (8, 24, 3) and frames[0].dtype == np.uint8
+
+
+def test_the_installed_package_ships_type_stubs_that_match_the_compiled_module():
+    import ast
+    import pathlib
+
+    from mazerl import _core
+
+    pkg = pathlib.Path(mazerl.__file__).parent
+    assert (pkg / "py.typed").exists()
+    tree = ast.parse((pkg / "_core.pyi").read_text())
+    stubbed = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    compiled = {k for k in dir(_core) if not k.startswith("_")}
+    assert stubbed == compiled
+    for cls in (n for n in tree.body if isinstance(n, ast.ClassDef) and n.name in ("Maze", "VecCore")):
+        stub_methods = {m.name for m in cls.body if isinstance(m, ast.FunctionDef) and not m.name.startswith("__")}
+        real = {k for k in dir(getattr(_core, cls.name)) if not k.startswith("_")}
+        assert stub_methods == real, cls.name

@@ -12,6 +12,54 @@ use super::{BatchShape, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::cpu::dqn_train::NetLayout;
 
+/// One tensor of one agent's network: its name (`w1` .. `b3`), shape and values.
+#[derive(Clone, Copy, Debug)]
+pub struct Tensor<'a> {
+    /// `w1`, `b1`, `w2`, `b2`, `w3` or `b3`.
+    pub name: &'static str,
+    /// `[in, h]`, `[h]`, `[h, h]`, `[h]`, `[h, 4]` or `[4]`: weights input-major.
+    pub shape: [usize; 2],
+    /// Dimensions of `shape` in use (1 for biases, 2 for weights).
+    pub rank: usize,
+    /// The values, row-major.
+    pub data: &'a [f32],
+}
+
+impl Tensor<'_> {
+    /// The shape's dimensions in use.
+    pub fn dims(&self) -> &[usize] {
+        &self.shape[..self.rank]
+    }
+}
+
+/// Each agent's six tensors, in order, read from the network buffer `nets` (online networks).
+pub fn tensors<'a>(nets: &'a [f32], data: &BatchShape) -> Result<Vec<[Tensor<'a>; 6]>> {
+    data.agents
+        .iter()
+        .map(|ap| {
+            let l = NetLayout::new(data.params.in_dim, ap.hidden);
+            let th = nets.get(ap.net_offset as usize..ap.net_offset as usize + l.len).ok_or_else(|| {
+                Error::invalid("weights", "the network buffer is shorter than the batch's layout")
+            })?;
+            let (d, h) = (l.d, l.h);
+            let t = |name, from: usize, to: usize, shape: [usize; 2], rank| Tensor {
+                name,
+                shape,
+                rank,
+                data: &th[from..to],
+            };
+            Ok([
+                t("w1", l.w1, l.b1, [d, h], 2),
+                t("b1", l.b1, l.w2, [h, 0], 1),
+                t("w2", l.w2, l.b2, [h, h], 2),
+                t("b2", l.b2, l.w3, [h, 0], 1),
+                t("w3", l.w3, l.b3, [h, 4], 2),
+                t("b3", l.b3, l.len, [4, 0], 1),
+            ])
+        })
+        .collect()
+}
+
 /// The online networks of `data`'s agents, read from the network buffer `nets`.
 pub fn safetensors(nets: &[f32], data: &BatchShape) -> Result<Vec<u8>> {
     let p = &data.params;
@@ -21,29 +69,16 @@ pub fn safetensors(nets: &[f32], data: &BatchShape) -> Result<Vec<u8>> {
     meta.insert("encoding".to_string(), Encoding::from_code(p.encoding).name().to_string());
     meta.insert("in_dim".to_string(), p.in_dim.to_string());
     meta.insert("agents".to_string(), data.agents.len().to_string());
-    for (i, ap) in data.agents.iter().enumerate() {
-        let l = NetLayout::new(p.in_dim, ap.hidden);
-        let th = nets.get(ap.net_offset as usize..ap.net_offset as usize + l.len).ok_or_else(|| {
-            Error::invalid("weights", "the network buffer is shorter than the batch's layout")
-        })?;
+    for (i, (ap, parts)) in data.agents.iter().zip(tensors(nets, data)?).enumerate() {
         meta.insert(format!("agent{i}.hidden"), ap.hidden.to_string());
-        let (d, h) = (l.d, l.h);
-        let parts: [(&str, usize, usize, Vec<usize>); 6] = [
-            ("w1", l.w1, l.b1, vec![d, h]),
-            ("b1", l.b1, l.w2, vec![h]),
-            ("w2", l.w2, l.b2, vec![h, h]),
-            ("b2", l.b2, l.w3, vec![h]),
-            ("w3", l.w3, l.b3, vec![h, 4]),
-            ("b3", l.b3, l.len, vec![4]),
-        ];
-        for (name, from, to, shape) in parts {
+        for t in parts {
             let begin = body.len();
-            for v in &th[from..to] {
+            for v in t.data {
                 body.extend_from_slice(&v.to_le_bytes());
             }
             header.insert(
-                format!("agent{i}.{name}"),
-                serde_json::json!({ "dtype": "F32", "shape": shape, "data_offsets": [begin, body.len()] }),
+                format!("agent{i}.{}", t.name),
+                serde_json::json!({ "dtype": "F32", "shape": t.dims(), "data_offsets": [begin, body.len()] }),
             );
         }
     }

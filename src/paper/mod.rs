@@ -42,6 +42,8 @@ pub struct PaperOptions {
     pub q_repeats: Option<u32>,
     /// DQN seeds per width (default [`DQN_SEEDS`]).
     pub dqn_seeds: Option<u32>,
+    /// Training episodes per DQN (default: the spec's 2000, or [`QUICK_DQN_ITERATIONS`]).
+    pub dqn_iterations: Option<u32>,
     /// The device to train on (`auto`, `cpu` or `gpu`).
     pub backend: DeviceRequest,
     /// Show progress bars (they stay hidden anyway when stderr is not a terminal).
@@ -115,8 +117,10 @@ pub fn dqn_spec(opts: &PaperOptions) -> Result<Spec> {
         return Err(Error::setting("dqn_seeds", "must be at least 1"));
     }
     let mut text = set_line(PAPER_DQN_SPEC, "repeats", seeds)?;
-    if opts.quick {
-        text = set_line(&text, "iterations", QUICK_DQN_ITERATIONS)?;
+    match opts.dqn_iterations.or(opts.quick.then_some(QUICK_DQN_ITERATIONS)) {
+        Some(0) => return Err(Error::setting("dqn_iterations", "must be at least 1")),
+        Some(i) => text = set_line(&text, "iterations", i)?,
+        None => {}
     }
     Spec::parse(&text, "examples/paper-dqn.toml (built in)")
 }

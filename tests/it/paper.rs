@@ -29,7 +29,8 @@ fn png_size(path: &Path) -> (u32, u32) {
 fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
     let out = tmp("quick");
     let dir = out.to_str().unwrap();
-    let (code, text) = mazerl(&["paper", "--quick", "--repeats", "3", "--out", dir]);
+    let (code, text) =
+        mazerl(&["paper", "--quick", "--repeats", "3", "--dqn-iterations", "20", "--out", dir]);
     assert_eq!(code, 0, "{text}");
     assert!(!text.contains("panicked"), "{text}");
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
@@ -43,7 +44,7 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
         "1803.50",
         "## Table 5",
         "### The paper's reading: a regression of Q*, 2000 full-batch iterations",
-        "### The RL reading: a DQN trained for 200 episodes",
+        "### The RL reading: a DQN trained for 20 episodes",
         "| 7 | 30 | 1 |",
         "0.88963",
         "## Table 6",
@@ -76,12 +77,14 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
     assert!(out.join("q/summary.csv").exists() && out.join("dqn/summary.md").exists());
     // Running it again trains nothing and writes the same tables.
     let before = std::fs::read_to_string(out.join("tables3_4.csv")).unwrap();
-    let (code, text) = mazerl(&["paper", "--quick", "--repeats", "3", "--out", dir]);
+    let (code, text) =
+        mazerl(&["paper", "--quick", "--repeats", "3", "--dqn-iterations", "20", "--out", dir]);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("0 trained now, 108 found done"), "{text}");
     assert_eq!(std::fs::read_to_string(out.join("tables3_4.csv")).unwrap(), before);
     // Another configuration into the same folder is refused, naming the way out.
-    let (code, text) = mazerl(&["paper", "--quick", "--repeats", "4", "--out", dir]);
+    let (code, text) =
+        mazerl(&["paper", "--quick", "--repeats", "4", "--dqn-iterations", "20", "--out", dir]);
     assert_ne!(code, 0);
     assert!(text.contains("another spec") && text.contains("another --out"), "{text}");
     let _ = std::fs::remove_dir_all(&out);
@@ -89,7 +92,7 @@ fn quick_paper_writes_every_table_plot_and_raw_file_and_resumes() {
 
 #[test]
 fn paper_rejects_nonsense_counts() {
-    for (flag, value) in [("--repeats", "0"), ("--dqn-seeds", "0")] {
+    for (flag, value) in [("--repeats", "0"), ("--dqn-seeds", "0"), ("--dqn-iterations", "0")] {
         let (code, text) = mazerl(&["paper", "--quick", flag, value, "--out", tmp("bad").to_str().unwrap()]);
         assert_ne!(code, 0, "{text}");
         assert!(text.contains(flag) && text.contains("at least 1"), "{text}");

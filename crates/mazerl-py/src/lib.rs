@@ -4,8 +4,10 @@
 use pyo3::prelude::*;
 
 mod errors;
+mod interrupt;
 mod learners;
 mod maze;
+mod sweeps;
 mod venv;
 
 #[pymodule]
@@ -13,6 +15,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     maze::register(m)?;
     m.add_class::<venv::VecCore>()?;
     m.add_function(wrap_pyfunction!(learners::train_q, m)?)?;
+    m.add_function(wrap_pyfunction!(learners::train_dqn, m)?)?;
+    m.add_function(wrap_pyfunction!(sweeps::sweep_run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweeps::sweep_summary, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

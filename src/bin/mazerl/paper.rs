@@ -23,6 +23,9 @@ pub struct PaperArgs {
     /// Seeds per Table 5 network (default 1, one network per width as in the paper's Table 5).
     #[arg(long)]
     dqn_seeds: Option<u32>,
+    /// Training episodes per Table 5 DQN (default 2000, the paper's iterations; 200 with --quick).
+    #[arg(long)]
+    dqn_iterations: Option<u32>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -34,6 +37,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         quick: a.quick,
         q_repeats: a.repeats,
         dqn_seeds: a.dqn_seeds,
+        dqn_iterations: a.dqn_iterations,
         backend: a.backend.request()?,
         progress: std::io::stderr().is_terminal(),
     };
