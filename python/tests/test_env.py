@@ -240,6 +240,11 @@ def test_bad_inputs_are_clear_errors():
         env.step([0, 1, 7, 0])
     with pytest.raises(ValueError, match="action -1 of environment 0"):
         env.step([-1, 1, 2, 0])
+    # 2**32 + 1 must not pass as action 1 after a narrowing cast.
+    with pytest.raises(ValueError, match="action 4294967297 of environment 3"):
+        env.step(np.array([0, 1, 2, 2**32 + 1], dtype=np.int64))
+    with pytest.raises(ValueError, match="action 5 of environment 1"):
+        env.step(np.array([0, 0, 5, 5, 1, 1, 1, 1], dtype=np.int64)[::2])  # not contiguous
     with pytest.raises(ValueError, match="invalid obs"):
         mazerl.VectorEnv(None, num_envs=2, obs="pixels")
     with pytest.raises(ValueError, match="invalid reward_goal: nan"):

@@ -209,6 +209,18 @@ impl Observer {
         };
         let len = self.len;
         match out {
+            // coords and sensors: rows of the feature table, in one pass (a Python step's hot loop).
+            ObsBuf::F32(o) if self.kind != ObsKind::OneHot => {
+                let rows = o.chunks_exact_mut(len).zip(env_maze).zip(pos);
+                for ((x, &m), &cell) in rows {
+                    let at = (m as usize * self.cells + cell as usize) * len;
+                    match len {
+                        2 => x[..2].copy_from_slice(&self.feat[at..at + 2]),
+                        8 => x[..8].copy_from_slice(&self.feat[at..at + 8]),
+                        _ => x.copy_from_slice(&self.feat[at..at + len]),
+                    }
+                }
+            }
             ObsBuf::F32(o) => {
                 let one = |(c, o): (usize, &mut [f32])| {
                     for (k, x) in o.chunks_exact_mut(len).enumerate() {

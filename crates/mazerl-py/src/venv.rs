@@ -31,6 +31,18 @@ type StepOut<'py> = (
     Option<(Bound<'py, PyArray1<i64>>, Bound<'py, PyAny>)>,
 );
 
+/// Runs `f` on a rayon worker when `n` environments are enough to be stepped in parallel. The
+/// calling (Python) thread then sleeps instead of competing for a core with the workers that spin
+/// while it does the serial part of a step (state copies, observations), and the step's parallel
+/// loops start from inside the pool, without a cross-thread hand-off each.
+fn on_pool<R: Send>(n: usize, f: impl FnOnce() -> R + Send) -> R {
+    if n >= 2048 {
+        rayon::scope(|_| f())
+    } else {
+        f()
+    }
+}
+
 /// Observations of `n` environments, as a typed vector before it goes to numpy.
 enum Obs {
     F32(Vec<f32>),
@@ -213,55 +225,64 @@ impl VecCore {
             ));
         }
         let a = actions.as_array();
-        let mut acts = Vec::with_capacity(n);
-        for (i, &x) in a.iter().enumerate() {
-            if !(0..=3).contains(&x) {
-                return Err(setting(
-                    "actions",
-                    format!("action {x} of environment {i} is not one of 0 up, 1 down, 2 left, 3 right"),
-                ));
-            }
-            acts.push(x as u32);
+        // One pass for the common case; the slow one finds the first bad action to name it.
+        let bad = match a.as_slice() {
+            Some(s) => s.iter().any(|&x| !(0..=3).contains(&x)),
+            None => a.iter().any(|&x| !(0..=3).contains(&x)),
+        };
+        if bad {
+            let (i, x) =
+                a.iter().enumerate().find(|(_, x)| !(0..=3).contains(*x)).map_or((0, 0), |(i, &x)| (i, x));
+            return Err(setting(
+                "actions",
+                format!("action {x} of environment {i} is not one of 0 up, 1 down, 2 left, 3 right"),
+            ));
         }
+        let acts: Vec<u32> = match a.as_slice() {
+            Some(s) => s.iter().map(|&x| x as u32).collect(),
+            None => a.iter().map(|&x| x as u32).collect(),
+        };
         let same = self.same_step;
         type Raw = (Obs, Vec<f32>, Vec<bool>, Vec<bool>, Option<(Vec<i64>, Obs)>);
         let raw = py
-            .detach(|| -> mazerl::Result<Raw> {
-                let prev = if same { Some(self.batch.with_state(|v| v.pos.to_vec())?) } else { None };
-                self.batch.run(Actions::Supplied(&acts), 1)?;
-                let env_maze = self.batch.env_maze();
-                let (pos, reward, term, trunc) = self.batch.with_state(|v| {
-                    (
-                        v.pos.to_vec(),
-                        v.reward.to_vec(),
-                        v.flags.iter().map(|f| f & FLAG_TERMINATED != 0).collect::<Vec<_>>(),
-                        v.flags.iter().map(|f| f & FLAG_TRUNCATED != 0).collect::<Vec<_>>(),
-                    )
-                })?;
-                let obs = self.observe(&pos, env_maze)?;
-                let fin = match prev {
-                    Some(prev) => {
-                        let set = self.batch.maze_set();
-                        let ended: Vec<i64> =
-                            (0..n).filter(|&i| term[i] || trunc[i]).map(|i| i as i64).collect();
-                        if ended.is_empty() {
-                            None
-                        } else {
-                            let cells: Vec<u32> = ended
-                                .iter()
-                                .map(|&i| {
-                                    let i = i as usize;
-                                    let d = &set.descs[env_maze[i] as usize];
-                                    set.trans[(d.trans_offset + prev[i] * 4 + acts[i]) as usize] & ENTRY_CELL
-                                })
-                                .collect();
-                            let em: Vec<u32> = ended.iter().map(|&i| env_maze[i as usize]).collect();
-                            Some((ended, self.observe(&cells, &em)?))
+            .detach(|| {
+                on_pool(n, || -> mazerl::Result<Raw> {
+                    let prev = if same { Some(self.batch.with_state(|v| v.pos.to_vec())?) } else { None };
+                    self.batch.run(Actions::Supplied(&acts), 1)?;
+                    let env_maze = self.batch.env_maze();
+                    let (obs, reward, term, trunc) = self.batch.with_state(|v| -> mazerl::Result<_> {
+                        Ok((
+                            self.observe(v.pos, env_maze)?,
+                            v.reward.to_vec(),
+                            v.flags.iter().map(|f| f & FLAG_TERMINATED != 0).collect::<Vec<_>>(),
+                            v.flags.iter().map(|f| f & FLAG_TRUNCATED != 0).collect::<Vec<_>>(),
+                        ))
+                    })??;
+                    let fin = match prev {
+                        Some(prev) => {
+                            let set = self.batch.maze_set();
+                            let ended: Vec<i64> =
+                                (0..n).filter(|&i| term[i] || trunc[i]).map(|i| i as i64).collect();
+                            if ended.is_empty() {
+                                None
+                            } else {
+                                let cells: Vec<u32> = ended
+                                    .iter()
+                                    .map(|&i| {
+                                        let i = i as usize;
+                                        let d = &set.descs[env_maze[i] as usize];
+                                        set.trans[(d.trans_offset + prev[i] * 4 + acts[i]) as usize]
+                                            & ENTRY_CELL
+                                    })
+                                    .collect();
+                                let em: Vec<u32> = ended.iter().map(|&i| env_maze[i as usize]).collect();
+                                Some((ended, self.observe(&cells, &em)?))
+                            }
                         }
-                    }
-                    None => None,
-                };
-                Ok((obs, reward, term, trunc, fin))
+                        None => None,
+                    };
+                    Ok((obs, reward, term, trunc, fin))
+                })
             })
             .py_err()?;
         let (obs, reward, term, trunc, fin) = raw;

@@ -86,10 +86,13 @@ pub fn env_step(
         .zip(ret.par_chunks_mut(chunk))
         .zip(last_ret.par_chunks_mut(chunk))
         .zip(reward.par_chunks_mut(chunk));
-    parts.enumerate().for_each(
-        |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
+    let one =
+        |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward)): (usize, _)| {
             let mut f = Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward };
             let len = f.pos.len();
+            if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
+                return one_supplied_step(params, &set, env_maze, actions, env_seed, c * chunk, &mut f);
+            }
             let mut j = 0;
             while j + LANES <= len {
                 run_lanes::<LANES>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
@@ -99,9 +102,71 @@ pub fn env_step(
                 run_lanes::<1>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
                 j += 1;
             }
-        },
-    );
+        };
+    // Waking the other threads costs about as much as a few thousand environment steps: small
+    // dispatches (one step of a few envs, as a Python VectorEnv.step makes) stay on this thread.
+    if (n as u64) * (params.k_steps.max(1) as u64) < SERIAL_STEPS {
+        parts.enumerate().with_min_len(usize::MAX).for_each(one);
+    } else {
+        parts.enumerate().for_each(one);
+    }
 }
+
+/// One step with supplied actions of environments `first..first + f.pos.len()`, in place: what a
+/// Python `VectorEnv.step` asks for. Lockstep lanes would only add copies in and out for one step,
+/// so each environment takes [`run_lanes`]'s common case where it can, and [`step_one`] else.
+fn one_supplied_step(
+    p: &EnvParams,
+    set: &Tables<'_>,
+    env_maze: &[u32],
+    actions: &[u32],
+    env_seed: &[u32],
+    first: usize,
+    f: &mut Fields<'_>,
+) {
+    let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
+    for j in 0..f.pos.len() {
+        let i = first + j;
+        let desc = &set.descs[env_maze[i] as usize];
+        let a = actions[i] & 3;
+        let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + a) as usize];
+        let (t, clock, ret) = (f.t[j], f.clock[j], f.ret[j]);
+        if (f.flags[j] & FLAG_NEEDS_RESET) | (entry & ENTRY_GOAL) == 0 && t.wrapping_add(1) < p.max_steps {
+            // Every load before the first store: the fields lie n words apart, so with n a multiple
+            // of 1024 a load after a store to another field hits 4K aliasing and stalls.
+            let bump = entry & ENTRY_BUMP != 0;
+            let r = if bump { p.reward_wall } else { p.reward_step };
+            f.clock[j] = clock.wrapping_add(1);
+            f.pos[j] = entry & ENTRY_CELL;
+            f.t[j] = t + 1;
+            f.reward[j] = r;
+            f.ret[j] = ret + r;
+            f.flags[j] = bump as u32 * FLAG_BUMPED;
+            continue;
+        }
+        let lane_p = EnvParams { seed: if own_seeds { env_seed[i] } else { p.seed }, ..*p };
+        let stream = if own_seeds { 0 } else { p.stream_offset.wrapping_add(i as u32) };
+        let cx = StepCtx { params: &lane_p, desc, trans: set.trans, open: set.open, stream };
+        let mut s = EnvLocal {
+            pos: f.pos[j],
+            t: f.t[j],
+            clock: f.clock[j],
+            episodes: f.episodes[j],
+            goals: f.goals[j],
+            flags: f.flags[j],
+            ret: f.ret[j],
+            last_ret: f.last_ret[j],
+            reward: f.reward[j],
+        };
+        step_one(&mut s, a, &cx);
+        (f.pos[j], f.t[j], f.clock[j], f.episodes[j], f.goals[j]) =
+            (s.pos, s.t, s.clock, s.episodes, s.goals);
+        (f.flags[j], f.ret[j], f.last_ret[j], f.reward[j]) = (s.flags, s.ret, s.last_ret, s.reward);
+    }
+}
+
+/// Below this many environment steps in one dispatch, one thread takes them all.
+const SERIAL_STEPS: u64 = 2048;
 
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
@@ -116,18 +181,14 @@ fn run_lanes<const G: usize>(
     f: &mut Fields<'_>,
     j: usize,
 ) {
-    // Each lane's parameters: the batch's, with its own seed under PARAM_ENV_SEEDS.
+    // Each lane's seed and stream: the batch's seed and its index, or its own seed (stream 0)
+    // under PARAM_ENV_SEEDS. The full step context is built only for a step with an event.
     let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
-    let lane_p: [EnvParams; G] =
-        std::array::from_fn(|g| if own_seeds { EnvParams { seed: env_seed[first + g], ..*p } } else { *p });
-    let cx: [StepCtx<'_>; G] = std::array::from_fn(|g| StepCtx {
-        params: &lane_p[g],
-        desc: &set.descs[env_maze[first + g] as usize],
-        trans: set.trans,
-        open: set.open,
-        stream: if own_seeds { 0 } else { p.stream_offset.wrapping_add((first + g) as u32) },
-    });
-    let base: [u32; G] = std::array::from_fn(|g| cx[g].desc.trans_offset);
+    let seed: [u32; G] = std::array::from_fn(|g| if own_seeds { env_seed[first + g] } else { p.seed });
+    let stream: [u32; G] =
+        std::array::from_fn(|g| if own_seeds { 0 } else { p.stream_offset.wrapping_add((first + g) as u32) });
+    let desc: [&MazeDesc; G] = std::array::from_fn(|g| &set.descs[env_maze[first + g] as usize]);
+    let base: [u32; G] = std::array::from_fn(|g| desc[g].trans_offset);
     let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
     let mut t: [u32; G] = f.t[j..j + G].try_into().expect("lane slice");
     let mut clock: [u32; G] = f.clock[j..j + G].try_into().expect("lane slice");
@@ -147,7 +208,7 @@ fn run_lanes<const G: usize>(
             a[g] = if supplied {
                 actions[k as usize * n + first + g] & 3
             } else {
-                word[g] = refresh_action_word(word[g], k == 0, cx[g].params.seed, cx[g].stream, clock[g]);
+                word[g] = refresh_action_word(word[g], k == 0, seed[g], stream[g], clock[g]);
                 random_action(word[g], clock[g])
             };
         }
@@ -173,6 +234,8 @@ fn run_lanes<const G: usize>(
             }
         } else {
             for g in 0..G {
+                let lane_p = EnvParams { seed: seed[g], ..*p };
+                let cx = StepCtx { params: &lane_p, desc: desc[g], trans, open: set.open, stream: stream[g] };
                 let mut s = EnvLocal {
                     pos: pos[g],
                     t: t[g],
@@ -184,7 +247,7 @@ fn run_lanes<const G: usize>(
                     last_ret: last_ret[g],
                     reward: reward[g],
                 };
-                step_one(&mut s, a[g], &cx[g]);
+                step_one(&mut s, a[g], &cx);
                 (pos[g], t[g], clock[g], episodes[g], goals[g]) = (s.pos, s.t, s.clock, s.episodes, s.goals);
                 (flags[g], ret[g], last_ret[g], reward[g]) = (s.flags, s.ret, s.last_ret, s.reward);
             }
