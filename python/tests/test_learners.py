@@ -185,9 +185,13 @@ def test_sweep_bad_inputs(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+# The child installs Python's own SIGINT handler: a process started in the background by a
+# non-interactive shell (as CI may start this suite) inherits SIGINT ignored, and Python then
+# leaves it ignored, so Ctrl-C would never reach it.
 INTERRUPT = r"""
 import json, os, signal, sys, threading, time
 import mazerl
+signal.signal(signal.SIGINT, signal.default_int_handler)
 threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
 t0 = time.time()
 try:
@@ -204,7 +208,7 @@ def interrupted(call, partial, cwd):
     import sys
 
     code = INTERRUPT.format(call=call, partial=partial)
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=cwd)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=cwd)
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout.strip().splitlines()[-1])
 

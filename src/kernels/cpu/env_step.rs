@@ -91,7 +91,7 @@ pub fn env_step(
             let mut f = Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward };
             let len = f.pos.len();
             if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
-                return one_supplied_step(params, &set, env_maze, actions, env_seed, c * chunk, &mut f);
+                return one_supplied_step(params, &set, env_maze, actions, env_seed, c * chunk, n, &mut f);
             }
             let mut j = 0;
             while j + LANES <= len {
@@ -114,7 +114,8 @@ pub fn env_step(
 
 /// One step with supplied actions of environments `first..first + f.pos.len()`, in place: what a
 /// Python `VectorEnv.step` asks for. Lockstep lanes would only add copies in and out for one step,
-/// so each environment takes [`run_lanes`]'s common case where it can, and [`step_one`] else.
+/// so each environment takes the common case ([`plain_move`]) where it can, and a lane of one
+/// ([`run_lanes`], which calls [`step_one`]) on an event.
 fn one_supplied_step(
     p: &EnvParams,
     set: &Tables<'_>,
@@ -122,9 +123,9 @@ fn one_supplied_step(
     actions: &[u32],
     env_seed: &[u32],
     first: usize,
+    n: usize,
     f: &mut Fields<'_>,
 ) {
-    let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
     for j in 0..f.pos.len() {
         let i = first + j;
         let desc = &set.descs[env_maze[i] as usize];
@@ -132,37 +133,26 @@ fn one_supplied_step(
         let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + a) as usize];
         let (t, clock, ret) = (f.t[j], f.clock[j], f.ret[j]);
         if (f.flags[j] & FLAG_NEEDS_RESET) | (entry & ENTRY_GOAL) == 0 && t.wrapping_add(1) < p.max_steps {
-            // Every load before the first store: the fields lie n words apart, so with n a multiple
-            // of 1024 a load after a store to another field hits 4K aliasing and stalls.
-            let bump = entry & ENTRY_BUMP != 0;
-            let r = if bump { p.reward_wall } else { p.reward_step };
+            let (cell, r, flags) = plain_move(entry, p);
             f.clock[j] = clock.wrapping_add(1);
-            f.pos[j] = entry & ENTRY_CELL;
+            f.pos[j] = cell;
             f.t[j] = t + 1;
             f.reward[j] = r;
             f.ret[j] = ret + r;
-            f.flags[j] = bump as u32 * FLAG_BUMPED;
+            f.flags[j] = flags;
             continue;
         }
-        let lane_p = EnvParams { seed: if own_seeds { env_seed[i] } else { p.seed }, ..*p };
-        let stream = if own_seeds { 0 } else { p.stream_offset.wrapping_add(i as u32) };
-        let cx = StepCtx { params: &lane_p, desc, trans: set.trans, open: set.open, stream };
-        let mut s = EnvLocal {
-            pos: f.pos[j],
-            t: f.t[j],
-            clock: f.clock[j],
-            episodes: f.episodes[j],
-            goals: f.goals[j],
-            flags: f.flags[j],
-            ret: f.ret[j],
-            last_ret: f.last_ret[j],
-            reward: f.reward[j],
-        };
-        step_one(&mut s, a, &cx);
-        (f.pos[j], f.t[j], f.clock[j], f.episodes[j], f.goals[j]) =
-            (s.pos, s.t, s.clock, s.episodes, s.goals);
-        (f.flags[j], f.ret[j], f.last_ret[j], f.reward[j]) = (s.flags, s.ret, s.last_ret, s.reward);
+        // An event (a reset, a goal, the step cap): the general path, for this one environment.
+        run_lanes::<1>(p, set, env_maze, actions, env_seed, i, n, f, j);
     }
+}
+
+/// The common case of [`step_one`]: a move that neither resets nor ends an episode. Returns the new
+/// cell, the reward and the flags.
+#[inline(always)]
+fn plain_move(entry: u32, p: &EnvParams) -> (u32, f32, u32) {
+    let bump = entry & ENTRY_BUMP != 0;
+    (entry & ENTRY_CELL, if bump { p.reward_wall } else { p.reward_step }, bump as u32 * FLAG_BUMPED)
 }
 
 /// Below this many environment steps in one dispatch, one thread takes them all.
@@ -223,14 +213,13 @@ fn run_lanes<const G: usize>(
         if !event {
             // step_one when the move neither resets nor ends an episode.
             for g in 0..G {
-                let bump = entry[g] & ENTRY_BUMP != 0;
-                let r = if bump { p.reward_wall } else { p.reward_step };
+                let (cell, r, f) = plain_move(entry[g], p);
                 clock[g] = clock[g].wrapping_add(1);
-                pos[g] = entry[g] & ENTRY_CELL;
+                pos[g] = cell;
                 t[g] += 1;
                 reward[g] = r;
                 ret[g] += r;
-                flags[g] = bump as u32 * FLAG_BUMPED;
+                flags[g] = f;
             }
         } else {
             for g in 0..G {
