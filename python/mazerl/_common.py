@@ -8,7 +8,7 @@ from typing import Any, Sequence, Union
 import numpy as np
 from gymnasium import spaces
 
-from mazerl._core import Maze
+from mazerl._core import Maze, VecCore
 
 MazeLike = Union[Maze, str, "os.PathLike[str]", np.ndarray, None]
 
@@ -85,6 +85,24 @@ def env_seeds(seed: int, n: int) -> list[int]:
 
 def fresh_seed() -> int:
     return int.from_bytes(os.urandom(4), "little")
+
+
+def make_core(mazes: list, env_maze: list, obs: Any, autoreset_mode: str, random_start: Any,
+              max_episode_steps: Any, reward_goal: Any, reward_step: Any, reward_wall: Any,
+              backend: str) -> VecCore:
+    """The Rust batch behind MazeEnv and VectorEnv, every argument checked and named on error."""
+    return VecCore(
+        mazes,
+        env_maze,
+        obs=check_obs(obs),
+        autoreset_mode=autoreset_mode,
+        random_start=bool(random_start),
+        max_episode_steps=check_count("max_episode_steps", max_episode_steps),
+        reward_goal=check_reward("reward_goal", reward_goal),
+        reward_step=check_reward("reward_step", reward_step),
+        reward_wall=check_reward("reward_wall", reward_wall),
+        backend=backend,
+    )
 
 
 def check_actions(actions: Any, n: int) -> np.ndarray:

@@ -33,8 +33,8 @@ def rate(step, n: int, seconds: float) -> float:
             return n * calls / dt
 
 
-def vector_rate(n: int, obs: str, seconds: float, backend: str) -> float:
-    env = mazerl.VectorEnv(None, num_envs=n, obs=obs, backend=backend)
+def env_rate(env, n: int, seconds: float) -> float:
+    """env-steps/s of `env.step` (a vector env of n envs), actions drawn before timing."""
     env.reset(seed=0)
     acts = np.random.default_rng(0).integers(0, 4, size=(64, n))
     i = [0]
@@ -44,21 +44,16 @@ def vector_rate(n: int, obs: str, seconds: float, backend: str) -> float:
         i[0] += 1
 
     return rate(step, n, seconds)
+
+
+def vector_rate(n: int, obs: str, seconds: float, backend: str) -> float:
+    return env_rate(mazerl.VectorEnv(None, num_envs=n, obs=obs, backend=backend), n, seconds)
 
 
 def sync_rate(n: int, seconds: float) -> float:
     import gymnasium
 
-    env = gymnasium.vector.SyncVectorEnv([lambda: mazerl.MazeEnv() for _ in range(n)])
-    env.reset(seed=0)
-    acts = np.random.default_rng(0).integers(0, 4, size=(64, n))
-    i = [0]
-
-    def step():
-        env.step(acts[i[0] & 63])
-        i[0] += 1
-
-    return rate(step, n, seconds)
+    return env_rate(gymnasium.vector.SyncVectorEnv([lambda: mazerl.MazeEnv() for _ in range(n)]), n, seconds)
 
 
 def native_rates(binary: str | None, sizes: list[int]) -> dict[int, float]:

@@ -9,7 +9,6 @@ import numpy as np
 from gymnasium import spaces
 
 from mazerl import _common as c
-from mazerl._core import VecCore
 
 
 class MazeEnv(gymnasium.Env):
@@ -36,18 +35,8 @@ class MazeEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"invalid render_mode: {render_mode!r} is not one of ansi, rgb_array (or None)")
         self.maze = c.as_maze(maze)
-        self._core = VecCore(
-            [self.maze],
-            [0],
-            obs=c.check_obs(obs),
-            autoreset_mode="next_step",
-            random_start=bool(random_start),
-            max_episode_steps=c.check_count("max_episode_steps", max_episode_steps),
-            reward_goal=c.check_reward("reward_goal", reward_goal),
-            reward_step=c.check_reward("reward_step", reward_step),
-            reward_wall=c.check_reward("reward_wall", reward_wall),
-            backend=backend,
-        )
+        self._core = c.make_core([self.maze], [0], obs, "next_step", random_start, max_episode_steps,
+                                 reward_goal, reward_step, reward_wall, backend)
         self.obs_kind = obs
         self.render_mode = render_mode
         self.observation_space = c.obs_space(self._core)

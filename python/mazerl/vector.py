@@ -11,7 +11,6 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from mazerl import _common as c
-from mazerl._core import VecCore
 
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -78,18 +77,8 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"invalid render_mode: {render_mode!r} is not one of ansi, rgb_array (or None)")
         mazes, env_maze = c.maze_list(maze, n)
-        self._core = VecCore(
-            mazes,
-            env_maze,
-            obs=c.check_obs(obs),
-            autoreset_mode=_MODES[mode],
-            random_start=bool(random_start),
-            max_episode_steps=c.check_count("max_episode_steps", max_episode_steps),
-            reward_goal=c.check_reward("reward_goal", reward_goal),
-            reward_step=c.check_reward("reward_step", reward_step),
-            reward_wall=c.check_reward("reward_wall", reward_wall),
-            backend=backend,
-        )
+        self._core = c.make_core(mazes, env_maze, obs, _MODES[mode], random_start, max_episode_steps,
+                                 reward_goal, reward_step, reward_wall, backend)
         self.mazes = mazes
         self.num_envs = n
         self.obs_kind = obs

@@ -221,11 +221,12 @@ impl Observer {
                     }
                 }
             }
+            // onehot: the agent's cell set, the previous one cleared (or the whole row when new).
             ObsBuf::F32(o) => {
                 let one = |(c, o): (usize, &mut [f32])| {
                     for (k, x) in o.chunks_exact_mut(len).enumerate() {
                         let i = c * per + k;
-                        self.env_f32(env_maze[i] as usize, prev.map(|p| p[i]), pos[i], x);
+                        onehot(prev.map(|p| p[i]), pos[i], x);
                     }
                 };
                 if bytes < PARALLEL_BYTES {
@@ -252,20 +253,6 @@ impl Observer {
     }
 
     #[inline]
-    fn env_f32(&self, m: usize, prev: Option<u32>, cell: u32, x: &mut [f32]) {
-        match self.kind {
-            ObsKind::OneHot => {
-                match prev {
-                    Some(p) => x[p as usize] = 0.0,
-                    None => x.fill(0.0),
-                }
-                x[cell as usize] = 1.0;
-            }
-            _ => x.copy_from_slice(&self.feat[(m * self.cells + cell as usize) * self.len..][..self.len]),
-        }
-    }
-
-    #[inline]
     fn env_u8(&self, m: usize, prev: Option<u32>, cell: u32, x: &mut [u8]) {
         match prev {
             Some(p) => x[self.agent_byte(m, p)] = 0,
@@ -273,6 +260,17 @@ impl Observer {
         }
         x[self.agent_byte(m, cell)] = 1;
     }
+}
+
+/// One `onehot` observation `x` of an agent at `cell`; `prev`: the cell `x` shows now (only it is
+/// cleared), `None`: `x` is written whole.
+#[inline]
+fn onehot(prev: Option<u32>, cell: u32, x: &mut [f32]) {
+    match prev {
+        Some(p) => x[p as usize] = 0.0,
+        None => x.fill(0.0),
+    }
+    x[cell as usize] = 1.0;
 }
 
 #[cfg(test)]
