@@ -5,7 +5,9 @@
 use crate::common;
 
 use mazerl::env::{ENTRY_CELL, ENTRY_GOAL};
-use mazerl::kernels::cpu::dqn_train::{minibatch_grad, DqnCtx, NetLayout, Scratch, REPLAY_WORDS};
+use mazerl::kernels::cpu::dqn_train::{
+    forward, minibatch_grad, Acts, DqnCtx, Input, NetLayout, Scratch, REPLAY_WORDS,
+};
 use mazerl::kernels::dqn_train::DqnTrainData;
 use mazerl::rng::Stream;
 use mazerl::settings::dqn::{batch_data, DqnRun};
@@ -147,4 +149,56 @@ fn sensors_mse_double() {
 #[test]
 fn coords_huber() {
     check("coords", Loss::Huber(0.5), false, 3);
+}
+
+/// The layer `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` as the kernel's thread `j` runs
+/// it: one serial loop per output.
+fn serial_layer(w: &[f32], b: &[f32], x: &[f32], n_out: usize) -> Vec<f32> {
+    (0..n_out)
+        .map(|j| {
+            let mut z = b[j];
+            for (k, &xk) in x.iter().enumerate() {
+                z += w[k * n_out + j] * xk;
+            }
+            z
+        })
+        .collect()
+}
+
+fn relu(z: &[f32]) -> Vec<f32> {
+    z.iter().map(|&z| if z > 0.0 { z } else { 0.0 }).collect()
+}
+
+/// The single-sample forward pass (what picks every action and walks every greedy path) against
+/// the serial loops it unrolls into register blocks, bit for bit, at every width and for both
+/// kinds of input. Its activations start as NaN, so an output it never writes cannot pass. Widths
+/// whose last block was more than 8 lanes wide (9-15, 25-31, ...) once went uncomputed.
+#[test]
+fn forward_pass_equals_the_serial_loops_at_every_width() {
+    let mut rng = Stream::new(11, 0);
+    for h in 1..=64u32 {
+        for dense in [false, true] {
+            let d = if dense { 7 } else { 5 };
+            let l = NetLayout::new(d, h);
+            let th: Vec<f32> = (0..l.len).map(|_| rng.unit_f32() * 2.0 - 1.0).collect();
+            let x: Vec<f32> = (0..d).map(|_| rng.unit_f32()).collect();
+            let hu = h as usize;
+            let z1 = if dense {
+                serial_layer(&th[l.w1..l.b1], &th[l.b1..l.w2], &x, hu)
+            } else {
+                (0..hu).map(|j| th[l.b1 + j] + th[l.w1 + 3 * hu + j]).collect()
+            };
+            let a1 = relu(&z1);
+            let a2 = relu(&serial_layer(&th[l.w2..l.b2], &th[l.b2..l.w3], &a1, hu));
+            let q = serial_layer(&th[l.w3..l.b3], &th[l.b3..], &a2, 4);
+            let nan = [f32::NAN; mazerl::kernels::layout::HMAX as usize];
+            let mut acts = Acts { z1: nan, a1: nan, z2: nan, a2: nan, q: [f32::NAN; 4] };
+            forward(&th, &l, if dense { Input::Dense(&x) } else { Input::OneHot(3) }, &mut acts);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let what = format!("h = {h}, dense = {dense}");
+            assert_eq!(bits(&acts.a1[..hu]), bits(&a1), "{what}: layer 1");
+            assert_eq!(bits(&acts.a2[..hu]), bits(&a2), "{what}: layer 2");
+            assert_eq!(bits(&acts.q), bits(&q), "{what}: Q-values");
+        }
+    }
 }

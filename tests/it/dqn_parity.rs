@@ -26,7 +26,9 @@ fn mazes() -> Vec<Maze> {
 
 /// Networks that vary every per-network setting; `sgd` picks the optimiser family.
 fn settings(n: usize, sgd: bool) -> Vec<DqnSettings> {
-    let widths = [1, 7, 33, 64, 5, 20];
+    // 10 and 30 end in a partial register block of more than 8 lanes (blocks of 16, then 8),
+    // a tail the CPU's single-sample pass once left uncomputed.
+    let widths = [1, 7, 33, 64, 10, 30, 5, 20];
     (0..n)
         .map(|i| {
             let mut s = DqnSettings {

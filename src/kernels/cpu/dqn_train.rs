@@ -142,12 +142,13 @@ fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
         z[j..j + 16].copy_from_slice(&acc);
         j += 16;
     }
-    if j < n {
+    while j < n {
         let r = (n - j).min(8);
         let mut init = [0.0f32; 8];
         init[..r].copy_from_slice(&b[j..j + r]);
         let acc = block::<8>(w, stride, x, &init, j);
         z[j..j + r].copy_from_slice(&acc[..r]);
+        j += 8;
     }
 }
 
@@ -162,28 +163,6 @@ fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], init: &[f32], j: u
         }
     }
     acc
-}
-
-/// `row[j] += coef[0] v[0][j] + coef[1] v[1][j] + ...` (one add per term, in order), in register
-/// blocks like [`affine`]; `v` rows are `HMAX` wide, so the last block's extra lanes stay inside.
-#[inline(always)]
-fn accumulate(row: &mut [f32], coef: impl Fn(usize) -> f32, v: &[[f32; HMAX]]) {
-    let n = row.len();
-    let mut j = 0;
-    while j < n {
-        let r = (n - j).min(8);
-        let mut acc = [0.0f32; 8];
-        acc[..r].copy_from_slice(&row[j..j + r]);
-        for (i, vi) in v.iter().enumerate() {
-            let c = coef(i);
-            let lanes = &vi[j..j + 8];
-            for l in 0..8 {
-                acc[l] += mulb(c, lanes[l]);
-            }
-        }
-        row[j..j + r].copy_from_slice(&acc[..r]);
-        j += 8;
-    }
 }
 
 /// One forward pass of the network `th` (laid out by `l`) on input `x`.
@@ -236,16 +215,27 @@ pub struct DqnCtx<'a> {
     pub l: NetLayout,
 }
 
-/// Rows of per-sample vectors, `HMAX` wide.
-type Rows = Vec<[f32; HMAX]>;
+/// One per-sample vector, `HMAX` lanes wide.
+type Row = [f32; HMAX];
+/// Rows of per-sample vectors.
+type Rows = Vec<Row>;
 
-/// Activations of a batch of forward passes, one row per sample.
+/// Lanes of one register block (AVX2's eight floats).
+const LANES: usize = 8;
+
+/// `h` rounded up to whole register blocks (at most `HMAX`, a multiple of [`LANES`]).
+#[inline(always)]
+fn padded(h: usize) -> usize {
+    h.div_ceil(LANES) * LANES
+}
+
+/// Activations of a batch of forward passes, one row per sample: the input (dense encodings),
+/// both hidden layers after ReLU, and the four Q-values. The backward pass needs no
+/// pre-activations: `relu(z) > 0` exactly when `z > 0`.
 #[derive(Clone, Debug)]
 struct BatchActs {
     x: Rows,
-    z1: Rows,
     a1: Rows,
-    z2: Rows,
     a2: Rows,
     q: Rows,
 }
@@ -253,28 +243,111 @@ struct BatchActs {
 impl BatchActs {
     fn new(b: usize) -> Self {
         let rows = || vec![[0.0f32; HMAX]; b];
-        Self { x: rows(), z1: rows(), a1: rows(), z2: rows(), a2: rows(), q: rows() }
+        Self { x: rows(), a1: rows(), a2: rows(), q: rows() }
+    }
+}
+
+/// A network's dense layers copied into rows of `HMAX` lanes, zero past the layer's width, so
+/// that every register block of a batched pass reads whole rows of this network alone.
+#[derive(Clone, Debug)]
+struct PaddedNet {
+    /// `W1`, one row per input (dense encodings only).
+    w1: Rows,
+    b1: Row,
+    /// `W2`, one row per input neuron.
+    w2: Rows,
+    b2: Row,
+    /// `W3`, one row per input neuron (four lanes used).
+    w3: Rows,
+    b3: Row,
+}
+
+impl Default for PaddedNet {
+    fn default() -> Self {
+        let rows = || vec![[0.0f32; HMAX]; HMAX];
+        Self { w1: Vec::new(), b1: [0.0; HMAX], w2: rows(), b2: [0.0; HMAX], w3: rows(), b3: [0.0; HMAX] }
+    }
+}
+
+/// `dst[..src.len()] = src`, zero after.
+#[inline(always)]
+fn pad_row(dst: &mut Row, src: &[f32]) {
+    dst.fill(0.0);
+    dst[..src.len()].copy_from_slice(src);
+}
+
+impl PaddedNet {
+    /// Copies network `th` (laid out by `l`, `d_dense` dense inputs or 0 for one-hot).
+    fn load(&mut self, th: &[f32], l: &NetLayout, d_dense: usize) {
+        let h = l.h;
+        self.w1.resize(d_dense, [0.0; HMAX]);
+        for (k, row) in self.w1.iter_mut().enumerate() {
+            pad_row(row, &th[l.w1 + k * h..l.w1 + (k + 1) * h]);
+        }
+        pad_row(&mut self.b1, &th[l.b1..l.b1 + h]);
+        for (k, row) in self.w2[..h].iter_mut().enumerate() {
+            pad_row(row, &th[l.w2 + k * h..l.w2 + (k + 1) * h]);
+        }
+        pad_row(&mut self.b2, &th[l.b2..l.b2 + h]);
+        for (k, row) in self.w3[..h].iter_mut().enumerate() {
+            pad_row(row, &th[l.w3 + k * 4..l.w3 + (k + 1) * 4]);
+        }
+        pad_row(&mut self.b3, &th[l.b3..l.b3 + 4]);
+    }
+}
+
+/// The target network's Q-values of the cells bootstrapped from so far, valid until the target
+/// network changes. A pass of the same network on the same input gives the same bits whatever
+/// else is in its batch, so a cached row is exactly what a new pass would give.
+#[derive(Clone, Debug, Default)]
+struct TargetCache {
+    q: Vec<[f32; 4]>,
+    /// The generation each entry was computed in; entries of older generations are stale.
+    stamp: Vec<u32>,
+    generation: u32,
+}
+
+impl TargetCache {
+    /// Marks every entry stale.
+    fn forget(&mut self) {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.stamp.fill(0);
+            self.generation = 1;
+        }
     }
 }
 
 /// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations: the CPU
 /// runs a minibatch's forward and backward passes as small matrix products, and accumulates each
 /// gradient entry over the samples in one pass; every entry still sees its sums in the kernel's
-/// order).
+/// order). One per thread, reused from agent to agent.
+///
+/// It caches the target network's Q-values: after changing an agent's target network, or
+/// before using the scratch for another agent, call [`Scratch::forget_target`].
 #[derive(Clone, Debug)]
 pub struct Scratch {
     acts: Acts,
     /// Replay indices of the minibatch in flight.
     pub cells: Vec<u32>,
-    /// `W2` transposed, for the backward pass (padded for [`gemm`]'s last block).
-    w2t: Vec<f32>,
-    /// The samples' own forward passes, and the bootstrap states' (target net, online for double).
+    /// The online and the target network, padded (see [`PaddedNet`]).
+    online: PaddedNet,
+    target: PaddedNet,
+    /// `W2` transposed (row `j`, lane `k`: `W2[k][j]`) and `W3`'s columns (row `a`, lane `k`), for
+    /// the backward pass.
+    w2t: Rows,
+    w3t: [Row; 4],
+    /// The online network's passes: the samples, then (double DQN) the bootstrap states.
     on: BatchActs,
+    /// The target network's passes over the bootstrap states missing from `cache`.
     boot: BatchActs,
-    boot_on: BatchActs,
+    cache: TargetCache,
     dz2: Rows,
     da1: Rows,
     dz1: Rows,
+    /// `a1` of the samples transposed (row `k`, lane `i`), and the `W2` gradient it gives.
+    a1t: Rows,
+    g2: Rows,
     /// Per sample: the TD gradient on Q(s, a), the action, the input (one-hot cell, or the
     /// feature row's offset), the partial n-step return and its discount, and which bootstrap
     /// row (if any) completes it.
@@ -284,82 +357,122 @@ pub struct Scratch {
     ret: Vec<f32>,
     disc: Vec<f32>,
     boot_of: Vec<Option<usize>>,
-    /// (maze, cell) of the sample inputs and of the bootstrap states.
+    /// (maze, cell) of the online passes (samples, then bootstrap states), of the bootstrap
+    /// states, and of the cache misses among them (with their cache slots).
     inputs: Vec<(u32, u32)>,
     boot_inputs: Vec<(u32, u32)>,
+    miss_inputs: Vec<(u32, u32)>,
+    miss_slots: Vec<usize>,
+    /// The target Q-values of each bootstrap state.
+    boot_q: Vec<[f32; 4]>,
+    /// The minibatch each one-hot `W1` row was last updated in (each sampled row once per step).
+    row_stamp: Vec<u32>,
+    row_generation: u32,
 }
 
 impl Default for Scratch {
     fn default() -> Self {
         let b = MAX_BATCH as usize;
+        let rows = |n: usize| vec![[0.0f32; HMAX]; n];
         Self {
             acts: Acts::default(),
             cells: Vec::with_capacity(b),
-            w2t: Vec::new(),
-            on: BatchActs::new(b),
+            online: PaddedNet::default(),
+            target: PaddedNet::default(),
+            w2t: rows(HMAX),
+            w3t: [[0.0; HMAX]; 4],
+            on: BatchActs::new(2 * b),
             boot: BatchActs::new(b),
-            boot_on: BatchActs::new(b),
-            dz2: vec![[0.0; HMAX]; b],
-            da1: vec![[0.0; HMAX]; b],
-            dz1: vec![[0.0; HMAX]; b],
+            cache: TargetCache::default(),
+            dz2: rows(b),
+            da1: rows(b),
+            dz1: rows(b),
+            a1t: rows(HMAX),
+            g2: rows(HMAX),
             g: vec![0.0; b],
             act: vec![0; b],
             at: vec![0; b],
             ret: vec![0.0; b],
             disc: vec![0.0; b],
             boot_of: vec![None; b],
-            inputs: Vec::with_capacity(b),
+            inputs: Vec::with_capacity(2 * b),
             boot_inputs: Vec::with_capacity(b),
+            miss_inputs: Vec::with_capacity(b),
+            miss_slots: Vec::with_capacity(b),
+            boot_q: Vec::with_capacity(b),
+            row_stamp: Vec::new(),
+            row_generation: 0,
         }
     }
 }
 
-/// `out[s][j] = b[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ...` (in order of `k`, as [`affine`])
-/// for the `x.len()` samples and `n_out` outputs: blocks of 4 samples x 8 outputs in registers, each
-/// row of `w` loaded once per block. The last output block reads 8 lanes of `w` (so `w` needs the
-/// slack [`affine`] needs) and writes 8 lanes of `out` (rows are `HMAX` wide).
+impl Scratch {
+    /// Drops the cached target-network Q-values (see [`Scratch`]).
+    pub fn forget_target(&mut self) {
+        self.cache.forget();
+    }
+}
+
+/// `out[s][j] = init[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ... + w[n-1][j] x[s][n-1]` for the
+/// lanes `j < hp` (a multiple of [`LANES`]), `n = w.len()`, each product rounded on its own and
+/// added in order of `k` (the kernel thread's order), through ReLU when `RELU`. Blocks of 4
+/// samples x 16 (or 8) lanes stay in registers over the whole `k` loop, each row of `w` loaded
+/// once per block.
 #[inline(always)]
-fn gemm(
-    w: &[f32],
-    stride: usize,
-    x: &[[f32; HMAX]],
-    n_in: usize,
-    b: &[f32],
-    n_out: usize,
-    out: &mut [[f32; HMAX]],
-) {
+fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut [Row]) {
+    let n = w.len();
     let ns = x.len();
     let mut s0 = 0;
     while s0 < ns {
         let m = (ns - s0).min(4);
         // Missing samples of a short block repeat the last one; their results are dropped.
-        let rows = [&x[s0], &x[s0 + 1.min(m - 1)], &x[s0 + 2.min(m - 1)], &x[s0 + 3.min(m - 1)]];
+        let last = s0 + m - 1;
+        let r = [&x[s0][..n], &x[(s0 + 1).min(last)][..n], &x[(s0 + 2).min(last)][..n], &x[last][..n]];
         let mut j = 0;
-        while j < n_out {
-            let r = (n_out - j).min(8);
-            let mut init = [0.0f32; 8];
-            init[..r].copy_from_slice(&b[j..j + r]);
-            let mut acc = [init; 4];
-            for k in 0..n_in {
-                let wr = &w[k * stride + j..k * stride + j + 8];
-                for t in 0..4 {
-                    let xv = rows[t][k];
-                    for l in 0..8 {
-                        acc[t][l] += mulb(wr[l], xv);
-                    }
-                }
-            }
-            for t in 0..m {
-                out[s0 + t][j..j + 8].copy_from_slice(&acc[t]);
-            }
-            j += 8;
+        while j + 16 <= hp {
+            let acc = block4::<16>(w, r, init, j);
+            store::<16, RELU>(&mut out[s0..s0 + m], j, &acc);
+            j += 16;
+        }
+        if j < hp {
+            let acc = block4::<LANES>(w, r, init, j);
+            store::<LANES, RELU>(&mut out[s0..s0 + m], j, &acc);
         }
         s0 += 4;
     }
 }
 
-/// [`forward`] for a batch of inputs `(maze, cell)`, into `ba` (rows `0..inputs.len()`).
+#[inline(always)]
+fn block4<const N: usize>(w: &[Row], r: [&[f32]; 4], init: &Row, j: usize) -> [[f32; N]; 4] {
+    let mut acc = [[0.0f32; N]; 4];
+    for a in &mut acc {
+        a.copy_from_slice(&init[j..j + N]);
+    }
+    for ((((wr, &x0), &x1), &x2), &x3) in w.iter().zip(r[0]).zip(r[1]).zip(r[2]).zip(r[3]) {
+        let wv = &wr[j..j + N];
+        for l in 0..N {
+            acc[0][l] += mulb(wv[l], x0);
+            acc[1][l] += mulb(wv[l], x1);
+            acc[2][l] += mulb(wv[l], x2);
+            acc[3][l] += mulb(wv[l], x3);
+        }
+    }
+    acc
+}
+
+#[inline(always)]
+fn store<const N: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32; N]; 4]) {
+    for (o, a) in out.iter_mut().zip(acc) {
+        for (o, &v) in o[j..j + N].iter_mut().zip(a) {
+            *o = if RELU { relu(v) } else { v };
+        }
+    }
+}
+
+/// [`forward`] of the padded network `pn` (`th` for the one-hot `W1` rows) for a batch of inputs
+/// `(maze, cell)`, into `ba` (rows `0..inputs.len()`).
 fn forward_batch(
+    pn: &PaddedNet,
     th: &[f32],
     l: &NetLayout,
     p: &DqnParams,
@@ -371,11 +484,12 @@ fn forward_batch(
     if n == 0 {
         return;
     }
+    let hp = padded(h);
     if p.encoding == ENC_ONEHOT {
         for (s, &(_, cell)) in inputs.iter().enumerate() {
             let row = &th[l.w1 + cell as usize * h..l.w1 + (cell as usize + 1) * h];
-            for ((z, &b), &w) in ba.z1[s][..h].iter_mut().zip(&th[l.b1..l.b1 + h]).zip(row) {
-                *z = b + w;
+            for ((a, &b), &w) in ba.a1[s][..h].iter_mut().zip(&pn.b1[..h]).zip(row) {
+                *a = relu(b + w);
             }
         }
     } else {
@@ -384,20 +498,10 @@ fn forward_batch(
             let at = (maze as usize * p.cells as usize + cell as usize) * d;
             ba.x[s][..d].copy_from_slice(&feat[at..at + d]);
         }
-        gemm(&th[l.w1..], h, &ba.x[..n], d, &th[l.b1..], h, &mut ba.z1);
+        gemm::<true>(&pn.w1, &ba.x[..n], &pn.b1, hp, &mut ba.a1);
     }
-    for s in 0..n {
-        for j in 0..h {
-            ba.a1[s][j] = relu(ba.z1[s][j]);
-        }
-    }
-    gemm(&th[l.w2..], h, &ba.a1[..n], h, &th[l.b2..], h, &mut ba.z2);
-    for s in 0..n {
-        for j in 0..h {
-            ba.a2[s][j] = relu(ba.z2[s][j]);
-        }
-    }
-    gemm(&th[l.w3..], 4, &ba.a2[..n], h, &th[l.b3..], 4, &mut ba.q);
+    gemm::<true>(&pn.w2[..h], &ba.a1[..n], &pn.b2, hp, &mut ba.a2);
+    gemm::<false>(&pn.w3[..h], &ba.a2[..n], &pn.b3, LANES, &mut ba.q);
 }
 
 fn q4(row: &[f32; HMAX]) -> [f32; 4] {
@@ -416,23 +520,40 @@ pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mu
 
 /// The optimiser on the parameters `from..to` of the agent's region `net` (online, target,
 /// gradient, m, v; `pn` each): clip, weight decay, then SGD or Adam (`lr_t` is Adam's
-/// bias-corrected step size). Element-wise, so the order of elements does not matter.
+/// bias-corrected step size). Element-wise, so the order of elements does not matter; the
+/// common case (no clip, no decay) gets a loop of its own, which the compiler vectorises.
 // SYNC: shaders/dqn_train.wgsl (opt_update)
 #[inline(always)]
 fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentParams, lr_t: f32) {
+    let (clip, wd) = (ap.grad_clip, ap.weight_decay);
+    if clip > 0.0 || wd > 0.0 {
+        opt_range_with(net, pn, from, to, ap, lr_t, |g: f32, t: f32| {
+            let g = if clip > 0.0 { g.max(-clip).min(clip) } else { g };
+            if wd > 0.0 {
+                g + mulb(wd, t)
+            } else {
+                g
+            }
+        });
+    } else {
+        opt_range_with(net, pn, from, to, ap, lr_t, |g: f32, _| g);
+    }
+}
+
+#[inline(always)]
+fn opt_range_with(
+    net: &mut [f32],
+    pn: usize,
+    from: usize,
+    to: usize,
+    ap: &DqnAgentParams,
+    lr_t: f32,
+    prep: impl Fn(f32, f32) -> f32,
+) {
     let (th, rest) = net.split_at_mut(pn);
     let (_, rest) = rest.split_at_mut(pn);
     let (grad, rest) = rest.split_at_mut(pn);
     let (th, grad) = (&mut th[from..to], &grad[from..to]);
-    let (clip, wd) = (ap.grad_clip, ap.weight_decay);
-    let prep = |g: f32, t: f32| {
-        let g = if clip > 0.0 { g.max(-clip).min(clip) } else { g };
-        if wd > 0.0 {
-            g + mulb(wd, t)
-        } else {
-            g
-        }
-    };
     if ap.optimizer == OPT_ADAM {
         let (m, v) = rest.split_at_mut(pn);
         let (b1, b2, c1, c2, eps) = (ap.beta1, ap.beta2, 1.0 - ap.beta1, 1.0 - ap.beta2, ap.adam_eps);
@@ -487,16 +608,20 @@ fn td_chain(replay: &[u32], cx: &DqnCtx<'_>, idx: usize) -> (f32, f32, Option<(u
 
 /// The gradient of the minibatch `sc.cells` (replay indices) into the gradient region of `net`
 /// (zeroed first: the dense part whole, `W1` only on sampled rows when one-hot); returns the
-/// minibatch's summed loss (`inv_batch` times it is the mean).
+/// minibatch's summed loss (`inv_batch` times it is the mean). The target network's Q-values come
+/// from `sc`'s cache where present (see [`Scratch`]).
 // SYNC: shaders/dqn_train.wgsl (minibatch_grad)
 pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut Scratch) -> f32 {
     let (p, ap, l) = (cx.p, cx.ap, cx.l);
     let (h, pn) = (l.h, l.len);
+    let hp = padded(h);
     let onehot = p.encoding == ENC_ONEHOT;
+    let double_q = ap.flags & FLAG_DOUBLE_Q != 0;
     let b = sc.cells.len();
     let d_in = p.in_dim as usize;
-    // The targets: n-step reward sums, then one batched bootstrap pass (target network; the
-    // online network picks the action for double DQN).
+    let d_dense = if onehot { 0 } else { d_in };
+    // The targets: n-step reward sums, then the bootstrap states' target Q-values (the online
+    // network picks the action for double DQN).
     sc.inputs.clear();
     sc.boot_inputs.clear();
     for i in 0..b {
@@ -512,22 +637,26 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.inputs.push((ap.maze + (rec >> 26), rec & ENTRY_CELL));
         sc.act[i] = ((rec >> 24) & 3) as usize;
     }
-    forward_batch(&net[pn..2 * pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot);
-    if ap.flags & FLAG_DOUBLE_Q != 0 {
-        forward_batch(&net[..pn], &l, p, cx.feat, &sc.boot_inputs, &mut sc.boot_on);
+    target_q(&net[pn..2 * pn], cx, sc);
+    // One online pass over the samples and, for double DQN, the bootstrap states after them.
+    if double_q {
+        sc.inputs.extend_from_slice(&sc.boot_inputs);
     }
-    forward_batch(&net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
+    sc.online.load(&net[..pn], &l, d_dense);
+    forward_batch(&sc.online, &net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
+    for (a, col) in sc.w3t.iter_mut().enumerate() {
+        for (k, w) in col[..h].iter_mut().enumerate() {
+            *w = net[l.w3 + k * 4 + a];
+        }
+        col[h..].fill(0.0);
+    }
     let mut batch_loss = 0.0f32;
     for i in 0..b {
         let y = match sc.boot_of[i] {
             None => sc.ret[i],
             Some(bi) => {
-                let qt = q4(&sc.boot.q[bi]);
-                let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
-                    qt[argmax_first(q4(&sc.boot_on.q[bi])) as usize]
-                } else {
-                    max4(qt)
-                };
+                let qt = sc.boot_q[bi];
+                let qn = if double_q { qt[argmax_first(q4(&sc.on.q[b + bi])) as usize] } else { max4(qt) };
                 sc.ret[i] + mulb(sc.disc[i], qn)
             }
         };
@@ -545,51 +674,71 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             batch_loss += mulb(e, e);
             (e + e) * ap.inv_batch
         };
-        for k in 0..h {
-            sc.dz2[i][k] = if sc.on.z2[i][k] > 0.0 { net[l.w3 + k * 4 + a] * g } else { 0.0 };
+        // dz2[k] = W3[k][a] g where z2[k] > 0.
+        for ((dz, &a2), &w) in sc.dz2[i][..hp].iter_mut().zip(&sc.on.a2[i][..hp]).zip(&sc.w3t[a][..hp]) {
+            *dz = if a2 > 0.0 { w * g } else { 0.0 };
         }
         sc.g[i] = g;
         let (maze, cell) = sc.inputs[i];
         sc.at[i] =
             if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
     }
-    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed (8 floats of slack for gemm).
-    sc.w2t.resize(h * h + 8, 0.0);
-    for k in 0..h {
-        for j in 0..h {
-            sc.w2t[j * h + k] = net[l.w2 + k * h + j];
+    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed.
+    let w2 = &net[l.w2..l.w2 + h * h];
+    for (j, row) in sc.w2t[..h].iter_mut().enumerate() {
+        for (k, t) in row[..h].iter_mut().enumerate() {
+            *t = w2[k * h + j];
         }
+        row[h..].fill(0.0);
     }
-    let zeros = [0.0f32; HMAX];
-    gemm(&sc.w2t, h, &sc.dz2[..b], h, &zeros, h, &mut sc.da1);
+    gemm::<false>(&sc.w2t[..h], &sc.dz2[..b], &[0.0; HMAX], hp, &mut sc.da1);
     for i in 0..b {
-        for k in 0..h {
-            sc.dz1[i][k] = if sc.on.z1[i][k] > 0.0 { sc.da1[i][k] } else { 0.0 };
+        for ((dz, &a1), &da) in sc.dz1[i][..hp].iter_mut().zip(&sc.on.a1[i][..hp]).zip(&sc.da1[i][..hp]) {
+            *dz = if a1 > 0.0 { da } else { 0.0 };
         }
     }
     // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
+    let mut gb3 = [0.0f32; 4];
+    let mut g3t = [[0.0f32; HMAX]; 4];
+    let (mut gb2, mut gb1) = ([0.0f32; HMAX], [0.0f32; HMAX]);
+    for i in 0..b {
+        let (a, g) = (sc.act[i], sc.g[i]);
+        gb3[a] += g;
+        for (gw, &a2) in g3t[a][..hp].iter_mut().zip(&sc.on.a2[i][..hp]) {
+            *gw += mulb(a2, g);
+        }
+        for (gb, &dz) in gb2[..hp].iter_mut().zip(&sc.dz2[i][..hp]) {
+            *gb += dz;
+        }
+        for (gb, &dz) in gb1[..hp].iter_mut().zip(&sc.dz1[i][..hp]) {
+            *gb += dz;
+        }
+    }
+    // W2[k][j] = sum_i a1[i][k] dz2[i][j]: a product of a1 transposed and dz2.
+    let a1 = &sc.on.a1[..b];
+    for (k, row) in sc.a1t[..h].iter_mut().enumerate() {
+        for (t, a) in row[..b].iter_mut().zip(a1) {
+            *t = a[k];
+        }
+    }
+    gemm::<false>(&sc.dz2[..b], &sc.a1t[..h], &[0.0; HMAX], hp, &mut sc.g2);
     let grad = &mut net[2 * pn..3 * pn];
-    let dense_from = if onehot { l.b1 } else { 0 };
-    grad[dense_from..].fill(0.0);
     if onehot {
         for i in 0..b {
             grad[sc.at[i] * h..(sc.at[i] + 1) * h].fill(0.0);
         }
+    } else {
+        grad[..l.b1].fill(0.0);
     }
-    for i in 0..b {
-        let (a, g) = (sc.act[i], sc.g[i]);
-        grad[l.b3 + a] += g;
-        for k in 0..h {
-            grad[l.w3 + k * 4 + a] += mulb(sc.on.a2[i][k], g);
-        }
-        for j in 0..h {
-            grad[l.b2 + j] += sc.dz2[i][j];
-            grad[l.b1 + j] += sc.dz1[i][j];
-        }
-    }
+    grad[l.b1..l.b1 + h].copy_from_slice(&gb1[..h]);
     for k in 0..h {
-        accumulate(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], |i| sc.on.a1[i][k], &sc.dz2[..b]);
+        grad[l.w2 + k * h..l.w2 + (k + 1) * h].copy_from_slice(&sc.g2[k][..h]);
+        for a in 0..4 {
+            grad[l.w3 + k * 4 + a] = g3t[a][k];
+        }
     }
+    grad[l.b2..l.b2 + h].copy_from_slice(&gb2[..h]);
+    grad[l.b3..l.b3 + 4].copy_from_slice(&gb3);
     for i in 0..b {
         if onehot {
             let row = &mut grad[sc.at[i] * h..(sc.at[i] + 1) * h];
@@ -607,6 +756,43 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         }
     }
     batch_loss
+}
+
+/// The target network `th`'s Q-values of `sc.boot_inputs` into `sc.boot_q`: from the cache, and
+/// one batched pass over the states it lacks (each once).
+fn target_q(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
+    let (p, ap) = (cx.p, cx.ap);
+    let slots = (ap.maze_count * p.cells) as usize;
+    let cache = &mut sc.cache;
+    if cache.q.len() < slots {
+        cache.q.resize(slots, [0.0; 4]);
+        cache.stamp.resize(slots, 0);
+    }
+    if cache.generation == 0 {
+        cache.generation = 1;
+    }
+    let slot_of = |(maze, cell): (u32, u32)| ((maze - ap.maze) * p.cells + cell) as usize;
+    sc.miss_inputs.clear();
+    sc.miss_slots.clear();
+    for &bi in &sc.boot_inputs {
+        let slot = slot_of(bi);
+        if cache.stamp[slot] != cache.generation {
+            // Marked now so that a state bootstrapped from twice is passed once.
+            cache.stamp[slot] = cache.generation;
+            sc.miss_inputs.push(bi);
+            sc.miss_slots.push(slot);
+        }
+    }
+    if !sc.miss_inputs.is_empty() {
+        let d_dense = if p.encoding == ENC_ONEHOT { 0 } else { p.in_dim as usize };
+        sc.target.load(th, &cx.l, d_dense);
+        forward_batch(&sc.target, th, &cx.l, p, cx.feat, &sc.miss_inputs, &mut sc.boot);
+        for (m, &slot) in sc.miss_slots.iter().enumerate() {
+            cache.q[slot] = q4(&sc.boot.q[m]);
+        }
+    }
+    sc.boot_q.clear();
+    sc.boot_q.extend(sc.boot_inputs.iter().map(|&bi| cache.q[slot_of(bi)]));
 }
 
 /// One minibatch gradient step (see the module docs of `crate::dqn` for the rule).
@@ -635,12 +821,20 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     }
     opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {
+        // Each sampled row once.
+        if sc.row_stamp.len() < p.in_dim as usize {
+            sc.row_stamp.resize(p.in_dim as usize, 0);
+        }
+        sc.row_generation = sc.row_generation.wrapping_add(1);
+        if sc.row_generation == 0 {
+            sc.row_stamp.fill(0);
+            sc.row_generation = 1;
+        }
         for i in 0..b {
-            let c = replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL;
-            // Each sampled row once: at its first occurrence in the minibatch.
-            let first = (0..i).all(|i2| replay[REPLAY_WORDS * sc.cells[i2] as usize] & ENTRY_CELL != c);
-            if first {
-                let row = l.w1 + c as usize * h;
+            let c = (replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL) as usize;
+            if sc.row_stamp[c] != sc.row_generation {
+                sc.row_stamp[c] = sc.row_generation;
+                let row = l.w1 + c * h;
                 opt_range(net, pn, row, row + h, ap, lr_t);
             }
         }
@@ -653,12 +847,14 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
         if s.updates % ap.target_every == 0 {
             let (online, rest) = net.split_at_mut(pn);
             rest[..pn].copy_from_slice(online);
+            sc.forget_target();
         }
     } else {
         let (online, rest) = net.split_at_mut(pn);
         for (t, &o) in rest[..pn].iter_mut().zip(online.iter()) {
             *t += mulb(ap.tau, o - *t);
         }
+        sc.forget_target();
     }
 }
 
@@ -823,15 +1019,22 @@ pub fn dqn_train(
         .for_each(|(((((s, net), replay), curve), ap), secs)| {
             let t0 = std::time::Instant::now();
             let cx = DqnCtx { p: params, ap, set, feat, l: NetLayout::new(params.in_dim, ap.hidden) };
-            let mut sc = Scratch::default();
-            for _ in 0..params.k_steps {
-                if s.done != 0 {
-                    break;
+            SCRATCH.with_borrow_mut(|sc| {
+                sc.forget_target();
+                for _ in 0..params.k_steps {
+                    if s.done != 0 {
+                        break;
+                    }
+                    dqn_step(s, net, replay, curve, &cx, sc);
                 }
-                dqn_step(s, net, replay, curve, &cx, &mut sc);
-            }
+            });
             *secs += t0.elapsed().as_secs_f64();
         });
+}
+
+thread_local! {
+    /// Each thread's scratch memory, reused from agent to agent and from dispatch to dispatch.
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// `buf` cut into consecutive regions of the given lengths.
