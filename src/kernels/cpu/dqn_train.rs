@@ -16,6 +16,7 @@
 // SYNC: shaders/dqn_train.wgsl
 
 use rayon::prelude::*;
+use wide::f32x8;
 
 use super::common::env::{episode_start, reward_of};
 use super::common::policy::{
@@ -430,41 +431,53 @@ fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut
         let r = [&x[s0][..n], &x[(s0 + 1).min(last)][..n], &x[(s0 + 2).min(last)][..n], &x[last][..n]];
         let mut j = 0;
         while j + 16 <= hp {
-            let acc = block4::<16>(w, r, init, j);
-            store::<16, RELU>(&mut out[s0..s0 + m], j, &acc);
+            let acc = block4::<2>(w, r, init, j);
+            store::<2, RELU>(&mut out[s0..s0 + m], j, &acc);
             j += 16;
         }
         if j < hp {
-            let acc = block4::<LANES>(w, r, init, j);
-            store::<LANES, RELU>(&mut out[s0..s0 + m], j, &acc);
+            let acc = block4::<1>(w, r, init, j);
+            store::<1, RELU>(&mut out[s0..s0 + m], j, &acc);
         }
         s0 += 4;
     }
 }
 
+/// Lanes `j..j + 8`.
 #[inline(always)]
-fn block4<const N: usize>(w: &[Row], r: [&[f32]; 4], init: &Row, j: usize) -> [[f32; N]; 4] {
-    let mut acc = [[0.0f32; N]; 4];
-    for a in &mut acc {
-        a.copy_from_slice(&init[j..j + N]);
-    }
+fn lanes(row: &[f32], j: usize) -> f32x8 {
+    let a: [f32; LANES] = row[j..j + LANES].try_into().expect("a whole block");
+    f32x8::from(a)
+}
+
+/// One block: 4 samples x `V` vectors of 8 lanes from lane `j` on. The accumulators are vector
+/// values, not an array in memory, so they stay in registers (16 ymm registers hold 8 of them,
+/// the row of `w` and the broadcast input).
+#[inline(always)]
+fn block4<const V: usize>(w: &[Row], r: [&[f32]; 4], init: &Row, j: usize) -> [[f32x8; V]; 4] {
+    let start: [f32x8; V] = std::array::from_fn(|v| lanes(init, j + v * LANES));
+    let mut acc = [start; 4];
     for ((((wr, &x0), &x1), &x2), &x3) in w.iter().zip(r[0]).zip(r[1]).zip(r[2]).zip(r[3]) {
-        let wv = &wr[j..j + N];
-        for l in 0..N {
-            acc[0][l] += mulb(wv[l], x0);
-            acc[1][l] += mulb(wv[l], x1);
-            acc[2][l] += mulb(wv[l], x2);
-            acc[3][l] += mulb(wv[l], x3);
+        let wv: [f32x8; V] = std::array::from_fn(|v| lanes(wr, j + v * LANES));
+        let xs = [f32x8::splat(x0), f32x8::splat(x1), f32x8::splat(x2), f32x8::splat(x3)];
+        for (a, x) in acc.iter_mut().zip(xs) {
+            for v in 0..V {
+                // mulb: the product rounded on its own, then the add.
+                a[v] += wv[v] * x;
+            }
         }
     }
     acc
 }
 
 #[inline(always)]
-fn store<const N: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32; N]; 4]) {
+fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; 4]) {
     for (o, a) in out.iter_mut().zip(acc) {
-        for (o, &v) in o[j..j + N].iter_mut().zip(a) {
-            *o = if RELU { relu(v) } else { v };
+        for v in 0..V {
+            let vals = a[v].to_array();
+            for (o, &z) in o[j + v * LANES..j + (v + 1) * LANES].iter_mut().zip(&vals) {
+                *o = if RELU { relu(z) } else { z };
+            }
         }
     }
 }
