@@ -74,17 +74,17 @@ def read_safetensors(path):
 def test_train_dqn_equals_the_cli_bit_for_bit(tmp_path):
     q_file, w_file = tmp_path / "q.npy", tmp_path / "w.safetensors"
     subprocess.run(
-        [mazerl_bin(), "train", "dqn", "--agents", "3", "--hidden", "5,8", "--iterations", "6",
+        [mazerl_bin(), "train", "dqn", "--agents", "3", "--hidden", "10,5", "--iterations", "6",
          "--max-steps", "300", "--seed", "3", "--lr", "0.002", "--backend", "cpu",
          "--save-q", str(q_file), "--save-weights", str(w_file)],
         check=True, capture_output=True,
     )
-    r = mazerl.train_dqn(None, agents=3, hidden=[5, 8], seed=3, backend="cpu", iterations=6, max_steps=300,
+    r = mazerl.train_dqn(None, agents=3, hidden=[10, 5], seed=3, backend="cpu", iterations=6, max_steps=300,
                          lr=0.002)
     cli = np.load(q_file)
     assert r.q.shape == cli.shape == (3, 21, 61, 4) and r.q.tobytes() == cli.tobytes()
     w = read_safetensors(w_file)
-    assert list(r.hidden) == [5, 8, 5]
+    assert list(r.hidden) == [10, 5, 10]
     for i, net in enumerate(r.weights):
         assert sorted(net) == ["b1", "b2", "b3", "w1", "w2", "w3"]
         assert net["w2"].shape == (r.hidden[i], r.hidden[i]) and net["b3"].shape == (4,)
@@ -92,7 +92,8 @@ def test_train_dqn_equals_the_cli_bit_for_bit(tmp_path):
             assert a.dtype == np.float32 and a.tobytes() == w[f"agent{i}.{name}"].tobytes(), (i, name)
     assert r.curve_loss.shape == r.curve_steps.shape and r.curve_steps.shape[0] == 3
     assert r.r2_targets.shape == (3,) and not r.interrupted
-    # The weights are the network: layer by layer in numpy they give the Q-values of the result.
+    # The weights are the network: layer by layer in numpy they give the Q-values of the result
+    # (network 0 has 10 neurons, a width whose last register block is wider than 8 lanes).
     cell = int(np.flatnonzero(r.q[0].reshape(-1, 4).any(axis=1))[0])
     if r.summary["encoding"] == "onehot":
         x = np.zeros(r.weights[0]["w1"].shape[0], dtype=np.float32)
