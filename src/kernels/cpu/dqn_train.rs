@@ -10,6 +10,11 @@
 //! - products that feed an add go through [`mulb`], never fused (see [`super::common::policy`]);
 //! - ReLU is `select(0, z, z > 0)`, so `-0` never leaks out of `max`.
 //!
+//! Where the CPU does less work than the kernel, the bits stay the same: a minibatch's passes are
+//! register-blocked matrix products over its samples ([`Scratch`]), and the target network's
+//! Q-values are cached per cell until the target network changes (the kernel recomputes them; a
+//! pass of one network on one input gives the same bits whatever else is in its batch).
+//!
 //! The network: `x -> W1,b1 -> ReLU -> W2,b2 -> ReLU -> W3,b3 -> Q[4]`, weights input-major
 //! (`W[k][j]` at `k * out + j`), see [`NetLayout`]. With the one-hot encoding `x` is never built:
 //! layer 1 reads row `cell` of `W1`, and only the rows of sampled cells get gradients and updates.
@@ -130,10 +135,11 @@ fn relu(z: f32) -> f32 {
 }
 
 /// `z[j] = b[j] + w[0][j] x[0] + w[1][j] x[1] + ...` (in order of `k`, the kernel thread's order)
-/// for the `z.len()` outputs, `w[k][j]` at `k * stride + j`. Outputs go in blocks of 16 and 8 held in
-/// registers across the whole `k` loop; each output still sees its sum in the same order. The last
-/// block reads 8 lanes and keeps the first few, so `w` must run at least 8 floats past the start of
-/// its last row's last block (callers pass the network region to its end, or padded scratch).
+/// for the `z.len()` outputs, `w[k][j]` at `k * stride + j`. Outputs go in blocks of 16, then of 8,
+/// held in registers across the whole `k` loop; each output still sees its sum in the same order.
+/// The last block reads 8 lanes and keeps the first few, so `w` must run at least 8 floats past
+/// the start of its last row's last block (callers pass the network region to its end, or padded
+/// scratch).
 #[inline(always)]
 fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
     let n = z.len();
