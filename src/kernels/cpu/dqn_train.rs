@@ -303,26 +303,53 @@ impl PaddedNet {
     }
 }
 
-/// The target network's Q-values of the cells bootstrapped from so far, valid until the target
-/// network changes. A pass of the same network on the same input gives the same bits whatever
-/// else is in its batch, so a cached row is exactly what a new pass would give.
-#[derive(Clone, Debug, Default)]
-struct TargetCache {
-    q: Vec<[f32; 4]>,
-    /// The generation each entry was computed in; entries of older generations are stale.
+/// Which slots were marked in the current generation: a set emptied in O(1) by starting a new
+/// generation (the one-hot rows updated in a gradient step, the cells the target cache holds).
+#[derive(Clone, Debug)]
+struct Stamps {
+    /// The generation each slot was last marked in.
     stamp: Vec<u32>,
     generation: u32,
 }
 
-impl TargetCache {
-    /// Marks every entry stale.
-    fn forget(&mut self) {
+impl Default for Stamps {
+    fn default() -> Self {
+        Self { stamp: Vec::new(), generation: 1 }
+    }
+}
+
+impl Stamps {
+    /// Unmarks every slot.
+    fn clear(&mut self) {
         self.generation = self.generation.wrapping_add(1);
         if self.generation == 0 {
             self.stamp.fill(0);
             self.generation = 1;
         }
     }
+
+    /// Room for `len` slots (new ones unmarked).
+    fn reserve(&mut self, len: usize) {
+        if self.stamp.len() < len {
+            self.stamp.resize(len, 0);
+        }
+    }
+
+    /// Marks `slot`; whether it was unmarked.
+    fn mark(&mut self, slot: usize) -> bool {
+        let fresh = self.stamp[slot] != self.generation;
+        self.stamp[slot] = self.generation;
+        fresh
+    }
+}
+
+/// The target network's Q-values of the cells bootstrapped from so far (the marked slots), valid
+/// until the target network changes. A pass of the same network on the same input gives the same
+/// bits whatever else is in its batch, so a cached row is exactly what a new pass would give.
+#[derive(Clone, Debug, Default)]
+struct TargetCache {
+    q: Vec<[f32; 4]>,
+    held: Stamps,
 }
 
 /// Per-agent scratch memory (the GPU's workgroup memory, plus per-sample activations: the CPU
@@ -372,9 +399,8 @@ pub struct Scratch {
     miss_slots: Vec<usize>,
     /// The target Q-values of each bootstrap state.
     boot_q: Vec<[f32; 4]>,
-    /// The minibatch each one-hot `W1` row was last updated in (each sampled row once per step).
-    row_stamp: Vec<u32>,
-    row_generation: u32,
+    /// The one-hot `W1` rows updated in this gradient step (each sampled row once).
+    rows_done: Stamps,
 }
 
 impl Default for Scratch {
@@ -407,8 +433,7 @@ impl Default for Scratch {
             miss_inputs: Vec::with_capacity(b),
             miss_slots: Vec::with_capacity(b),
             boot_q: Vec::with_capacity(b),
-            row_stamp: Vec::new(),
-            row_generation: 0,
+            rows_done: Stamps::default(),
         }
     }
 }
@@ -416,7 +441,7 @@ impl Default for Scratch {
 impl Scratch {
     /// Drops the cached target-network Q-values (see [`Scratch`]).
     pub fn forget_target(&mut self) {
-        self.cache.forget();
+        self.cache.held.clear();
     }
 }
 
@@ -785,19 +810,15 @@ fn target_q(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
     let cache = &mut sc.cache;
     if cache.q.len() < slots {
         cache.q.resize(slots, [0.0; 4]);
-        cache.stamp.resize(slots, 0);
     }
-    if cache.generation == 0 {
-        cache.generation = 1;
-    }
+    cache.held.reserve(slots);
     let slot_of = |(maze, cell): (u32, u32)| ((maze - ap.maze) * p.cells + cell) as usize;
     sc.miss_inputs.clear();
     sc.miss_slots.clear();
     for &bi in &sc.boot_inputs {
         let slot = slot_of(bi);
-        if cache.stamp[slot] != cache.generation {
-            // Marked now so that a state bootstrapped from twice is passed once.
-            cache.stamp[slot] = cache.generation;
+        // Marked now, so that a state bootstrapped from twice is passed once.
+        if cache.held.mark(slot) {
             sc.miss_inputs.push(bi);
             sc.miss_slots.push(slot);
         }
@@ -841,18 +862,11 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {
         // Each sampled row once.
-        if sc.row_stamp.len() < p.in_dim as usize {
-            sc.row_stamp.resize(p.in_dim as usize, 0);
-        }
-        sc.row_generation = sc.row_generation.wrapping_add(1);
-        if sc.row_generation == 0 {
-            sc.row_stamp.fill(0);
-            sc.row_generation = 1;
-        }
+        sc.rows_done.reserve(p.in_dim as usize);
+        sc.rows_done.clear();
         for i in 0..b {
             let c = (replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL) as usize;
-            if sc.row_stamp[c] != sc.row_generation {
-                sc.row_stamp[c] = sc.row_generation;
+            if sc.rows_done.mark(c) {
                 let row = l.w1 + c * h;
                 opt_range(net, pn, row, row + h, ap, lr_t);
             }
