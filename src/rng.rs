@@ -38,10 +38,7 @@ pub mod draw {
 /// The pcg4d permutation on four words (all arithmetic wrapping, as in WGSL).
 #[inline(always)]
 pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
-    let mut x = v[0].wrapping_mul(1664525).wrapping_add(1013904223);
-    let mut y = v[1].wrapping_mul(1664525).wrapping_add(1013904223);
-    let mut z = v[2].wrapping_mul(1664525).wrapping_add(1013904223);
-    let mut w = v[3].wrapping_mul(1664525).wrapping_add(1013904223);
+    let [mut x, mut y, mut z, mut w] = v.map(lcg);
     x = x.wrapping_add(y.wrapping_mul(w));
     y = y.wrapping_add(z.wrapping_mul(x));
     z = z.wrapping_add(x.wrapping_mul(y));
@@ -74,28 +71,54 @@ pub fn hash(seed: u32, stream: u32, counter: u32, draw: u32) -> u32 {
     lowbias32(pcg4d([seed, stream, counter, draw])[0])
 }
 
-/// [`hash`] of `N` keys at once, written op by op across the keys so the compiler keeps each
-/// step in SIMD lanes (AVX2: eight 32-bit multiplies per instruction). Equal to `N` calls of
-/// [`hash`], bit for bit (only the words [`hash`] reads are computed: pcg4d's first round, its
-/// shifts, the second round's `x`, then [`lowbias32`]).
+/// [`hash`] for `N` lanes whose `(seed, stream, draw)` stay fixed while their counters move, as a
+/// learner's per-step draws do: what depends only on the fixed part (pcg4d's first `x`, its shift)
+/// is computed once in [`LaneKeys::new`], and [`LaneKeys::hash`] does the rest op by op across the
+/// lanes, so the compiler keeps each op in SIMD lanes (AVX2: eight 32-bit multiplies per
+/// instruction). Equal to `N` calls of [`hash`], bit for bit: six multiplies a word instead of
+/// eleven, since only the words [`hash`] reads are computed.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneKeys<const N: usize> {
+    /// pcg4d's `x` after its first round (it reads only seed, stream and draw).
+    x1: [u32; N],
+    /// `x1 ^ (x1 >> 16)`.
+    x1s: [u32; N],
+    /// The LCG of the stream.
+    y0: [u32; N],
+    /// The LCG of the draw.
+    w0: u32,
+}
+
 #[inline(always)]
-pub fn hash_lanes<const N: usize>(
-    seed: [u32; N],
-    stream: [u32; N],
-    counter: [u32; N],
-    draw: u32,
-) -> [u32; N] {
-    let lcg = |v: u32| v.wrapping_mul(1664525).wrapping_add(1013904223);
-    let (mut x, mut y, mut z, mut w) = (seed.map(lcg), stream.map(lcg), counter.map(lcg), [lcg(draw); N]);
-    for l in 0..N {
-        x[l] = x[l].wrapping_add(y[l].wrapping_mul(w[l]));
-        y[l] = y[l].wrapping_add(z[l].wrapping_mul(x[l]));
-        z[l] = z[l].wrapping_add(x[l].wrapping_mul(y[l]));
-        w[l] = w[l].wrapping_add(y[l].wrapping_mul(z[l]));
+fn lcg(v: u32) -> u32 {
+    v.wrapping_mul(1664525).wrapping_add(1013904223)
+}
+
+impl<const N: usize> LaneKeys<N> {
+    /// The fixed part of the keys `(seed[l], stream[l], _, draw)`.
+    #[inline(always)]
+    pub fn new(seed: [u32; N], stream: [u32; N], draw: u32) -> Self {
+        let w0 = lcg(draw);
+        let y0 = stream.map(lcg);
+        let x1: [u32; N] = std::array::from_fn(|l| lcg(seed[l]).wrapping_add(y0[l].wrapping_mul(w0)));
+        Self { x1, x1s: x1.map(|x| x ^ (x >> 16)), y0, w0 }
     }
-    let shift = |v: u32| v ^ (v >> 16);
-    let (x, y, w) = (x.map(shift), y.map(shift), w.map(shift));
-    std::array::from_fn(|l| lowbias32(x[l].wrapping_add(y[l].wrapping_mul(w[l]))))
+
+    /// `hash(seed[l], stream[l], counter[l], draw)` for every lane.
+    #[inline(always)]
+    pub fn hash(&self, counter: [u32; N]) -> [u32; N] {
+        let z0 = counter.map(lcg);
+        let mut out = [0u32; N];
+        for l in 0..N {
+            let (x1, y0) = (self.x1[l], self.y0[l]);
+            let y1 = y0.wrapping_add(z0[l].wrapping_mul(x1));
+            let z1 = z0[l].wrapping_add(x1.wrapping_mul(y1));
+            let w1 = self.w0.wrapping_add(y1.wrapping_mul(z1));
+            let (ys, ws) = (y1 ^ (y1 >> 16), w1 ^ (w1 >> 16));
+            out[l] = lowbias32(self.x1s[l].wrapping_add(ys.wrapping_mul(ws)));
+        }
+        out
+    }
 }
 
 /// A word to `f32` in `[0, 1)` from its top 24 bits (exact: every result is a multiple of 2^-24).
@@ -158,12 +181,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn hash_lanes_equals_hash() {
+    fn lane_keys_hash_equals_hash() {
         for k in 0..2000u32 {
             let seed: [u32; 8] = std::array::from_fn(|l| k.wrapping_mul(2654435761) ^ l as u32);
             let stream: [u32; 8] = std::array::from_fn(|l| (k + l as u32).wrapping_mul(40503));
             let counter: [u32; 8] = std::array::from_fn(|l| u32::MAX - k - l as u32);
-            let got = hash_lanes(seed, stream, counter, k % 7);
+            let got = LaneKeys::new(seed, stream, k % 7).hash(counter);
             for l in 0..8 {
                 assert_eq!(got[l], hash(seed[l], stream[l], counter[l], k % 7), "key {k} lane {l}");
             }

@@ -53,18 +53,31 @@ fn data_streams(
     random_start: bool,
     check_every: u32,
 ) -> QLearnData {
+    let on_first = vec![0; settings.len()];
+    multi_maze_data(MazeSet::single(maze).unwrap(), settings, streams, &on_first, random_start, check_every)
+}
+
+/// [`data_streams`] on the mazes of `set`, agent `i` on maze `maze_of[i]`.
+fn multi_maze_data(
+    set: MazeSet,
+    settings: &[QSettings],
+    streams: &[u32],
+    maze_of: &[u32],
+    random_start: bool,
+    check_every: u32,
+) -> QLearnData {
     let agents: Vec<_> = settings
         .iter()
-        .zip(streams)
-        .map(|(s, &stream)| {
+        .zip(streams.iter().zip(maze_of))
+        .map(|(s, (&stream, &maze))| {
             s.validate().unwrap();
-            s.agent_params(77, stream, 0)
+            s.agent_params(77, stream, maze)
         })
         .collect();
     let q_init: Vec<f32> = settings.iter().map(QSettings::q_init).collect();
     let mut shared = QSettings { random_start, check_every, ..QSettings::default() }.shared_params();
     (shared.curve_len, shared.curve_full) = (16, 8);
-    mazerl::qlearn::batch_data(MazeSet::single(maze).unwrap(), &agents, &q_init, &shared).unwrap()
+    mazerl::qlearn::batch_data(set, &agents, &q_init, &shared).unwrap()
 }
 
 fn compare(what: &str, reference: &QBatch, other: &QBatch) {
@@ -150,12 +163,31 @@ test_device!(one_long_run_is_split_without_losing_steps, one_long_run);
 /// time): every agent of a mixed batch must end exactly as it does alone, in a batch of one.
 #[test]
 fn lockstep_lanes_change_no_bit() {
-    use mazerl::kernels::cpu::q_learn::LANES;
     let maze = common::ascii(&["S...#......", ".##.#.####.", ".#.......#.", ".#.###.#.#.", "...#...#..G"]);
+    lockstep_against_alone(&[maze]);
+}
+
+/// [`lockstep_lanes_change_no_bit`] with the agents of each lane group on two different mazes
+/// (alternating), so each lane reads its own maze's transitions.
+#[test]
+fn lockstep_lanes_on_two_mazes_change_no_bit() {
+    let a = common::ascii(&["S...#......", ".##.#.####.", ".#.......#.", ".#.###.#.#.", "...#...#..G"]);
+    let b = common::ascii(&["S.........#", "####.####.#", "...#....#..", ".#...##.#.#", ".#.#..#...G"]);
+    lockstep_against_alone(&[a, b]);
+}
+
+fn lockstep_against_alone(mazes: &[Maze]) {
+    use mazerl::kernels::cpu::q_learn::LANES;
     let n = 2 * LANES + 5;
     // One episode budget for all, so a batch of one thins its learning curve as the batch of n does.
     let settings: Vec<QSettings> = (0..n).map(|i| QSettings { episodes: 18, ..mixed(i) }).collect();
-    let mut all = QBatch::new(&Device::Cpu, data(&maze, &settings, true, 2)).unwrap();
+    let streams: Vec<u32> = (0..n as u32).collect();
+    let maze_of: Vec<u32> = (0..n as u32).map(|i| i % mazes.len() as u32).collect();
+    let data = |range: std::ops::Range<usize>| {
+        let set = MazeSet::new(mazes).unwrap();
+        multi_maze_data(set, &settings[range.clone()], &streams[range.clone()], &maze_of[range], true, 2)
+    };
+    let mut all = QBatch::new(&Device::Cpu, data(0..n)).unwrap();
     for k in [1, 333, 5000, 20_000] {
         all.run(k).unwrap();
     }
@@ -163,9 +195,8 @@ fn lockstep_lanes_change_no_bit() {
     let cells = q.len() / n;
     let curve_len = curves.len() / n;
     for i in 0..n {
-        // Agent i alone, on its own stream, in one call.
-        let d = data_streams(&maze, &settings[i..=i], &[i as u32], true, 2);
-        let mut alone = QBatch::new(&Device::Cpu, d).unwrap();
+        // Agent i alone, on its own stream and maze, in one call.
+        let mut alone = QBatch::new(&Device::Cpu, data(i..i + 1)).unwrap();
         alone.run(25_334).unwrap();
         let (s1, q1, c1) = (alone.states().unwrap(), alone.q_tables().unwrap(), alone.curves().unwrap());
         assert_eq!(bytemuck::bytes_of(&s1[0]), bytemuck::bytes_of(&states[i]), "agent {i} state");
