@@ -172,10 +172,17 @@ fn rows(q: &[[f32; 4]], at: &[u32; LANES]) -> [F; 4] {
     by_action.map(F::from)
 }
 
-/// [`max4`] of each lane (`f32::max`'s rules, so the same bits).
+/// [`max4`](super::common::policy::max4) of each lane: the same compares and selects
+/// ([`max2`](super::common::policy::max2)), so the same bits.
 #[inline(always)]
 fn max4_lanes(q: &[F; 4]) -> F {
-    q[0].fast_max(q[1]).fast_max(q[2].fast_max(q[3]))
+    // With AVX, wide's fast_max is `maxps`, which is exactly `a > b ? a : b` (NaN and signed zeros
+    // included); the compiler does not turn the compare and select into it by itself.
+    #[cfg(target_feature = "avx")]
+    let max2 = |a: F, b: F| a.fast_max(b);
+    #[cfg(not(target_feature = "avx"))]
+    let max2 = |a: F, b: F| a.simd_gt(b).select(a, b);
+    max2(max2(q[0], q[1]), max2(q[2], q[3]))
 }
 
 /// `below(word, n)` for each `n` a tie can have (1 to 4), from the word alone, so that the choice

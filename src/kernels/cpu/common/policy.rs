@@ -56,10 +56,24 @@ pub fn epsilon_after_episode(eps: f32, eps0: f32, mode: u32, param: f32, min: f3
     }
 }
 
-/// `max(max(q0, q1), max(q2, q3))`.
+/// `max(max(q0, q1), max(q2, q3))`, with `max(a, b) = if a > b { a } else { b }` ([`max2`]).
 #[inline(always)]
 pub fn max4(q: [f32; 4]) -> f32 {
-    q[0].max(q[1]).max(q[2].max(q[3]))
+    max2(max2(q[0], q[1]), max2(q[2], q[3]))
+}
+
+/// `if a > b { a } else { b }`: one compare and a select, which is one SIMD instruction on x86
+/// (`maxps`), so the CPU path's SIMD lanes (`kernels/cpu/q_learn.rs`) compute exactly this. It is
+/// `f32::max` for every pair of numbers but `+0` against `-0` (it returns `b`); with a NaN it
+/// returns `b`. (WGSL's `max` leaves both cases to the implementation, and neither arises: rewards
+/// are finite and Q-values start from finite values.)
+#[inline(always)]
+pub fn max2(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
 }
 
 /// The first action with the largest value (the greedy path rule).
