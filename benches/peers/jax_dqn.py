@@ -31,6 +31,8 @@ import os
 import sys
 import time
 
+import pinned  # benches/peers/pinned.py: --per-core's pinned processes
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MAZE = os.path.join(ROOT, "mazes", "paper-61x21.txt")
 
@@ -253,20 +255,6 @@ def measure(args, n_nets, sync=None):
     return out
 
 
-def xla_flags(threads):
-    if threads:  # XLA's CPU thread pool; 1 also turns off Eigen's own threads
-        eigen = "false" if threads == 1 else "true"
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_cpu_multi_thread_eigen="
-                                   f"{eigen} intra_op_parallelism_threads={threads}")
-
-
-def pinned_worker(args, cpu, n_nets, barrier, queue):
-    """One process of --per-core: pinned to `cpu`, one XLA thread, timed with the others."""
-    os.sched_setaffinity(0, {cpu})
-    xla_flags(1)
-    queue.put(measure(args, n_nets, sync=barrier.wait))
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--hidden", default="10,30", help="widths, comma-separated")
@@ -282,33 +270,13 @@ def main():
     ap.add_argument("--json", action="store_true", help="a JSON list of rows on stdout")
     args = ap.parse_args()
     if args.per_core:
-        import multiprocessing as mp
-        from queue import Empty
-
-        cpus = sorted(os.sched_getaffinity(0))
+        cpus = pinned.cores()
         assert args.networks % len(cpus) == 0, "--networks must split evenly over the cores"
-        ctx = mp.get_context("spawn")  # children import jax after pinning themselves
-        barrier, queue = ctx.Barrier(len(cpus)), ctx.Queue()
-        procs = [ctx.Process(target=pinned_worker,
-                             args=(args, cpu, args.networks // len(cpus), barrier, queue))
-                 for cpu in cpus]
-        for p in procs:
-            p.start()
-        parts = []
-        while len(parts) < len(procs):
-            try:
-                parts.append(queue.get(timeout=1))
-            except Empty:  # a process that died would leave the others waiting at the barrier
-                if any(p.exitcode not in (None, 0) for p in procs):
-                    for p in procs:
-                        p.terminate()
-                    sys.exit("a pinned process failed")
-        for p in procs:
-            p.join()
+        parts = pinned.per_core(measure, lambda j, cpu: (args, args.networks // len(cpus)))
         rows = [(v, h, sum(part[i][2] for part in parts)) for i, (v, h, _) in enumerate(parts[0])]
         how = f"{len(cpus)} pinned processes x {args.networks // len(cpus)} networks"
     else:
-        xla_flags(args.threads)
+        pinned.xla_flags(args.threads)
         rows = measure(args, args.networks)
         how = f"1 process, XLA threads: {args.threads or 'default'}"
     import jax

@@ -41,6 +41,8 @@ import os
 import sys
 import time
 
+import pinned  # benches/peers/pinned.py: --per-core's pinned processes
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MAZE = os.path.join(ROOT, "mazes", "paper-61x21.txt")
 
@@ -415,46 +417,13 @@ def describe(learnt):
                      for k, v in learnt.items())
 
 
-def xla_flags(threads):
-    if threads:  # XLA's CPU thread pool; 1 also turns off Eigen's own threads
-        eigen = "false" if threads == 1 else "true"
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_cpu_multi_thread_eigen="
-                                   f"{eigen} intra_op_parallelism_threads={threads}")
-
-
-def pinned_worker(args, cpu, n, rng, stream0, barrier, queue):
-    """One process of --per-core: pinned to `cpu`, one XLA thread, timed with the others."""
-    os.sched_setaffinity(0, {cpu})
-    xla_flags(1)
-    queue.put(measure(args, n, rng, stream0, sync=barrier.wait))
-
-
 def per_core(args, n, rng):
     """--per-core: one pinned process per allowed core, the agents (and their streams) split
     among them, timed together (a barrier after compiling), rates added."""
-    import multiprocessing as mp
-    from queue import Empty
-
-    cpus = sorted(os.sched_getaffinity(0))
+    cpus = pinned.cores()
     assert n % len(cpus) == 0, "--agents must split evenly over the cores"
     m = n // len(cpus)
-    ctx = mp.get_context("spawn")  # children import jax after pinning themselves
-    barrier, queue = ctx.Barrier(len(cpus)), ctx.Queue()
-    procs = [ctx.Process(target=pinned_worker, args=(args, cpu, m, rng, j * m, barrier, queue))
-             for j, cpu in enumerate(cpus)]
-    for p in procs:
-        p.start()
-    parts = []
-    while len(parts) < len(procs):
-        try:
-            parts.append(queue.get(timeout=1))
-        except Empty:  # a process that died would leave the others waiting at the barrier
-            if any(p.exitcode not in (None, 0) for p in procs):
-                for p in procs:
-                    p.terminate()
-                sys.exit("a pinned process failed")
-    for p in procs:
-        p.join()
+    parts = pinned.per_core(measure, lambda j, cpu: (args, m, rng, j * m))
     return sum(r for r, _ in parts), parts[0][1], f"{len(cpus)} pinned processes x {m} agents"
 
 
@@ -483,7 +452,7 @@ def main():
     ap.add_argument("--json", action="store_true", help="a JSON list of rows on stdout")
     args = ap.parse_args()
     if not args.per_core:
-        xla_flags(args.threads)
+        pinned.xla_flags(args.threads)
     import jax
     import jaxlib
 
