@@ -25,13 +25,12 @@ Not modelled (small next to the gradient step): mazerl's greedy-path check at ea
 Random numbers come from jax.random (threefry), not mazerl's counter hash.
 """
 import argparse
-import json
 import math
 import os
 import sys
 import time
 
-import pinned  # benches/peers/pinned.py: --per-core's pinned processes
+import shared  # benches/peers/shared.py: --per-core's pinned processes, the output rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MAZE = os.path.join(ROOT, "mazes", "paper-61x21.txt")
@@ -44,7 +43,6 @@ BETA1, BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 TARGET_EVERY, Q_INIT = 125, 0.3
 EPS0, EPS_DECAY, EPS_MIN = 1.0, 1e-5, 0.02  # epsilon <- max(0.02, epsilon * (1 - 1e-5)) per step
 R_GOAL, R_STEP, R_WALL = 1.0, 0.0, 0.0  # src/maze/rewards.rs defaults
-MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # mazerl's action order: up, down, left, right
 CELL, ACT, NEXT, FLAGS, CLOCK, REW = range(6)  # the int32 words of a stored transition
 GOAL, LAST = 1, 2  # FLAGS: the move entered the goal / the episode was truncated after it
 NAMES = {"gather": "jax_dqn_h{}", "sparse": "jax_dqn_sparse_adam_h{}", "dense": "jax_dqn_dense_h{}"}
@@ -71,17 +69,13 @@ def load_maze(path):
     nxt = np.zeros((height * width, 4), np.int32)
     rew = np.zeros((height * width, 4), np.float32)
     goal = np.zeros((height * width, 4), bool)
-    for r in range(height):
-        for c in range(width):
-            cell = r * width + c
-            for a, (dr, dc) in enumerate(MOVES):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < height and 0 <= nc < width and rows[nr][nc] != 0:
-                    nxt[cell, a], goal[cell, a] = nr * width + nc, rows[nr][nc] == 3
-                    rew[cell, a] = R_GOAL if goal[cell, a] else R_STEP
-                else:  # a bump: the agent stays
-                    nxt[cell, a], rew[cell, a] = cell, R_WALL
     flat = [v for row in rows for v in row]
+    for cell, a, to in shared.moves(rows):
+        if to is None:  # a bump: the agent stays
+            nxt[cell, a], rew[cell, a] = cell, R_WALL
+        else:
+            nxt[cell, a], goal[cell, a] = to, flat[to] == 3
+            rew[cell, a] = R_GOAL if goal[cell, a] else R_STEP
     starts = np.array([i for i, v in enumerate(flat) if v in (1, 2)], np.int32)
     return nxt, rew, goal, starts
 
@@ -270,13 +264,13 @@ def main():
     ap.add_argument("--json", action="store_true", help="a JSON list of rows on stdout")
     args = ap.parse_args()
     if args.per_core:
-        cpus = pinned.cores()
+        cpus = shared.cores()
         assert args.networks % len(cpus) == 0, "--networks must split evenly over the cores"
-        parts = pinned.per_core(measure, lambda j, cpu: (args, args.networks // len(cpus)))
+        parts = shared.per_core(measure, lambda j, cpu: (args, args.networks // len(cpus)))
         rows = [(v, h, sum(part[i][2] for part in parts)) for i, (v, h, _) in enumerate(parts[0])]
         how = f"{len(cpus)} pinned processes x {args.networks // len(cpus)} networks"
     else:
-        pinned.xla_flags(args.threads)
+        shared.xla_flags(args.threads)
         rows = measure(args, args.networks)
         how = f"1 process, XLA threads: {args.threads or 'default'}"
     import jax
@@ -285,11 +279,7 @@ def main():
     print(f"# jax {jax.__version__}, jaxlib {jaxlib.__version__}, cpu; {how}", file=sys.stderr)
     out = [{"workload": NAMES[v].format(h), "n": args.networks, "per_second": rate,
             "unit": "sample-gradients/s"} for v, h, rate in rows]
-    if args.json:
-        print(json.dumps(out, indent=1))
-    else:
-        for r in out:
-            print(f"{r['workload']} n={r['n']}: {r['per_second']:.3e} {r['unit']}")
+    shared.print_rows(out, args.json)
 
 
 if __name__ == "__main__":

@@ -36,12 +36,11 @@ multiply-add (mazerl rounds the product on its own), exp is XLA's and mean|dQ| a
 bits and runs drift apart in detail.
 """
 import argparse
-import json
 import os
 import sys
 import time
 
-import pinned  # benches/peers/pinned.py: --per-core's pinned processes
+import shared  # benches/peers/shared.py: --per-core's pinned processes, the output rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MAZE = os.path.join(ROOT, "mazes", "paper-61x21.txt")
@@ -51,7 +50,6 @@ ALPHA, GAMMA, EPSILON, Q_INIT, MAX_STEPS = 0.7, 0.7, 0.3, 1.0, 10_000
 BETA, ALPHA_MIN = 0.1, 0.05  # adaptive alpha
 ETA, GAMMA_MIN, GAMMA_MAX = 0.001, 0.5, 0.99  # adaptive gamma
 R_GOAL, R_STEP, R_WALL = 1.0, 0.0, 0.0  # src/maze/rewards.rs defaults
-MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # mazerl's action order: up, down, left, right
 CELL_MASK, GOAL_BIT, BUMP_BIT = (1 << 24) - 1, 1 << 30, 1 << 29  # one int32 transition entry
 # TIE_PICK[mask * 4 + k]: the k-th set bit of the 4-bit mask (as policy.rs TIE_PICK).
 TIE_PICK = [[a for a in range(4) if m >> a & 1][k] if k < bin(m).count("1") else 0
@@ -88,15 +86,11 @@ def load_maze(path=None, text=None):
     flat = [v for r in rows for v in r]
     assert flat.count(2) == 1, "one start cell S"
     entries = np.zeros((height * width, 4), np.int32)
-    for r in range(height):
-        for c in range(width):
-            cell = r * width + c
-            for a, (dr, dc) in enumerate(MOVES):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < height and 0 <= nc < width and rows[nr][nc] != 0:
-                    entries[cell, a] = nr * width + nc | (GOAL_BIT if rows[nr][nc] == 3 else 0)
-                else:  # a bump: the agent stays
-                    entries[cell, a] = cell | BUMP_BIT
+    for cell, a, nxt in shared.moves(rows):
+        if nxt is None:  # a bump: the agent stays
+            entries[cell, a] = cell | BUMP_BIT
+        else:
+            entries[cell, a] = nxt | (GOAL_BIT if flat[nxt] == 3 else 0)
     start = flat.index(2)
     dist, frontier, shortest = {start: 0}, [start], NEVER
     while frontier and shortest == NEVER:
@@ -420,10 +414,10 @@ def describe(learnt):
 def per_core(args, n, rng):
     """--per-core: one pinned process per allowed core, the agents (and their streams) split
     among them, timed together (a barrier after compiling), rates added."""
-    cpus = pinned.cores()
+    cpus = shared.cores()
     assert n % len(cpus) == 0, "--agents must split evenly over the cores"
     m = n // len(cpus)
-    parts = pinned.per_core(measure, lambda j, cpu: (args, m, rng, j * m))
+    parts = shared.per_core(measure, lambda j, cpu: (args, m, rng, j * m))
     return sum(r for r, _ in parts), parts[0][1], f"{len(cpus)} pinned processes x {m} agents"
 
 
@@ -452,7 +446,7 @@ def main():
     ap.add_argument("--json", action="store_true", help="a JSON list of rows on stdout")
     args = ap.parse_args()
     if not args.per_core:
-        pinned.xla_flags(args.threads)
+        shared.xla_flags(args.threads)
     import jax
     import jaxlib
 
@@ -474,11 +468,7 @@ def main():
                         "learnt_after_timing": learnt, "learning_check": learnt_long,
                         "self_check": check})
     print(f"# jax {jax.__version__}, jaxlib {jaxlib.__version__}, cpu", file=sys.stderr)
-    if args.json:
-        print(json.dumps(out, indent=1))
-    else:
-        for r in out:
-            print(f"{r['workload']} n={r['n']}: {r['per_second']:.3e} {r['unit']}")
+    shared.print_rows(out, args.json)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,27 @@
-"""What the peers' `--per-core` shares: one spawned process pinned to each allowed core, one XLA
-thread each, all timed together (a barrier after compiling), their results gathered."""
+"""What the JAX peers share: the maze's moves, `--per-core` (one spawned process pinned to each
+allowed core, one XLA thread each, all timed together after a barrier, their results gathered)
+and the output rows."""
+import json
 import multiprocessing as mp
 import os
 import sys
 from queue import Empty
+
+
+MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # mazerl's action order: up, down, left, right
+
+
+def moves(rows):
+    """`(cell, action, next)` for every cell and action of the grid `rows` (row-major cells, value
+    0 a wall): `next` is the cell the move enters, or None for a bump (into a wall or off the
+    grid: the agent stays)."""
+    height, width = len(rows), len(rows[0])
+    for r in range(height):
+        for c in range(width):
+            for a, (dr, dc) in enumerate(MOVES):
+                nr, nc = r + dr, c + dc
+                inside = 0 <= nr < height and 0 <= nc < width and rows[nr][nc] != 0
+                yield r * width + c, a, (nr * width + nc if inside else None)
 
 
 def xla_flags(threads):
@@ -50,3 +68,12 @@ def per_core(measure, args_of):
     for p in procs:
         p.join()
     return parts
+
+
+def print_rows(rows, as_json):
+    """The result rows (`workload`, `n`, `per_second`, `unit`, ...) as JSON or one line each."""
+    if as_json:
+        print(json.dumps(rows, indent=1))
+    else:
+        for r in rows:
+            print(f"{r['workload']} n={r['n']}: {r['per_second']:.3e} {r['unit']}")
