@@ -1,7 +1,7 @@
 //! CPU mirror of `shaders/q_learn.wgsl`: each agent runs up to `k_steps` steps of
 //! [`q_step`] (stopping early once its budget is spent), as one kernel invocation does. Rayon
 //! spreads groups of [`LANES`] agents over threads, and a thread steps a group in lockstep in
-//! SIMD lanes ([`run_group`]); a group's tables (20 KiB each on 61x21) stay in cache for its whole
+//! SIMD lanes (`run_group`); a group's tables (20 KiB each on 61x21) stay in cache for its whole
 //! run of `k_steps`.
 // SYNC: shaders/q_learn.wgsl
 
@@ -35,7 +35,7 @@ pub fn run(a: &mut CpuArgs) {
     );
 }
 
-/// Agents stepped in lockstep by one thread (see [`run_group`]): one AVX2 register of 32-bit
+/// Agents stepped in lockstep by one thread (see `run_group`): one AVX2 register of 32-bit
 /// lanes. Eight tables of 20 KiB (61x21) stay in L2 for a whole dispatch.
 pub const LANES: usize = 8;
 
