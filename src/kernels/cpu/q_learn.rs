@@ -321,6 +321,7 @@ fn run_group<'a>(
             for l in (0..LANES).filter(|&l| event.as_array()[l] != 0) {
                 // The episode ends: the whole step, on the lane's AgentState.
                 s.save(l, &mut st[l]);
+                // The lanes have already advanced the clock; q_step_drawn advances it itself.
                 st[l].clock = clock[l];
                 let q = &mut q[l * cells..(l + 1) * cells];
                 let curve = &mut curve[l * curve_len..(l + 1) * curve_len];
@@ -331,5 +332,71 @@ fn run_group<'a>(
     }
     for (l, st) in st.iter_mut().enumerate() {
         s.save(l, st);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::cpu::common::policy::{argmax_pick, max4};
+
+    /// Rows of every tie pattern, signed zeros and NaN among them, and words at the edges.
+    fn cases() -> (Vec<[f32; 4]>, Vec<u32>) {
+        let mut rows: Vec<[f32; 4]> = (0u32..16)
+            .map(|mask| std::array::from_fn(|a| if mask & (1 << a) != 0 { 2.0 } else { 1.0 }))
+            .collect();
+        rows.extend([
+            [0.0, -0.0, 0.0, -0.0],
+            [-0.0, 0.0, -0.0, 0.0],
+            [f32::NAN, 1.0, 2.0, 2.0],
+            [1.0, f32::NAN, 3.0, 3.0],
+        ]);
+        rows.extend([[2.0, 2.0, f32::NAN, 1.0], [2.0, f32::NAN, 1.0, 1.0], [3.0, f32::NAN, f32::NAN, 1.0]]);
+        let words = (0..40u32)
+            .map(|i| rng::hash(3, i, 7, 9))
+            .chain([0, 1, u32::MAX, 0x8000_0000, 0x5555_5555])
+            .collect();
+        (rows, words)
+    }
+
+    /// The lanes' max and greedy choice against the scalar `max4` and `argmax_pick`, bit for bit,
+    /// on every tie pattern and on signed zeros and NaN (where a lane and the scalar tail of a batch
+    /// must still agree).
+    #[test]
+    fn lane_max_and_greedy_pick_equal_the_scalar_rules() {
+        let (rows, words) = cases();
+        for chunk in rows.chunks(LANES).flat_map(|c| words.chunks(LANES).map(move |w| (c, w))) {
+            let (rs, ws) = chunk;
+            let row: [[f32; 4]; LANES] = std::array::from_fn(|l| rs[l % rs.len()]);
+            let word: [u32; LANES] = std::array::from_fn(|l| ws[l % ws.len()]);
+            let q: [F; 4] = std::array::from_fn(|a| F::from(row.map(|r| r[a])));
+            let m = max4_lanes(&q).to_array();
+            let pick = argmax_pick_lanes(&q, &tie_picks(U::from(word))).to_array();
+            for l in 0..LANES {
+                assert_eq!(m[l].to_bits(), max4(row[l]).to_bits(), "max4 of {:?}", row[l]);
+                assert_eq!(
+                    pick[l],
+                    argmax_pick(row[l], word[l]),
+                    "pick of {:?}, word {:#x}",
+                    row[l],
+                    word[l]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lane_u32_to_f32_rounds_as_a_cast() {
+        let values: Vec<u32> = (0..4000u32)
+            .map(|i| rng::hash(1, 2, i, 3))
+            .chain([0, 1, 16_777_217, 16_777_219, 0x7fff_ffff, 0x8000_0000, u32::MAX - 64, u32::MAX])
+            .collect();
+        for c in values.chunks(LANES) {
+            let v: [u32; LANES] = std::array::from_fn(|l| c[l % c.len()]);
+            let got = to_f32(U::from(v)).to_array();
+            for l in 0..LANES {
+                assert_eq!(got[l].to_bits(), (v[l] as f32).to_bits(), "{}", v[l]);
+            }
+        }
     }
 }
