@@ -6,6 +6,7 @@
 
 use super::{EnvConfig, EnvState, MazeSet, StartMode, StateView};
 use crate::error::{Error, Result};
+use crate::kernels::cpu::env_step::SERIAL_STEPS;
 use crate::kernels::env_step::EnvStep;
 use crate::kernels::Device;
 
@@ -83,7 +84,9 @@ pub fn check_actions(actions: Actions<'_>, n: usize, k: u32) -> Result<()> {
                 ),
             ));
         }
-        if let Some(pos) = a.iter().position(|&x| x > 3) {
+        // One vectorised pass for the common case (every action valid); then the first bad one.
+        let any_bad = a.iter().fold(0, |m, &x| m | x) > 3;
+        if let Some(pos) = any_bad.then(|| a.iter().position(|&x| x > 3)).flatten() {
             return Err(Error::invalid(
                 "actions",
                 format!(
@@ -203,6 +206,14 @@ impl EnvBatch {
             Actions::Random => self.kernel.run(None, k),
             Actions::Supplied(a) => self.kernel.run(Some(a), k),
         }
+    }
+
+    /// True when [`Self::run`] of `k` steps would split the environments across rayon's threads
+    /// (a CPU batch with enough environment steps, [`SERIAL_STEPS`]); false when it runs on the
+    /// calling thread, or on a GPU. A caller with more serial work around each run can put the
+    /// whole of it on the pool when this is true, so the pool's threads start the run from inside.
+    pub fn parallel(&self, k: u32) -> bool {
+        self.device().gpu_context().is_none() && self.len() as u64 * k.max(1) as u64 >= SERIAL_STEPS
     }
 
     /// One step with one action per environment.

@@ -69,6 +69,23 @@ pub enum ObsBuf<'a> {
     U8(&'a mut [u8]),
 }
 
+/// Observations that are rows of a feature table of `L` floats per cell, `cells` cells per maze:
+/// `out[i] = feat[env_maze[i] * cells + pos[i]]`, one pass of row copies (a Python step's hot loop).
+fn rows<const L: usize>(out: &mut [f32], feat: &[f32], cells: usize, env_maze: &[u32], pos: &[u32]) {
+    let out: &mut [[f32; L]] = bytemuck::cast_slice_mut(out);
+    let feat: &[[f32; L]] = bytemuck::cast_slice(feat);
+    if feat.len() == cells {
+        // One maze: every environment's (maze 0, the only one there is).
+        for (x, &cell) in out.iter_mut().zip(pos) {
+            *x = feat[cell as usize];
+        }
+        return;
+    }
+    for ((x, &m), &cell) in out.iter_mut().zip(env_maze).zip(pos) {
+        *x = feat[m as usize * cells + cell as usize];
+    }
+}
+
 /// Below this many output bytes a batch is written on the calling thread: waking rayon's workers
 /// costs more than it saves.
 const PARALLEL_BYTES: usize = 1 << 18;
@@ -210,17 +227,11 @@ impl Observer {
         let len = self.len;
         match out {
             // coords and sensors: rows of the feature table, in one pass (a Python step's hot loop).
-            ObsBuf::F32(o) if self.kind != ObsKind::OneHot => {
-                let rows = o.chunks_exact_mut(len).zip(env_maze).zip(pos);
-                for ((x, &m), &cell) in rows {
-                    let at = (m as usize * self.cells + cell as usize) * len;
-                    match len {
-                        2 => x[..2].copy_from_slice(&self.feat[at..at + 2]),
-                        8 => x[..8].copy_from_slice(&self.feat[at..at + 8]),
-                        _ => x.copy_from_slice(&self.feat[at..at + len]),
-                    }
-                }
-            }
+            ObsBuf::F32(o) if self.kind != ObsKind::OneHot => match len {
+                2 => rows::<2>(o, &self.feat, self.cells, env_maze, pos),
+                8 => rows::<8>(o, &self.feat, self.cells, env_maze, pos),
+                _ => unreachable!("coords has 2 features and sensors 8"),
+            },
             // onehot: the agent's cell set, the previous one cleared (or the whole row when new).
             ObsBuf::F32(o) => {
                 let one = |(c, o): (usize, &mut [f32])| {

@@ -87,24 +87,34 @@ test_device!(random_actions_match_bit_for_bit, random_actions);
 fn supplied_actions(device: &Device) {
     let (_, maze) = &mazes()[0];
     let set = MazeSet::single(maze).unwrap();
-    let config = EnvConfig { max_steps: 12, ..EnvConfig::default() };
-    for n in SIZES {
-        let k = 50u32;
-        let actions: Vec<u32> = (0..k as usize * n).map(|j| hash(5, j as u32, 0, 0) & 3).collect();
-        let mut cpu = cpu(&set, vec![0; n], config);
-        let mut gpu = EnvBatch::new(device, set.clone(), vec![0; n], config).unwrap();
-        // The reference takes the supplied steps one by one.
-        for step in 0..k as usize {
-            cpu.step(&actions[step * n..(step + 1) * n]).unwrap();
+    for (cname, config) in configs() {
+        // Random starts reach the goal often: single steps then cross terminations as well as
+        // truncations (and next-step resets after each).
+        let config = EnvConfig { max_steps: 12, ..config };
+        for n in SIZES {
+            let what = format!("{cname}, {n} envs");
+            let k = 50u32;
+            let actions: Vec<u32> = (0..k as usize * n).map(|j| hash(5, j as u32, 0, 0) & 3).collect();
+            let mut cpu = cpu(&set, vec![0; n], config);
+            let mut gpu = EnvBatch::new(device, set.clone(), vec![0; n], config).unwrap();
+            // The reference takes the supplied steps one by one.
+            for step in 0..k as usize {
+                cpu.step(&actions[step * n..(step + 1) * n]).unwrap();
+            }
+            gpu.run(Actions::Supplied(&actions), k).unwrap();
+            assert_same(&format!("{what}, {k} supplied steps"), &cpu, &gpu);
+            let goals = cpu.state().unwrap().goals.iter().sum::<u32>();
+            for step in 0..40 {
+                let one: Vec<u32> = (0..n).map(|i| hash(6, i as u32, step, 0) & 3).collect();
+                cpu.step(&one).unwrap();
+                gpu.step(&one).unwrap();
+            }
+            assert_same(&format!("{what}, single steps"), &cpu, &gpu);
+            if config.start == StartMode::RandomOpen && n >= 64 {
+                let more = cpu.state().unwrap().goals.iter().sum::<u32>() - goals;
+                assert!(more > 0, "{what}: no goal in the single steps; test too weak");
+            }
         }
-        gpu.run(Actions::Supplied(&actions), k).unwrap();
-        assert_same(&format!("{n} envs, {k} supplied steps"), &cpu, &gpu);
-        for step in 0..5 {
-            let one: Vec<u32> = (0..n).map(|i| (i as u32 + step) & 3).collect();
-            cpu.step(&one).unwrap();
-            gpu.step(&one).unwrap();
-        }
-        assert_same(&format!("{n} envs, single steps"), &cpu, &gpu);
     }
 }
 test_device!(supplied_actions_and_single_steps_match, supplied_actions);

@@ -11,6 +11,7 @@
 // SYNC: shaders/env_step.wgsl
 
 use rayon::prelude::*;
+use wide::{f32x8, u32x8};
 
 use super::common::env::{random_action, refresh_action_word, step_one, EnvLocal, StepCtx};
 use super::{params, CpuArgs, Tables};
@@ -76,8 +77,29 @@ pub fn env_step(
     let (ret, last_ret, reward): (&mut [f32], &mut [f32], &mut [f32]) =
         (bytemuck::cast_slice_mut(ret), bytemuck::cast_slice_mut(last_ret), bytemuck::cast_slice_mut(reward));
     let set = Tables { descs, trans, open };
-    let parts = pos
-        .par_chunks_mut(chunk)
+    let run = |first: usize, mut f: Fields<'_>| {
+        let len = f.pos.len();
+        if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
+            return one_supplied_step(params, &set, env_maze, actions, env_seed, first, n, &mut f);
+        }
+        let mut j = 0;
+        while j + LANES <= len {
+            run_lanes::<LANES>(params, &set, env_maze, actions, env_seed, first + j, n, &mut f, j);
+            j += LANES;
+        }
+        while j < len {
+            run_lanes::<1>(params, &set, env_maze, actions, env_seed, first + j, n, &mut f, j);
+            j += 1;
+        }
+    };
+    // Waking the other threads costs about as much as a few thousand environment steps: small
+    // dispatches (one step of a few envs, as a Python VectorEnv.step makes) run on the calling
+    // thread, without rayon (whose parallel loops, called from outside its pool, hand the work to
+    // a worker and wait for it even when there is one chunk).
+    if (n as u64) * (params.k_steps.max(1) as u64) < SERIAL_STEPS {
+        return run(0, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward });
+    }
+    pos.par_chunks_mut(chunk)
         .zip(t.par_chunks_mut(chunk))
         .zip(clock.par_chunks_mut(chunk))
         .zip(episodes.par_chunks_mut(chunk))
@@ -85,37 +107,18 @@ pub fn env_step(
         .zip(flags.par_chunks_mut(chunk))
         .zip(ret.par_chunks_mut(chunk))
         .zip(last_ret.par_chunks_mut(chunk))
-        .zip(reward.par_chunks_mut(chunk));
-    let one =
-        |(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward)): (usize, _)| {
-            let mut f = Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward };
-            let len = f.pos.len();
-            if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
-                return one_supplied_step(params, &set, env_maze, actions, env_seed, c * chunk, n, &mut f);
-            }
-            let mut j = 0;
-            while j + LANES <= len {
-                run_lanes::<LANES>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
-                j += LANES;
-            }
-            while j < len {
-                run_lanes::<1>(params, &set, env_maze, actions, env_seed, c * chunk + j, n, &mut f, j);
-                j += 1;
-            }
-        };
-    // Waking the other threads costs about as much as a few thousand environment steps: small
-    // dispatches (one step of a few envs, as a Python VectorEnv.step makes) stay on this thread.
-    if (n as u64) * (params.k_steps.max(1) as u64) < SERIAL_STEPS {
-        parts.enumerate().with_min_len(usize::MAX).for_each(one);
-    } else {
-        parts.enumerate().for_each(one);
-    }
+        .zip(reward.par_chunks_mut(chunk))
+        .enumerate()
+        .for_each(|(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
+            run(c * chunk, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward })
+        });
 }
 
 /// One step with supplied actions of environments `first..first + f.pos.len()`, in place: what a
-/// Python `VectorEnv.step` asks for. Lockstep lanes would only add copies in and out for one step,
-/// so each environment takes the common case ([`plain_move`]) where it can, and a lane of one
-/// ([`run_lanes`], which calls [`step_one`]) on an event.
+/// Python `VectorEnv.step` asks for. Lockstep lanes would only add copies in and out for one step
+/// (and loads of fields the common case does not touch), so each group of [`LANES`] environments
+/// first tries [`plain_group`], the common case of every lane at once; a group with an event (a
+/// reset, a goal, the step cap) goes environment by environment ([`supplied_one`]).
 fn one_supplied_step(
     p: &EnvParams,
     set: &Tables<'_>,
@@ -126,25 +129,100 @@ fn one_supplied_step(
     n: usize,
     f: &mut Fields<'_>,
 ) {
-    for j in 0..f.pos.len() {
-        let i = first + j;
-        let desc = &set.descs[env_maze[i] as usize];
-        let a = actions[i] & 3;
-        let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + a) as usize];
-        let (t, clock, ret) = (f.t[j], f.clock[j], f.ret[j]);
-        if (f.flags[j] & FLAG_NEEDS_RESET) | (entry & ENTRY_GOAL) == 0 && t.wrapping_add(1) < p.max_steps {
-            let (cell, r, flags) = plain_move(entry, p);
-            f.clock[j] = clock.wrapping_add(1);
-            f.pos[j] = cell;
-            f.t[j] = t + 1;
-            f.reward[j] = r;
-            f.ret[j] = ret + r;
-            f.flags[j] = flags;
-            continue;
+    let len = f.pos.len();
+    let base = if let [one] = set.descs { Some(one.trans_offset) } else { None };
+    let mut j = 0;
+    while j + LANES <= len {
+        if !plain_group(p, set, base, &env_maze[first + j..][..LANES], &actions[first + j..][..LANES], f, j) {
+            for g in j..j + LANES {
+                supplied_one(p, set, env_maze, actions, env_seed, first, n, f, g);
+            }
         }
-        // An event (a reset, a goal, the step cap): the general path, for this one environment.
-        run_lanes::<1>(p, set, env_maze, actions, env_seed, i, n, f, j);
+        j += LANES;
     }
+    for g in j..len {
+        supplied_one(p, set, env_maze, actions, env_seed, first, n, f, g);
+    }
+}
+
+/// The step of [`LANES`] environments at `f[j..j + LANES]` when none of them has an event: each
+/// makes a [`plain_move`], in SIMD lanes. Returns false, changing nothing, when one of them has an
+/// event. `base`: the transition-table offset of every lane when the batch has one maze.
+#[inline(always)]
+fn plain_group(
+    p: &EnvParams,
+    set: &Tables<'_>,
+    base: Option<u32>,
+    env_maze: &[u32],
+    actions: &[u32],
+    f: &mut Fields<'_>,
+    j: usize,
+) -> bool {
+    fn group<T>(s: &mut [T], j: usize) -> &mut [T; LANES] {
+        (&mut s[j..j + LANES]).try_into().expect("lane slice")
+    }
+    let actions: &[u32; LANES] = actions.try_into().expect("lane slice");
+    let base = match base {
+        Some(b) => u32x8::splat(b),
+        None => {
+            let m: &[u32; LANES] = env_maze.try_into().expect("lane slice");
+            u32x8::from(m.map(|m| set.descs[m as usize].trans_offset))
+        }
+    };
+    let (pos, t, flags) = (group(f.pos, j), group(f.t, j), group(f.flags, j));
+    let (pos_v, t_v, flags_v) = (u32x8::from(*pos), u32x8::from(*t), u32x8::from(*flags));
+    let ti = (base + (pos_v << 2u32) + (u32x8::from(*actions) & u32x8::splat(3))).to_array();
+    let entry = u32x8::from(ti.map(|i| set.trans[i as usize]));
+    let t1 = t_v + u32x8::splat(1);
+    // (`any` tests each lane's top bit: a mask, not a bit pattern.)
+    let flagged = ((flags_v & u32x8::splat(FLAG_NEEDS_RESET)) | (entry & u32x8::splat(ENTRY_GOAL)))
+        .simd_ne(u32x8::ZERO);
+    if (flagged | t1.simd_ge(u32x8::splat(p.max_steps))).any() {
+        return false;
+    }
+    // plain_move, in lanes.
+    let bump = (entry & u32x8::splat(ENTRY_BUMP)).simd_eq(u32x8::splat(ENTRY_BUMP));
+    let r = f32x8::from_bits(bump).select(f32x8::splat(p.reward_wall), f32x8::splat(p.reward_step));
+    *pos = (entry & u32x8::splat(ENTRY_CELL)).to_array();
+    *t = t1.to_array();
+    *flags = (bump & u32x8::splat(FLAG_BUMPED)).to_array();
+    let clock = group(f.clock, j);
+    *clock = (u32x8::from(*clock) + u32x8::splat(1)).to_array();
+    let ret = group(f.ret, j);
+    *ret = (f32x8::from(*ret) + r).to_array();
+    *group(f.reward, j) = r.to_array();
+    true
+}
+
+/// One supplied-action step of environment `first + j`, held at `f[j]`: the common case, or a
+/// lane of one ([`run_lanes`], which calls [`step_one`]) on an event.
+#[inline(never)]
+fn supplied_one(
+    p: &EnvParams,
+    set: &Tables<'_>,
+    env_maze: &[u32],
+    actions: &[u32],
+    env_seed: &[u32],
+    first: usize,
+    n: usize,
+    f: &mut Fields<'_>,
+    j: usize,
+) {
+    let i = first + j;
+    let desc = &set.descs[env_maze[i] as usize];
+    let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + (actions[i] & 3)) as usize];
+    let t = f.t[j];
+    if (f.flags[j] & FLAG_NEEDS_RESET) | (entry & ENTRY_GOAL) == 0 && t.wrapping_add(1) < p.max_steps {
+        let (cell, r, flags) = plain_move(entry, p);
+        f.clock[j] = f.clock[j].wrapping_add(1);
+        f.pos[j] = cell;
+        f.t[j] = t + 1;
+        f.reward[j] = r;
+        f.ret[j] += r;
+        f.flags[j] = flags;
+        return;
+    }
+    run_lanes::<1>(p, set, env_maze, actions, env_seed, i, n, f, j);
 }
 
 /// The common case of [`step_one`]: a move that neither resets nor ends an episode. Returns the new
@@ -155,8 +233,12 @@ fn plain_move(entry: u32, p: &EnvParams) -> (u32, f32, u32) {
     (entry & ENTRY_CELL, if bump { p.reward_wall } else { p.reward_step }, bump as u32 * FLAG_BUMPED)
 }
 
-/// Below this many environment steps in one dispatch, one thread takes them all.
-const SERIAL_STEPS: u64 = 2048;
+/// Below this many environment steps in one dispatch, the calling thread takes them all. Handing
+/// work to rayon's pool and waiting for it costs 10-15 us on the 2-core VM of docs/performance.md,
+/// where one thread takes about 3.5 ns an environment step; one step of 4096 environments took
+/// 15-18 us there on the calling thread and 30-36 us through the pool, and the two were level at
+/// 16384. Half that keeps machines with more cores (a cheaper split) from waiting long.
+pub const SERIAL_STEPS: u64 = 8192;
 
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
