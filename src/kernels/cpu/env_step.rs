@@ -24,6 +24,18 @@ use crate::kernels::layout::{
 /// loads and float adds; several in lockstep hide the latency and let the compiler use SIMD.
 pub const LANES: usize = 8;
 
+/// What every environment of a dispatch reads: its parameters, the maze tables, each
+/// environment's maze, the supplied actions (step-major) and the per-environment seeds.
+#[derive(Clone, Copy)]
+struct Inputs<'a> {
+    p: &'a EnvParams,
+    set: &'a Tables<'a>,
+    env_maze: &'a [u32],
+    actions: &'a [u32],
+    env_seed: &'a [u32],
+    n: usize,
+}
+
 /// Mutable views of one chunk of every state field.
 struct Fields<'a> {
     pos: &'a mut [u32],
@@ -77,18 +89,19 @@ pub fn env_step(
     let (ret, last_ret, reward): (&mut [f32], &mut [f32], &mut [f32]) =
         (bytemuck::cast_slice_mut(ret), bytemuck::cast_slice_mut(last_ret), bytemuck::cast_slice_mut(reward));
     let set = Tables { descs, trans, open };
+    let x = Inputs { p: params, set: &set, env_maze, actions, env_seed, n };
     let run = |first: usize, mut f: Fields<'_>| {
         let len = f.pos.len();
         if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
-            return one_supplied_step(params, &set, env_maze, actions, env_seed, first, n, &mut f);
+            return one_supplied_step(&x, first, &mut f);
         }
         let mut j = 0;
         while j + LANES <= len {
-            run_lanes::<LANES>(params, &set, env_maze, actions, env_seed, first + j, n, &mut f, j);
+            run_lanes::<LANES>(&x, first + j, &mut f, j);
             j += LANES;
         }
         while j < len {
-            run_lanes::<1>(params, &set, env_maze, actions, env_seed, first + j, n, &mut f, j);
+            run_lanes::<1>(&x, first + j, &mut f, j);
             j += 1;
         }
     };
@@ -119,29 +132,21 @@ pub fn env_step(
 /// (and loads of fields the common case does not touch), so each group of [`LANES`] environments
 /// first tries [`plain_group`], the common case of every lane at once; a group with an event (a
 /// reset, a goal, the step cap) goes environment by environment ([`supplied_one`]).
-fn one_supplied_step(
-    p: &EnvParams,
-    set: &Tables<'_>,
-    env_maze: &[u32],
-    actions: &[u32],
-    env_seed: &[u32],
-    first: usize,
-    n: usize,
-    f: &mut Fields<'_>,
-) {
+fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
+    let Inputs { p, set, env_maze, actions, .. } = *x;
     let len = f.pos.len();
     let base = if let [one] = set.descs { Some(one.trans_offset) } else { None };
     let mut j = 0;
     while j + LANES <= len {
         if !plain_group(p, set, base, &env_maze[first + j..][..LANES], &actions[first + j..][..LANES], f, j) {
             for g in j..j + LANES {
-                supplied_one(p, set, env_maze, actions, env_seed, first, n, f, g);
+                supplied_one(x, first, f, g);
             }
         }
         j += LANES;
     }
     for g in j..len {
-        supplied_one(p, set, env_maze, actions, env_seed, first, n, f, g);
+        supplied_one(x, first, f, g);
     }
 }
 
@@ -197,17 +202,8 @@ fn plain_group(
 /// One supplied-action step of environment `first + j`, held at `f[j]`: the common case, or a
 /// lane of one ([`run_lanes`], which calls [`step_one`]) on an event.
 #[inline(never)]
-fn supplied_one(
-    p: &EnvParams,
-    set: &Tables<'_>,
-    env_maze: &[u32],
-    actions: &[u32],
-    env_seed: &[u32],
-    first: usize,
-    n: usize,
-    f: &mut Fields<'_>,
-    j: usize,
-) {
+fn supplied_one(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j: usize) {
+    let Inputs { p, set, env_maze, actions, .. } = *x;
     let i = first + j;
     let desc = &set.descs[env_maze[i] as usize];
     let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + (actions[i] & 3)) as usize];
@@ -222,7 +218,7 @@ fn supplied_one(
         f.flags[j] = flags;
         return;
     }
-    run_lanes::<1>(p, set, env_maze, actions, env_seed, i, n, f, j);
+    run_lanes::<1>(x, i, f, j);
 }
 
 /// The common case of [`step_one`]: a move that neither resets nor ends an episode. Returns the new
@@ -242,17 +238,8 @@ pub const SERIAL_STEPS: u64 = 8192;
 
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
-fn run_lanes<const G: usize>(
-    p: &EnvParams,
-    set: &Tables<'_>,
-    env_maze: &[u32],
-    actions: &[u32],
-    env_seed: &[u32],
-    first: usize,
-    n: usize,
-    f: &mut Fields<'_>,
-    j: usize,
-) {
+fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j: usize) {
+    let Inputs { p, set, env_maze, actions, env_seed, n } = *x;
     // Each lane's seed and stream: the batch's seed and its index, or its own seed (stream 0)
     // under PARAM_ENV_SEEDS. The full step context is built only for a step with an event.
     let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
