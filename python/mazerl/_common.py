@@ -89,8 +89,10 @@ def fresh_seed() -> int:
 
 def make_core(mazes: list, env_maze: list, obs: Any, autoreset_mode: str, random_start: Any,
               max_episode_steps: Any, reward_goal: Any, reward_step: Any, reward_wall: Any,
-              backend: str) -> VecCore:
+              backend: str, copy: Any = True) -> VecCore:
     """The Rust batch behind MazeEnv and VectorEnv, every argument checked and named on error."""
+    if not isinstance(copy, (bool, np.bool_)):
+        raise ValueError(f"invalid copy: {copy!r} is not True or False")
     return VecCore(
         mazes,
         env_maze,
@@ -102,6 +104,7 @@ def make_core(mazes: list, env_maze: list, obs: Any, autoreset_mode: str, random
         reward_step=check_reward("reward_step", reward_step),
         reward_wall=check_reward("reward_wall", reward_wall),
         backend=backend,
+        copy=bool(copy),
     )
 
 

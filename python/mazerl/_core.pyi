@@ -76,6 +76,7 @@ class VecCore:
         reward_step: float = 0.0,
         reward_wall: float = 0.0,
         backend: str = "auto",
+        copy: bool = True,
     ) -> None: ...
     @property
     def num_envs(self) -> int: ...

@@ -1,10 +1,12 @@
 """`python -m mazerl.bench`: env-steps/s through VectorEnv.step (one Python call per step of every
-environment) for coords and onehot observations, beside the Rust-native `mazerl bench` env_step
-rate (multi-step dispatches, no Python) and Gymnasium's SyncVectorEnv over as many MazeEnvs.
+environment) for coords and onehot observations, with new arrays per step (copy=True, the default)
+and reused ones (copy=False), beside the Rust-native `mazerl bench` env_step rate (multi-step
+dispatches, no Python) and Gymnasium's SyncVectorEnv over as many MazeEnvs.
 
     python -m mazerl.bench [--sizes 1,64,1024,4096] [--seconds 0.5] [--mazerl PATH] [--json]
 
-Timings are wall-clock over repeated calls after one warm-up; actions are drawn before timing.
+Timings are wall-clock after one warm-up call, the best of five blocks of calls (each a fifth of
+--seconds: a shared machine's pauses fall in some blocks, not all); actions are drawn before timing.
 """
 
 from __future__ import annotations
@@ -23,14 +25,18 @@ import mazerl
 
 def rate(step, n: int, seconds: float) -> float:
     step()
-    calls, t0 = 0, time.perf_counter()
-    while True:
-        for _ in range(8):
-            step()
-        calls += 8
-        dt = time.perf_counter() - t0
-        if dt >= seconds:
-            return n * calls / dt
+    best = 0.0
+    for _ in range(5):
+        calls, t0 = 0, time.perf_counter()
+        while True:
+            for _ in range(8):
+                step()
+            calls += 8
+            dt = time.perf_counter() - t0
+            if dt >= seconds / 5:
+                break
+        best = max(best, n * calls / dt)
+    return best
 
 
 def env_rate(env, n: int, seconds: float) -> float:
@@ -46,8 +52,8 @@ def env_rate(env, n: int, seconds: float) -> float:
     return rate(step, n, seconds)
 
 
-def vector_rate(n: int, obs: str, seconds: float, backend: str) -> float:
-    return env_rate(mazerl.VectorEnv(None, num_envs=n, obs=obs, backend=backend), n, seconds)
+def vector_rate(n: int, obs: str, seconds: float, backend: str, copy: bool = True) -> float:
+    return env_rate(mazerl.VectorEnv(None, num_envs=n, obs=obs, backend=backend, copy=copy), n, seconds)
 
 
 def sync_rate(n: int, seconds: float) -> float:
@@ -82,21 +88,24 @@ def main() -> None:
     rows = []
     for n in sizes:
         row = {"n": n, "coords": vector_rate(n, "coords", a.seconds, a.backend),
+               "coords_reused": vector_rate(n, "coords", a.seconds, a.backend, copy=False),
                "onehot": vector_rate(n, "onehot", a.seconds, a.backend),
+               "onehot_reused": vector_rate(n, "onehot", a.seconds, a.backend, copy=False),
                "native": native.get(n), "sync": None if a.no_sync else sync_rate(n, a.seconds)}
         rows.append(row)
     if a.json:
         print(json.dumps(rows))
         return
     dev = mazerl.VectorEnv(None, num_envs=1, backend=a.backend).device
-    print(f"env-steps/s, paper maze 61x21, VectorEnv on {dev}")
-    print(f"{'envs':>6} {'coords':>10} {'onehot':>10} {'native':>10} {'sync':>10} {'coords/native':>14} {'coords/sync':>12}")
+    print(f"env-steps/s, paper maze 61x21, VectorEnv on {dev}; copy=False columns reuse the arrays")
+    print(f"{'envs':>6} {'coords':>10} {'copy=False':>10} {'onehot':>10} {'copy=False':>10} {'native':>10} "
+          f"{'sync':>10} {'coords/native':>14} {'coords/sync':>12}")
     for r in rows:
         f = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
         cn = "-" if not r["native"] else f"{r['coords'] / r['native']:.2f}"
         cs = "-" if not r["sync"] else f"{r['coords'] / r['sync']:.0f}x"
-        print(f"{r['n']:>6} {f(r['coords']):>10} {f(r['onehot']):>10} {f(r['native']):>10} {f(r['sync']):>10} {cn:>14} {cs:>12}")
-
+        print(f"{r['n']:>6} {f(r['coords']):>10} {f(r['coords_reused']):>10} {f(r['onehot']):>10} "
+              f"{f(r['onehot_reused']):>10} {f(r['native']):>10} {f(r['sync']):>10} {cn:>14} {cs:>12}")
 
 if __name__ == "__main__":
     main()

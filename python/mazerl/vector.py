@@ -53,6 +53,12 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         backend: "auto" (a hardware GPU, else the CPU), "cpu" or "gpu".
         seed: the seed of the first reset when it is given none (default: from the OS).
         render_mode: "ansi" or "rgb_array".
+        copy: True (default): every reset and step returns new arrays. False: every call returns
+            the same four arrays (observations, rewards, terminations, truncations), overwritten
+            by the next call, as Gymnasium's SyncVectorEnv(copy=False) returns its buffers; copy
+            what you keep. Nothing is allocated per step, and onehot and grid observations are
+            updated in place (the two cells an environment left and entered), so that array is
+            read-only.
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -71,6 +77,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         backend: str = "auto",
         seed: Optional[int] = None,
         render_mode: Optional[str] = None,
+        copy: bool = True,
     ):
         n = c.check_count("num_envs", num_envs)
         mode = _mode(autoreset_mode)
@@ -78,8 +85,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"invalid render_mode: {render_mode!r} is not one of ansi, rgb_array (or None)")
         mazes, env_maze = c.maze_list(maze, n)
         self._core = c.make_core(mazes, env_maze, obs, _MODES[mode], random_start, max_episode_steps,
-                                 reward_goal, reward_step, reward_wall, backend)
+                                 reward_goal, reward_step, reward_wall, backend, copy)
         self.mazes = mazes
+        self.copy = bool(copy)
         self.num_envs = n
         self.obs_kind = obs
         self.render_mode = render_mode

@@ -165,6 +165,62 @@ def test_a_seed_gives_the_same_trajectories_whatever_the_batch_size_and_backend(
         assert (rb[5], tb[5], trb[5]) == (ro[0], to[0], tro[0])
 
 
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("obs", ["coords", "onehot", "sensors", "grid"])
+def test_copy_false_reuses_four_arrays_and_returns_what_copy_true_does(backend, obs, mode):
+    m = mazerl.Maze.generate(15, 9, seed=4, wall_density=0.4)
+    kw = dict(num_envs=37, obs=obs, autoreset_mode=mode, max_episode_steps=12, random_start=True,
+              reward_step=-0.5, backend=backend)
+    fresh, reused = mazerl.VectorEnv(m, **kw), mazerl.VectorEnv(m, copy=False, **kw)
+    a, _ = fresh.reset(seed=3)
+    b, _ = reused.reset(seed=3)
+    np.testing.assert_array_equal(a, b)
+    arrays = None
+    rng = np.random.default_rng(7)
+    ends = 0
+    for t in range(120):
+        acts = rng.integers(0, 4, size=37)
+        if t == 60:
+            # A failed step changes nothing; a reset without a seed rewrites the whole buffer.
+            with pytest.raises(ValueError, match="action 9"):
+                reused.step(np.where(np.arange(37) == 5, 9, acts))
+            np.testing.assert_array_equal(fresh.reset()[0], reused.reset()[0])
+        x, y = fresh.step(acts), reused.step(acts)
+        for u, v in zip(x[:4], y[:4]):
+            np.testing.assert_array_equal(u, v, err_msg=f"step {t}")
+        assert x[4].keys() == y[4].keys()
+        for k in x[4]:
+            for u, v in zip(x[4][k], y[4][k]):
+                np.testing.assert_equal(u, v)
+        ends += int((x[2] | x[3]).sum())
+        if arrays is None:
+            arrays = y[:4]
+        assert all(u is v for u, v in zip(arrays, y[:4])), "copy=False returns the same arrays"
+        assert t == 0 or not any(u is v for u, v in zip(x[:4], prev)), "copy=True returns new ones"
+        prev = x[:4]
+    assert ends > 20, "the rollout crosses episode ends"
+
+
+def test_copy_false_updates_onehot_in_place_behind_a_read_only_array():
+    env = mazerl.VectorEnv(CORRIDOR, num_envs=2, obs="onehot", copy=False)
+    obs, _ = env.reset(seed=0)
+    assert not obs.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        obs[0, 0] = 5.0
+    obs2, *_ = env.step([3, 0])
+    assert obs2 is obs
+    np.testing.assert_array_equal(obs, [[0, 1, 0, 0], [1, 0, 0, 0]])
+    coords = mazerl.VectorEnv(CORRIDOR, num_envs=2, copy=False)
+    fresh = mazerl.VectorEnv(CORRIDOR, num_envs=2)
+    c, _ = coords.reset(seed=0)
+    fresh.reset(seed=0)
+    c[:] = 9.0  # writeable, and every step rewrites it whole
+    coords.step([3, 0])
+    np.testing.assert_array_equal(c, fresh.step([3, 0])[0])
+    with pytest.raises(ValueError, match="invalid copy"):
+        mazerl.VectorEnv(None, num_envs=2, copy="no")
+
+
 def mazerl_backends():
     from conftest import BACKENDS
 
@@ -267,3 +323,18 @@ def test_bad_inputs_are_clear_errors():
     one.reset(seed=1)
     with pytest.raises(ValueError, match="invalid action"):
         one.step(1.5)
+
+
+def test_the_bench_runs_and_reports_every_column():
+    import json
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "mazerl.bench", "--sizes", "1,8", "--seconds", "0.05", "--no-sync",
+                        "--backend", "cpu", "--json"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout)
+    assert [r["n"] for r in rows] == [1, 8]
+    for r in rows:
+        for k in ["coords", "coords_reused", "onehot", "onehot_reused"]:
+            assert r[k] > 0, (k, r)

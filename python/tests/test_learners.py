@@ -228,13 +228,14 @@ def test_ctrl_c_raises_keyboard_interrupt_with_the_partial_result(tmp_path):
 
 def test_ctrl_c_in_a_sweep_keeps_finished_batches_and_resume_finishes(tmp_path):
     spec = tmp_path / "s.toml"
-    spec.write_text('algorithm = "q"\nname = "long"\nrepeats = 200\n[fixed]\nepisodes = 300\n')
+    # About 5 s of batches on the 2-core VM (200 repeats, about 1 s, could end before the SIGINT).
+    spec.write_text('algorithm = "q"\nname = "long"\nrepeats = 1000\n[fixed]\nepisodes = 300\n')
     out = interrupted(f"mazerl.sweep_run({str(spec)!r}, {str(tmp_path / 'o')!r}, backend='cpu', batch=8)",
                       "r", tmp_path)
     assert out["raised"] and out["seconds"] < 60
     r = out["partial"]
-    assert r["interrupted"] and 0 <= r["trained"] < 200
+    assert r["interrupted"] and 0 <= r["trained"] < 1000
     assert (tmp_path / "o/runs.jsonl").read_text().count("\n") == r["trained"]
     rest = mazerl.sweep_run(spec, tmp_path / "o", resume=True, backend="cpu", batch=8)
-    assert rest["done_before"] == r["trained"] and rest["done_before"] + rest["trained"] == 200
-    assert (tmp_path / "o/runs.jsonl").read_text().count("\n") == 200
+    assert rest["done_before"] == r["trained"] and rest["done_before"] + rest["trained"] == 1000
+    assert (tmp_path / "o/runs.jsonl").read_text().count("\n") == 1000
