@@ -6,7 +6,7 @@
 
 use super::{EnvConfig, EnvState, MazeSet, StartMode, StateView};
 use crate::error::{Error, Result};
-use crate::kernels::cpu::env_step::SERIAL_STEPS;
+use crate::kernels::cpu::env_step::splits;
 use crate::kernels::env_step::EnvStep;
 use crate::kernels::Device;
 
@@ -209,11 +209,11 @@ impl EnvBatch {
     }
 
     /// True when [`Self::run`] of `k` steps would split the environments across rayon's threads
-    /// (a CPU batch with enough environment steps, [`SERIAL_STEPS`]); false when it runs on the
+    /// (a CPU batch with enough environment steps, [`splits`]); false when it runs on the
     /// calling thread, or on a GPU. A caller with more serial work around each run can put the
     /// whole of it on the pool when this is true, so the pool's threads start the run from inside.
     pub fn parallel(&self, k: u32) -> bool {
-        self.device().gpu_context().is_none() && self.len() as u64 * k.max(1) as u64 >= SERIAL_STEPS
+        self.device().gpu_context().is_none() && splits(self.len(), k)
     }
 
     /// One step with one action per environment.

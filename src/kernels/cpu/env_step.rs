@@ -109,7 +109,7 @@ pub fn env_step(
     // dispatches (one step of a few envs, as a Python VectorEnv.step makes) run on the calling
     // thread, without rayon (whose parallel loops, called from outside its pool, hand the work to
     // a worker and wait for it even when there is one chunk).
-    if (n as u64) * (params.k_steps.max(1) as u64) < SERIAL_STEPS {
+    if !splits(n, params.k_steps) {
         return run(0, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward });
     }
     pos.par_chunks_mut(chunk)
@@ -131,7 +131,8 @@ pub fn env_step(
 /// Python `VectorEnv.step` asks for. Lockstep lanes would only add copies in and out for one step
 /// (and loads of fields the common case does not touch), so each group of [`LANES`] environments
 /// first tries [`plain_group`], the common case of every lane at once; a group with an event (a
-/// reset, a goal, the step cap) goes environment by environment ([`supplied_one`]).
+/// reset, a goal, the step cap), and the last few environments, go one by one through a lane of
+/// one ([`run_lanes`]).
 fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
     let Inputs { p, set, env_maze, actions, .. } = *x;
     let len = f.pos.len();
@@ -140,13 +141,13 @@ fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
     while j + LANES <= len {
         if !plain_group(p, set, base, &env_maze[first + j..][..LANES], &actions[first + j..][..LANES], f, j) {
             for g in j..j + LANES {
-                supplied_one(x, first, f, g);
+                run_lanes::<1>(x, first + g, f, g);
             }
         }
         j += LANES;
     }
     for g in j..len {
-        supplied_one(x, first, f, g);
+        run_lanes::<1>(x, first + g, f, g);
     }
 }
 
@@ -199,28 +200,6 @@ fn plain_group(
     true
 }
 
-/// One supplied-action step of environment `first + j`, held at `f[j]`: the common case, or a
-/// lane of one ([`run_lanes`], which calls [`step_one`]) on an event.
-#[inline(never)]
-fn supplied_one(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j: usize) {
-    let Inputs { p, set, env_maze, actions, .. } = *x;
-    let i = first + j;
-    let desc = &set.descs[env_maze[i] as usize];
-    let entry = set.trans[(desc.trans_offset + f.pos[j] * 4 + (actions[i] & 3)) as usize];
-    let t = f.t[j];
-    if (f.flags[j] & FLAG_NEEDS_RESET) | (entry & ENTRY_GOAL) == 0 && t.wrapping_add(1) < p.max_steps {
-        let (cell, r, flags) = plain_move(entry, p);
-        f.clock[j] = f.clock[j].wrapping_add(1);
-        f.pos[j] = cell;
-        f.t[j] = t + 1;
-        f.reward[j] = r;
-        f.ret[j] += r;
-        f.flags[j] = flags;
-        return;
-    }
-    run_lanes::<1>(x, i, f, j);
-}
-
 /// The common case of [`step_one`]: a move that neither resets nor ends an episode. Returns the new
 /// cell, the reward and the flags.
 #[inline(always)]
@@ -235,6 +214,12 @@ fn plain_move(entry: u32, p: &EnvParams) -> (u32, f32, u32) {
 /// 15-18 us there on the calling thread and 30-36 us through the pool, and the two were level at
 /// 16384. Half that keeps machines with more cores (a cheaper split) from waiting long.
 pub const SERIAL_STEPS: u64 = 8192;
+
+/// Whether a dispatch of `k_steps` steps of `n_envs` environments splits them across rayon's
+/// threads (at least [`SERIAL_STEPS`] environment steps), or runs on the calling thread.
+pub fn splits(n_envs: usize, k_steps: u32) -> bool {
+    n_envs as u64 * k_steps.max(1) as u64 >= SERIAL_STEPS
+}
 
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
