@@ -159,17 +159,17 @@ fn umask(m: F) -> U {
     bytemuck::cast(m)
 }
 
-/// The four Q-values of each lane's row `q[at[l]]`, one register per action.
+/// The four Q-values of each lane's row `q[at[l]]`, one register per action: one 128-bit load a
+/// row and wide's 8x8 transpose (shuffles; the half of it that builds actions 4-7 is dead code).
+/// Moving the 32 values one by one was a tenth of a lockstep step's instructions (callgrind).
 #[inline(always)]
 fn rows(q: &[[f32; 4]], at: &[u32; LANES]) -> [F; 4] {
-    let mut by_action = [[0.0; LANES]; 4];
-    for l in 0..LANES {
-        let row = q[at[l] as usize];
-        for a in 0..4 {
-            by_action[a][l] = row[a];
-        }
-    }
-    by_action.map(F::from)
+    let row = |l: usize| {
+        let [a, b, c, d] = q[at[l] as usize];
+        F::from([a, b, c, d, 0.0, 0.0, 0.0, 0.0])
+    };
+    let [a0, a1, a2, a3, ..] = F::transpose(std::array::from_fn(row));
+    [a0, a1, a2, a3]
 }
 
 /// [`max4`](super::common::policy::max4) of each lane: the same compares and selects
@@ -226,8 +226,10 @@ fn to_f32(c: U) -> F {
 /// [`q_step_drawn`]'s arithmetic for a move that does not end the episode, op by op in SIMD lanes,
 /// in the same order, so the same bits: only each lane's two row reads, its transition read and
 /// its one table write are per-lane loads and stores. A lane whose move reaches a goal or the step
-/// cap (one step in tens to thousands) commits nothing in the lockstep step and takes the step
-/// through [`q_step_drawn`] itself, on its [`AgentState`].
+/// cap (one step in tens to thousands) takes the step through [`q_step_drawn`] itself, on its
+/// [`AgentState`]: its state before the step is saved first, and loaded back after. So the lockstep
+/// step sets every lane's fields without masks; only the table write is masked (a lane that
+/// commits nothing writes back the value it read). A lane that is done is never saved again.
 fn run_group<'a>(
     params: &QParams,
     set: &Tables<'a>,
@@ -264,6 +266,11 @@ fn run_group<'a>(
     let (reward_step, reward_wall) = (F::splat(params.reward_step), F::splat(params.reward_wall));
     let one = U::splat(1);
 
+    // The tables come in from DRAM at the start of a dispatch when the batch's tables outgrow the
+    // caches (4096 agents on 61x21: 84 MB). A sequential pass over them, one read a cache line,
+    // streams them in at the memory's bandwidth, where the steps would fetch them one random miss
+    // at a time.
+    std::hint::black_box(q.iter().step_by(4).fold(0u32, |acc, row| acc ^ row[0].to_bits()));
     let mut s = Lanes::new(st);
     for _ in 0..params.k_steps {
         if !s.live.any() {
@@ -287,6 +294,16 @@ fn run_group<'a>(
         let goal = (entry >> 31u32).simd_eq(one);
         let event = s.live & (goal | t1.simd_ge(max_steps));
         let commit = s.live & !event;
+        // A lane whose episode ends takes the whole step on its AgentState, from the state before
+        // the step, saved here; the lanes' fields are then overwritten for every lane alike, and
+        // such a lane's are loaded back afterwards. A lane that is done is never saved again (see
+        // the end), so what its fields become does not matter.
+        let any_event = event.any();
+        if any_event {
+            for l in (0..LANES).filter(|&l| event.as_array()[l] != 0) {
+                s.save(l, &mut st[l]);
+            }
+        }
         // q_step_drawn for a move that neither reaches a goal nor hits the step cap.
         let next = entry & U::splat(ENTRY_CELL);
         let bump = fmask((entry & U::splat(ENTRY_BUMP)).simd_eq(U::splat(ENTRY_BUMP)));
@@ -296,9 +313,8 @@ fn run_group<'a>(
         let is = |b: u32| fmask(a.simd_eq(U::splat(b)));
         let qa = is(0).select(qs[0], is(1).select(qs[1], is(2).select(qs[2], qs[3])));
         let change = s.alpha * ((s.gamma * max_next + r) - qa);
-        let c = fmask(commit);
         // A lane that commits nothing writes back the value it read.
-        let new = c.select(qa + change, qa).to_array();
+        let new = fmask(commit).select(qa + change, qa).to_array();
         let a_l = a.to_array();
         for l in 0..LANES {
             q[qi[l] as usize][(a_l[l] & 3) as usize] = new[l];
@@ -307,22 +323,17 @@ fn run_group<'a>(
         // epsilon_after_step, every schedule, then each lane's.
         let decayed = (s.eps * eps_param).max(eps_min);
         let linear_eps = (eps0 - eps_param * to_f32(clock1)).max(eps_min);
-        let eps1 = decay.select(decayed, linear.select(linear_eps, s.eps));
-        s.dq = c.select(s.dq + change.abs(), s.dq);
-        s.ret = c.select(s.ret + r, s.ret);
-        s.eps = c.select(eps1, s.eps);
-        s.t = commit.select(t1, s.t);
-        // Every step of a live agent advances its clock, an episode's last one too: a clock that
-        // does not wait for the step's outcome lets the next step's draws start early.
-        s.clock = s.live.select(clock1, s.clock);
-        s.pos = commit.select(next, s.pos);
-        if event.any() {
+        s.eps = decay.select(decayed, linear.select(linear_eps, s.eps));
+        s.dq += change.abs();
+        s.ret += r;
+        s.t = t1;
+        // Every step advances the clock, an episode's last one too: a clock that does not wait
+        // for the step's outcome lets the next step's draws start early.
+        s.clock = clock1;
+        s.pos = next;
+        if any_event {
             let (word, tie_word) = (word.to_array(), tie_word.to_array());
             for l in (0..LANES).filter(|&l| event.as_array()[l] != 0) {
-                // The episode ends: the whole step, on the lane's AgentState.
-                s.save(l, &mut st[l]);
-                // The lanes have already advanced the clock; q_step_drawn advances it itself.
-                st[l].clock = clock[l];
                 let q = &mut q[l * cells..(l + 1) * cells];
                 let curve = &mut curve[l * curve_len..(l + 1) * curve_len];
                 q_step_drawn(&mut st[l], q, curve, &ctx(&ap[l]), word[l], tie_word[l]);
@@ -331,7 +342,9 @@ fn run_group<'a>(
         }
     }
     for (l, st) in st.iter_mut().enumerate() {
-        s.save(l, st);
+        if s.live.as_array()[l] != 0 {
+            s.save(l, st);
+        }
     }
 }
 
