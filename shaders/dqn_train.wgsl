@@ -135,6 +135,12 @@ fn greedy_walk(th: u32, l: Layout, m: u32, limit: u32, lid: u32) -> u32 {
     return len;
 }
 
+// Subnormals to zero (Adam's moments; see the CPU mirror): the rule written out, so it does not
+// depend on whether the driver flushes. 0x1p-126f is f32's smallest normal.
+fn flush(x: f32) -> f32 {
+    return select(x, 0.0, abs(x) < 0x1p-126f);
+}
+
 fn opt_update(on: u32, i: u32, pn: u32, ap: DqnAgentParams, lr_t: f32) {
     let th = net[on + i];
     var g = net[on + 2u * pn + i];
@@ -145,8 +151,8 @@ fn opt_update(on: u32, i: u32, pn: u32, ap: DqnAgentParams, lr_t: f32) {
         g = g + mulb(ap.weight_decay, th);
     }
     if (ap.optimizer == OPT_ADAM) {
-        let m = mulb(ap.beta1, net[on + 3u * pn + i]) + mulb(1.0 - ap.beta1, g);
-        let v = mulb(ap.beta2, net[on + 4u * pn + i]) + mulb(1.0 - ap.beta2, g * g);
+        let m = flush(mulb(ap.beta1, net[on + 3u * pn + i]) + mulb(1.0 - ap.beta1, g));
+        let v = flush(mulb(ap.beta2, net[on + 4u * pn + i]) + mulb(1.0 - ap.beta2, g * g));
         net[on + 3u * pn + i] = m;
         net[on + 4u * pn + i] = v;
         net[on + i] = th - lr_t * m / (sqrt(v) + ap.adam_eps);

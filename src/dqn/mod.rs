@@ -17,7 +17,8 @@
 //!    bootstraps. `n_step = 1` is the classic DQN target;
 //! 3. loss: mean over the minibatch of `(Q(s, a) - y)^2` (MSE) or Huber with `delta`;
 //! 4. gradient: clipped element-wise to `[-clip, clip]`, plus `weight_decay * theta` (L2);
-//!    SGD `theta -= lr g` or Adam (bias-corrected, `eps` outside the square root);
+//!    SGD `theta -= lr g` or Adam (bias-corrected, `eps` outside the square root, moments below
+//!    f32's smallest normal set to 0 on every device, as `crate::fit` does);
 //! 5. the target network is copied every `target_every` gradient steps, or moved by `tau` every step.
 //!
 //! Every `holdout_every`-th transition goes to a small held-out memory instead of the replay: it is

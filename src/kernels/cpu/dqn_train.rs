@@ -603,8 +603,8 @@ fn opt_range_with(
         let (b1, b2, c1, c2, eps) = (ap.beta1, ap.beta2, 1.0 - ap.beta1, 1.0 - ap.beta2, ap.adam_eps);
         for (((t, &g), m), v) in th.iter_mut().zip(grad).zip(&mut m[from..to]).zip(&mut v[from..to]) {
             let g = prep(g, *t);
-            *m = mulb(b1, *m) + mulb(c1, g);
-            *v = mulb(b2, *v) + mulb(c2, g * g);
+            *m = flush(mulb(b1, *m) + mulb(c1, g));
+            *v = flush(mulb(b2, *v) + mulb(c2, g * g));
             *t -= lr_t * *m / (v.sqrt() + eps);
         }
     } else {
@@ -612,6 +612,24 @@ fn opt_range_with(
             let g = prep(g, *t);
             *t -= mulb(lr_t, g);
         }
+    }
+}
+
+/// Adam's moments with subnormals flushed to zero. The moments of a weight whose gradient stays 0
+/// (a dead ReLU's, a one-hot row never sampled again) decay by `beta` each step, and `m` (beta1
+/// 0.9) spends about 150 steps in the subnormal range on its way to 0, where every x86 f32
+/// operation that touches it takes a microcode assist (a block of eight with one subnormal lane:
+/// 190-200 ns against 108 ns, measured). GPUs may flush subnormals themselves (WGSL and Vulkan
+/// leave it to the driver), so the rule is written out, the same on both paths. The step a
+/// flushed `m` would have made, `lr_t * m / (sqrt(v) + eps)` with `|m| < 2^-126`, is below the last
+/// place of any weight larger than about 1e-20.
+// SYNC: shaders/dqn_train.wgsl (flush)
+#[inline(always)]
+fn flush(x: f32) -> f32 {
+    if x.abs() < f32::MIN_POSITIVE {
+        0.0
+    } else {
+        x
     }
 }
 
@@ -1079,4 +1097,38 @@ fn split_regions<T>(mut buf: &mut [T], lens: impl Iterator<Item = usize>) -> Vec
         buf = tail;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Adam's moments of a weight whose gradient stays 0 decay to exactly 0 without ever being
+    /// subnormal ([`flush`], the WGSL's rule too), while a weight with a gradient is stepped.
+    #[test]
+    fn adam_moments_never_go_subnormal() {
+        let pn = 8;
+        let ap = DqnAgentParams {
+            optimizer: OPT_ADAM,
+            beta1: 0.9,
+            beta2: 0.999,
+            adam_eps: 1e-8,
+            ..DqnAgentParams::default()
+        };
+        let mut net = vec![0.5f32; 5 * pn];
+        // Lane 0: small moments and no gradient; lane 1: a gradient every step.
+        net[3 * pn..5 * pn].fill(0.0);
+        (net[3 * pn], net[4 * pn]) = (1e-30, 1e-37);
+        for _ in 0..3000 {
+            net[2 * pn..3 * pn].fill(0.0);
+            net[2 * pn + 1] = 1e-3;
+            opt_range(&mut net, pn, 0, pn, &ap, 1e-3);
+            for (i, x) in net[3 * pn..5 * pn].iter().enumerate() {
+                assert!(*x == 0.0 || x.is_normal(), "moment {i} is {x:e}");
+            }
+        }
+        assert_eq!((net[3 * pn], net[4 * pn]), (0.0, 0.0), "lane 0's moments decayed to 0");
+        assert_eq!(net[0], 0.5, "a weight without a gradient stays");
+        assert!(net[1] < 0.5 && net[3 * pn + 1] > 0.0, "a weight with a gradient is stepped");
+    }
 }
