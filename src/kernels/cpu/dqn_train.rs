@@ -686,6 +686,12 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     // network picks the action for double DQN).
     sc.inputs.clear();
     sc.boot_inputs.clear();
+    // The sampled transitions are random reads of a replay that outgrows L2 at the default 50,000
+    // transitions (600 KB an agent): one pass that only reads them lets the misses overlap, where
+    // the loop below would wait for each in turn behind the previous sample's n-step chain.
+    std::hint::black_box(
+        sc.cells[..b].iter().fold(0u32, |acc, &c| acc ^ replay[REPLAY_WORDS * c as usize + 1]),
+    );
     for i in 0..b {
         let idx = sc.cells[i] as usize;
         let rec = replay[REPLAY_WORDS * idx];
