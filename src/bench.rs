@@ -1,6 +1,8 @@
 //! `mazerl bench`: throughput in domain units (env-steps/s), per backend and batch size, labelled
 //! with the adapter. Times run through completion (the GPU is waited for), after a warm-up, and each
-//! measurement repeats with 2-8x more work until it lasts long enough to trust.
+//! measurement repeats with 2-8x more work until it lasts long enough to trust; then it runs that
+//! much work [`BenchOptions::repeats`] times in all and reports the median rate, with the fastest
+//! and slowest beside it (a shared machine's speed drifts by tens of percent within minutes).
 
 use std::time::{Duration, Instant};
 
@@ -34,14 +36,22 @@ pub struct BenchRow {
     /// Wall seconds of the timed run (through completion: submit and wait on the GPU).
     pub seconds: f64,
     /// Units timed per second: env-steps (env_step), agent-steps (q_learn) or sample-gradients
-    /// (dqn: minibatch samples x gradient steps), as `unit` says.
+    /// (dqn: minibatch samples x gradient steps), as `unit` says. The median of the repeats.
     pub steps_per_second: f64,
+    /// The slowest repeat's rate, in the same unit.
+    pub min_per_second: f64,
+    /// The fastest repeat's rate, in the same unit.
+    pub max_per_second: f64,
+    /// Timed runs of the same work; `steps` and `seconds` are the median one's.
+    pub repeats: u32,
     /// The unit of `steps_per_second`: `env-steps/s`, `agent-steps/s` or `sample-gradients/s`.
     pub unit: String,
 }
 
 impl BenchRow {
-    fn new(workload: &str, device: &Device, n: usize, steps: u64, seconds: f64) -> Self {
+    /// A row of `units` per step (1, or a DQN's minibatch size) from measurement `m`.
+    fn new(workload: &str, device: &Device, n: usize, m: &Measured, units: u64) -> Self {
+        let steps = m.steps * units;
         Self {
             workload: workload.into(),
             backend: device.kind().into(),
@@ -49,8 +59,11 @@ impl BenchRow {
             software: device.is_software(),
             n,
             steps,
-            seconds,
-            steps_per_second: steps as f64 / seconds,
+            seconds: m.seconds,
+            steps_per_second: steps as f64 / m.seconds,
+            min_per_second: steps as f64 / m.slowest,
+            max_per_second: steps as f64 / m.fastest,
+            repeats: m.repeats,
             unit: match workload {
                 "env_step" => "env-steps/s",
                 w if w.starts_with("dqn") => "sample-gradients/s",
@@ -61,9 +74,27 @@ impl BenchRow {
     }
 }
 
+/// What [`measure`] found: the steps of one timed run (the same for every repeat), and the median,
+/// fastest and slowest run's seconds.
+#[derive(Clone, Copy, Debug)]
+struct Measured {
+    steps: u64,
+    seconds: f64,
+    fastest: f64,
+    slowest: f64,
+    repeats: u32,
+}
+
+impl BenchRow {
+    /// The slowest and fastest repeats' rates and the number of repeats, e.g. `2.1e8-2.6e8 (3)`.
+    pub fn range(&self) -> String {
+        format!("{:.1e}-{:.1e} ({})", self.min_per_second, self.max_per_second, self.repeats)
+    }
+}
+
 /// Times `run(k)` (k steps for each of `n` environments or agents, through completion), growing
-/// `k` until one run lasts `opts.min_time`. Returns (steps timed, seconds).
-fn measure(n: usize, opts: &BenchOptions, run: impl FnMut(u32) -> Result<()>) -> Result<(u64, f64)> {
+/// `k` until one run lasts `opts.min_time`, then repeating that run to `opts.repeats` in all.
+fn measure(n: usize, opts: &BenchOptions, run: impl FnMut(u32) -> Result<()>) -> Result<Measured> {
     measure_from(n, ((1u64 << 20) / n as u64).clamp(16, opts.max_steps as u64) as u32, opts, run)
 }
 
@@ -73,18 +104,33 @@ fn measure_from(
     mut k: u32,
     opts: &BenchOptions,
     mut run: impl FnMut(u32) -> Result<()>,
-) -> Result<(u64, f64)> {
-    loop {
+) -> Result<Measured> {
+    let mut timed = |k: u32| -> Result<f64> {
         let t0 = Instant::now();
         run(k)?;
-        let dt = t0.elapsed();
-        if dt >= opts.min_time || k >= opts.max_steps {
-            return Ok((n as u64 * k as u64, dt.as_secs_f64()));
+        Ok(t0.elapsed().as_secs_f64())
+    };
+    let first = loop {
+        let dt = timed(k)?;
+        if dt >= opts.min_time.as_secs_f64() || k >= opts.max_steps {
+            break dt;
         }
         // Aim straight for the minimum time, at most 8x more work at a time.
-        let scale = (opts.min_time.as_secs_f64() / dt.as_secs_f64().max(1e-6) * 1.2).clamp(2.0, 8.0);
+        let scale = (opts.min_time.as_secs_f64() / dt.max(1e-6) * 1.2).clamp(2.0, 8.0);
         k = ((k as f64 * scale) as u64).min(opts.max_steps as u64) as u32;
+    };
+    let mut seconds = vec![first];
+    for _ in 1..opts.repeats.max(1) {
+        seconds.push(timed(k)?);
     }
+    seconds.sort_by(f64::total_cmp);
+    Ok(Measured {
+        steps: n as u64 * k as u64,
+        seconds: seconds[seconds.len() / 2],
+        fastest: seconds[0],
+        slowest: seconds[seconds.len() - 1],
+        repeats: seconds.len() as u32,
+    })
 }
 
 /// How long one measurement must last (growing the work until it does).
@@ -94,11 +140,13 @@ pub struct BenchOptions {
     pub min_time: Duration,
     /// Upper bound on steps per environment in one measurement.
     pub max_steps: u32,
+    /// Timed runs of the measured work (at least 1); a row reports their median rate.
+    pub repeats: u32,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { min_time: Duration::from_millis(500), max_steps: 1 << 22 }
+        Self { min_time: Duration::from_millis(500), max_steps: 1 << 22, repeats: 3 }
     }
 }
 
@@ -119,11 +167,11 @@ pub fn env_step_rows(
         // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
         batch.run(Actions::Random, 64)?;
         batch.sync()?;
-        let (steps, seconds) = measure(n, opts, |k| {
+        let m = measure(n, opts, |k| {
             batch.run(Actions::Random, k)?;
             batch.sync()
         })?;
-        let row = BenchRow::new("env_step", device, n, steps, seconds);
+        let row = BenchRow::new("env_step", device, n, &m, 1);
         progress(&row);
         rows.push(row);
     }
@@ -172,12 +220,12 @@ pub fn q_learn_rows(
         let mut batch = q_learn_batch(maze, device, n)?;
         batch.run(64)?;
         batch.states()?;
-        let (steps, seconds) = measure(n, opts, |k| {
+        let m = measure(n, opts, |k| {
             batch.run(k)?;
             // A readback waits for the GPU; on the CPU it is a copy of 64 bytes per agent.
             batch.states().map(|_| ())
         })?;
-        let row = BenchRow::new("q_learn", device, n, steps, seconds);
+        let row = BenchRow::new("q_learn", device, n, &m, 1);
         progress(&row);
         rows.push(row);
     }
@@ -187,14 +235,20 @@ pub fn q_learn_rows(
 /// The rows as an aligned text table.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut out = format!(
-        "{:<10} {:<8} {:<34} {:>8} {:>12}  {}\n",
-        "workload", "backend", "adapter", "n", "per second", "unit"
+        "{:<10} {:<8} {:<34} {:>8} {:>12}  {:<19}  {}\n",
+        "workload", "backend", "adapter", "n", "per second", "range (runs)", "unit"
     );
     for r in rows {
         let adapter = if r.software { format!("{} (software)", r.adapter) } else { r.adapter.clone() };
         out.push_str(&format!(
-            "{:<10} {:<8} {:<34} {:>8} {:>12.3e}  {}\n",
-            r.workload, r.backend, adapter, r.n, r.steps_per_second, r.unit
+            "{:<10} {:<8} {:<34} {:>8} {:>12.3e}  {:<19}  {}\n",
+            r.workload,
+            r.backend,
+            adapter,
+            r.n,
+            r.steps_per_second,
+            r.range(),
+            r.unit
         ));
     }
     out
@@ -238,12 +292,12 @@ pub fn dqn_rows(
             batch.run(80)?;
             batch.states()?;
             let k0 = (4096 / n as u64).clamp(4, 256) as u32;
-            let (steps, seconds) = measure_from(n, k0, opts, |k| {
+            let m = measure_from(n, k0, opts, |k| {
                 batch.run(k)?;
                 batch.states().map(|_| ())
             })?;
-            let samples = steps * dqn_workload(hidden).batch_size as u64;
-            let row = BenchRow::new(&format!("dqn_h{hidden}"), device, n, samples, seconds);
+            let units = dqn_workload(hidden).batch_size as u64;
+            let row = BenchRow::new(&format!("dqn_h{hidden}"), device, n, &m, units);
             progress(&row);
             rows.push(row);
         }

@@ -123,6 +123,9 @@ fn nonsense_settings_are_named() {
     let (code, _, err) = mazerl(&["bench", "--sizes", "0"]);
     assert_ne!(code, 0);
     assert!(err.contains("--sizes"), "{err}");
+    let (code, _, err) = mazerl(&["bench", "--repeats", "0"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--repeats") && err.contains("at least 1"), "{err}");
 }
 
 #[test]
@@ -172,15 +175,24 @@ fn env_run_and_bench_json() {
         "2",
         "--dqn-hidden",
         "10",
+        "--repeats",
+        "3",
     ]);
     assert_eq!(code, 0, "{err}");
     let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
     assert_eq!(rows.len(), 5, "env_step and q_learn at n = 1 and 64, dqn_h10 at 2");
     for r in &rows {
-        for key in ["workload", "backend", "adapter", "n", "steps_per_second", "unit"] {
+        for key in ["workload", "backend", "adapter", "n", "steps_per_second", "unit", "repeats"] {
             assert!(r.get(key).is_some(), "bench row lacks {key}: {r}");
         }
-        assert!(r["steps_per_second"].as_f64().unwrap() > 0.0);
+        let rate = |k: &str| r[k].as_f64().unwrap();
+        assert!(rate("steps_per_second") > 0.0);
+        assert_eq!(r["repeats"].as_u64(), Some(3), "{r}");
+        // The median between the slowest and the fastest run, and the row's own steps/seconds.
+        assert!(rate("min_per_second") <= rate("steps_per_second"), "{r}");
+        assert!(rate("steps_per_second") <= rate("max_per_second"), "{r}");
+        let own = r["steps"].as_f64().unwrap() / rate("seconds");
+        assert!((own / rate("steps_per_second") - 1.0).abs() < 1e-9, "{r}");
     }
     let workloads: Vec<&str> = rows.iter().map(|r| r["workload"].as_str().unwrap()).collect();
     assert_eq!(workloads, ["env_step", "env_step", "q_learn", "q_learn", "dqn_h10"]);

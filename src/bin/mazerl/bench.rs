@@ -31,6 +31,10 @@ pub struct BenchArgs {
     /// Short measurements (smoke runs).
     #[arg(long)]
     quick: bool,
+    /// Timed runs of each row's work; the row reports their median and range (default 3, 1 with
+    /// --quick).
+    #[arg(long)]
+    repeats: Option<u32>,
     /// One JSON array of rows on stdout (progress on stderr).
     #[arg(long)]
     json: bool,
@@ -51,13 +55,22 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "gpu" => (false, true),
         other => return Err(Error::setting("backend", format!("'{other}' is not one of all, cpu, gpu"))),
     };
+    if a.repeats == Some(0) {
+        return Err(Error::setting("repeats", "must be at least 1 (one timed run per row)"));
+    }
     let opts = if a.quick {
-        BenchOptions { min_time: Duration::from_millis(50), max_steps: 1 << 14 }
+        BenchOptions {
+            min_time: Duration::from_millis(50),
+            max_steps: 1 << 14,
+            repeats: a.repeats.unwrap_or(1),
+        }
     } else {
-        BenchOptions::default()
+        let default = BenchOptions::default();
+        BenchOptions { repeats: a.repeats.unwrap_or(default.repeats), ..default }
     };
     let progress = |r: &bench::BenchRow| {
-        eprintln!("  {} {} n={}: {:.3e} {}", r.workload, r.backend, r.n, r.steps_per_second, r.unit);
+        let (w, b, n) = (&r.workload, &r.backend, r.n);
+        eprintln!("  {w} {b} n={n}: {:.3e} {}, range {}", r.steps_per_second, r.unit, r.range());
     };
     let mut rows = Vec::new();
     if cpu {
