@@ -401,6 +401,13 @@ pub struct Scratch {
     boot_q: Vec<[f32; 4]>,
     /// The one-hot `W1` rows updated in this gradient step (each sampled row once).
     rows_done: Stamps,
+    /// The online passes' distinct inputs (`uniq`, each once, passed into `uniq_acts`), which of
+    /// them each pass is (`pass_of`), and the first pass of each input slot (`first`, `seen`).
+    uniq: Vec<(u32, u32)>,
+    uniq_acts: BatchActs,
+    pass_of: Vec<usize>,
+    first: Vec<usize>,
+    seen: Stamps,
 }
 
 impl Default for Scratch {
@@ -434,6 +441,11 @@ impl Default for Scratch {
             miss_slots: Vec::with_capacity(b),
             boot_q: Vec::with_capacity(b),
             rows_done: Stamps::default(),
+            uniq: Vec::with_capacity(2 * b),
+            uniq_acts: BatchActs::new(2 * b),
+            pass_of: Vec::with_capacity(2 * b),
+            first: Vec::new(),
+            seen: Stamps::default(),
         }
     }
 }
@@ -711,7 +723,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.inputs.extend_from_slice(&sc.boot_inputs);
     }
     sc.online.load(&net[..pn], &l, d_dense);
-    forward_batch(&sc.online, &net[..pn], &l, p, cx.feat, &sc.inputs, &mut sc.on);
+    online_passes(&net[..pn], cx, sc, b, hp);
     for (a, col) in sc.w3t.iter_mut().enumerate() {
         for (k, w) in col[..h].iter_mut().enumerate() {
             *w = net[l.w3 + k * 4 + a];
@@ -824,6 +836,41 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         }
     }
     batch_loss
+}
+
+/// The online network's passes over `sc.inputs` (the `b` samples, then the bootstrap states) into
+/// `sc.on`: each distinct input passed once, then its activations copied to every pass of it (the
+/// samples' `a1`, `a2` and Q, the bootstrap states' Q, all the backward pass reads). A pass of one
+/// network on one input gives the same bits whatever else is in its batch, so this changes no bit;
+/// a minibatch repeats about a third of its inputs (a sample's state is often another's
+/// bootstrap state).
+fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: usize) {
+    let (p, ap) = (cx.p, cx.ap);
+    let slots = (ap.maze_count * p.cells) as usize;
+    if sc.first.len() < slots {
+        sc.first.resize(slots, 0);
+    }
+    sc.seen.reserve(slots);
+    sc.seen.clear();
+    sc.uniq.clear();
+    sc.pass_of.clear();
+    for &(maze, cell) in &sc.inputs {
+        let slot = ((maze - ap.maze) * p.cells + cell) as usize;
+        if sc.seen.mark(slot) {
+            sc.first[slot] = sc.uniq.len();
+            sc.uniq.push((maze, cell));
+        }
+        sc.pass_of.push(sc.first[slot]);
+    }
+    forward_batch(&sc.online, th, &cx.l, p, cx.feat, &sc.uniq, &mut sc.uniq_acts);
+    let (u, on) = (&sc.uniq_acts, &mut sc.on);
+    for (i, &k) in sc.pass_of.iter().enumerate() {
+        if i < b {
+            on.a1[i][..hp].copy_from_slice(&u.a1[k][..hp]);
+            on.a2[i][..hp].copy_from_slice(&u.a2[k][..hp]);
+        }
+        on.q[i][..4].copy_from_slice(&u.q[k][..4]);
+    }
 }
 
 /// The target network `th`'s Q-values of `sc.boot_inputs` into `sc.boot_q`: from the cache, and
