@@ -72,6 +72,11 @@ impl BenchRow {
             .into(),
         }
     }
+
+    /// The slowest and fastest repeats' rates and the number of repeats, e.g. `2.1e8-2.6e8 (3)`.
+    pub fn range(&self) -> String {
+        format!("{:.1e}-{:.1e} ({})", self.min_per_second, self.max_per_second, self.repeats)
+    }
 }
 
 /// What [`measure`] found: the steps of one timed run (the same for every repeat), and the median,
@@ -83,13 +88,6 @@ struct Measured {
     fastest: f64,
     slowest: f64,
     repeats: u32,
-}
-
-impl BenchRow {
-    /// The slowest and fastest repeats' rates and the number of repeats, e.g. `2.1e8-2.6e8 (3)`.
-    pub fn range(&self) -> String {
-        format!("{:.1e}-{:.1e} ({})", self.min_per_second, self.max_per_second, self.repeats)
-    }
 }
 
 /// Times `run(k)` (k steps for each of `n` environments or agents, through completion), growing

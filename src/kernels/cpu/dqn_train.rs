@@ -11,9 +11,10 @@
 //! - ReLU is `select(0, z, z > 0)`, so `-0` never leaks out of `max`.
 //!
 //! Where the CPU does less work than the kernel, the bits stay the same: a minibatch's passes are
-//! register-blocked matrix products over its samples ([`Scratch`]), and the target network's
-//! Q-values are cached per cell until the target network changes (the kernel recomputes them; a
-//! pass of one network on one input gives the same bits whatever else is in its batch).
+//! register-blocked matrix products over its samples ([`Scratch`]), the online network passes each
+//! distinct input of a minibatch once, and the target network's Q-values are cached per cell until
+//! the target network changes (the kernel recomputes them; a pass of one network on one input
+//! gives the same bits whatever else is in its batch).
 //!
 //! The network: `x -> W1,b1 -> ReLU -> W2,b2 -> ReLU -> W3,b3 -> Q[4]`, weights input-major
 //! (`W[k][j]` at `k * out + j`), see [`NetLayout`]. With the one-hot encoding `x` is never built:
@@ -838,6 +839,18 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     batch_loss
 }
 
+/// The slots of an agent's inputs: one per cell of each of its mazes.
+fn input_slots(cx: &DqnCtx<'_>) -> usize {
+    (cx.ap.maze_count * cx.p.cells) as usize
+}
+
+/// The slot of input `(maze, cell)` (an absolute maze index, one of the agent's) in
+/// `0..input_slots(cx)`.
+#[inline(always)]
+fn input_slot(cx: &DqnCtx<'_>, (maze, cell): (u32, u32)) -> usize {
+    ((maze - cx.ap.maze) * cx.p.cells + cell) as usize
+}
+
 /// The online network's passes over `sc.inputs` (the `b` samples, then the bootstrap states) into
 /// `sc.on`: each distinct input passed once, then its activations copied to every pass of it (the
 /// samples' `a1`, `a2` and Q, the bootstrap states' Q, all the backward pass reads). A pass of one
@@ -845,8 +858,8 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
 /// a minibatch repeats about a third of its inputs (a sample's state is often another's
 /// bootstrap state).
 fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: usize) {
-    let (p, ap) = (cx.p, cx.ap);
-    let slots = (ap.maze_count * p.cells) as usize;
+    let p = cx.p;
+    let slots = input_slots(cx);
     if sc.first.len() < slots {
         sc.first.resize(slots, 0);
     }
@@ -854,11 +867,11 @@ fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: us
     sc.seen.clear();
     sc.uniq.clear();
     sc.pass_of.clear();
-    for &(maze, cell) in &sc.inputs {
-        let slot = ((maze - ap.maze) * p.cells + cell) as usize;
+    for &input in &sc.inputs {
+        let slot = input_slot(cx, input);
         if sc.seen.mark(slot) {
             sc.first[slot] = sc.uniq.len();
-            sc.uniq.push((maze, cell));
+            sc.uniq.push(input);
         }
         sc.pass_of.push(sc.first[slot]);
     }
@@ -876,14 +889,14 @@ fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: us
 /// The target network `th`'s Q-values of `sc.boot_inputs` into `sc.boot_q`: from the cache, and
 /// one batched pass over the states it lacks (each once).
 fn target_q(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
-    let (p, ap) = (cx.p, cx.ap);
-    let slots = (ap.maze_count * p.cells) as usize;
+    let p = cx.p;
+    let slots = input_slots(cx);
     let cache = &mut sc.cache;
     if cache.q.len() < slots {
         cache.q.resize(slots, [0.0; 4]);
     }
     cache.held.reserve(slots);
-    let slot_of = |(maze, cell): (u32, u32)| ((maze - ap.maze) * p.cells + cell) as usize;
+    let slot_of = |input| input_slot(cx, input);
     sc.miss_inputs.clear();
     sc.miss_slots.clear();
     for &bi in &sc.boot_inputs {
