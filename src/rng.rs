@@ -121,6 +121,26 @@ impl<const N: usize> LaneKeys<N> {
     }
 }
 
+/// `hash(seed, stream, counter, draw + l)` for the lanes `l < N`: one key but for consecutive
+/// draws, as a DQN minibatch's samples are keyed. Op by op across the lanes, so the compiler keeps
+/// each op in SIMD lanes, and only the words [`hash`] reads are computed; equal to `N` calls of
+/// [`hash`], bit for bit.
+#[inline(always)]
+pub fn hash_draws<const N: usize>(seed: u32, stream: u32, counter: u32, draw: u32) -> [u32; N] {
+    let (x0, y0, z0) = (lcg(seed), lcg(stream), lcg(counter));
+    let mut out = [0u32; N];
+    for (l, o) in out.iter_mut().enumerate() {
+        let w0 = lcg(draw.wrapping_add(l as u32));
+        let x1 = x0.wrapping_add(y0.wrapping_mul(w0));
+        let y1 = y0.wrapping_add(z0.wrapping_mul(x1));
+        let z1 = z0.wrapping_add(x1.wrapping_mul(y1));
+        let w1 = w0.wrapping_add(y1.wrapping_mul(z1));
+        let (xs, ys, ws) = (x1 ^ (x1 >> 16), y1 ^ (y1 >> 16), w1 ^ (w1 >> 16));
+        *o = lowbias32(xs.wrapping_add(ys.wrapping_mul(ws)));
+    }
+    out
+}
+
 /// A word to `f32` in `[0, 1)` from its top 24 bits (exact: every result is a multiple of 2^-24).
 #[inline(always)]
 pub fn unit_f32(word: u32) -> f32 {
@@ -189,6 +209,19 @@ mod tests {
             let got = LaneKeys::new(seed, stream, k % 7).hash(counter);
             for l in 0..8 {
                 assert_eq!(got[l], hash(seed[l], stream[l], counter[l], k % 7), "key {k} lane {l}");
+            }
+        }
+    }
+
+    #[test]
+    fn hash_draws_equals_hash() {
+        for k in 0..2000u32 {
+            let (seed, stream, counter) = (k.wrapping_mul(2654435761), k ^ 0x5bd1_e995, u32::MAX - 3 * k);
+            // Draws that wrap past u32::MAX too.
+            let draw = if k % 2 == 0 { k } else { u32::MAX - k % 16 };
+            let got = hash_draws::<8>(seed, stream, counter, draw);
+            for (l, &w) in got.iter().enumerate() {
+                assert_eq!(w, hash(seed, stream, counter, draw.wrapping_add(l as u32)), "key {k} lane {l}");
             }
         }
     }

@@ -372,16 +372,13 @@ pub struct Scratch {
     /// the backward pass.
     w2t: Rows,
     w3t: [Row; 4],
-    /// The online network's passes: the samples, then (double DQN) the bootstrap states.
-    on: BatchActs,
     /// The target network's passes over the bootstrap states missing from `cache`.
     boot: BatchActs,
     cache: TargetCache,
     dz2: Rows,
     da1: Rows,
     dz1: Rows,
-    /// `a1` of the samples transposed (row `k`, lane `i`), and the `W2` gradient it gives.
-    a1t: Rows,
+    /// The `W2` gradient (row `k`, lane `j`).
     g2: Rows,
     /// Per sample: the TD gradient on Q(s, a), the action, the input (one-hot cell, or the
     /// feature row's offset), the partial n-step return and its discount, and which bootstrap
@@ -422,13 +419,11 @@ impl Default for Scratch {
             target: PaddedNet::default(),
             w2t: rows(HMAX),
             w3t: [[0.0; HMAX]; 4],
-            on: BatchActs::new(2 * b),
             boot: BatchActs::new(b),
             cache: TargetCache::default(),
             dz2: rows(b),
             da1: rows(b),
             dz1: rows(b),
-            a1t: rows(HMAX),
             g2: rows(HMAX),
             g: vec![0.0; b],
             act: vec![0; b],
@@ -514,6 +509,47 @@ fn block4<const V: usize>(w: &[Row], r: [&[f32]; 4], init: &Row, j: usize) -> [[
     acc
 }
 
+/// `out[k][j] = w[0][j] x[r0][k] + w[1][j] x[r1][k] + ...` (the sum over `i` from zero in order,
+/// `ri = rows[i]`, `n = w.len()` terms) for `k < nk` and the lanes `j < hp`: [`gemm`] with `x`
+/// read transposed, through `rows`, so that no transposed copy is built. Blocks of 4 `k` x 16 (or
+/// 8) lanes, each step broadcasting four consecutive entries of one row of `x`.
+#[inline(always)]
+fn gemm_xt(w: &[Row], x: &[Row], rows: &[usize], nk: usize, hp: usize, out: &mut [Row]) {
+    let mut k0 = 0;
+    while k0 < nk {
+        let m = (nk - k0).min(4);
+        let mut j = 0;
+        while j + 16 <= hp {
+            let acc = block4_xt::<2>(w, x, rows, k0, j);
+            store::<2, false>(&mut out[k0..k0 + m], j, &acc);
+            j += 16;
+        }
+        if j < hp {
+            let acc = block4_xt::<1>(w, x, rows, k0, j);
+            store::<1, false>(&mut out[k0..k0 + m], j, &acc);
+        }
+        k0 += 4;
+    }
+}
+
+/// One block of [`gemm_xt`]: outputs `k0..k0 + 4` x `V` vectors of 8 lanes from lane `j` on.
+/// Outputs past `nk` (at most `HMAX`) read lanes of `x` past its width; they are dropped.
+#[inline(always)]
+fn block4_xt<const V: usize>(w: &[Row], x: &[Row], rows: &[usize], k0: usize, j: usize) -> [[f32x8; V]; 4] {
+    let mut acc = [[f32x8::ZERO; V]; 4];
+    for (wr, &r) in w.iter().zip(rows) {
+        let wv: [f32x8; V] = std::array::from_fn(|v| lanes(wr, j + v * LANES));
+        let xr: &[f32; 4] = x[r][k0..k0 + 4].try_into().expect("four lanes");
+        for (a, &xk) in acc.iter_mut().zip(xr) {
+            let xk = f32x8::splat(xk);
+            for v in 0..V {
+                a[v] += wv[v] * xk;
+            }
+        }
+    }
+    acc
+}
+
 #[inline(always)]
 fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; 4]) {
     for (o, a) in out.iter_mut().zip(acc) {
@@ -577,58 +613,116 @@ pub fn greedy_walk(th: &[f32], cx: &DqnCtx<'_>, maze: u32, limit: u32, acts: &mu
 
 /// The optimiser on the parameters `from..to` of the agent's region `net` (online, target,
 /// gradient, m, v; `pn` each): clip, weight decay, then SGD or Adam (`lr_t` is Adam's
-/// bias-corrected step size). Element-wise, so the order of elements does not matter; the
-/// common case (no clip, no decay) gets a loop of its own, which the compiler vectorises.
+/// bias-corrected step size). Element-wise, so it runs in blocks of eight lanes
+/// ([`opt_range_with`]); the common case (no clip, no decay) gets a loop of its own.
 // SYNC: shaders/dqn_train.wgsl (opt_update)
 #[inline(always)]
 fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentParams, lr_t: f32) {
     let (clip, wd) = (ap.grad_clip, ap.weight_decay);
+    let adam = ap.optimizer == OPT_ADAM;
     if clip > 0.0 || wd > 0.0 {
-        opt_range_with(net, pn, from, to, ap, lr_t, |g: f32, t: f32| {
-            let g = if clip > 0.0 { g.max(-clip).min(clip) } else { g };
+        let (lo, hi, wdv) = (f32x8::splat(-clip), f32x8::splat(clip), f32x8::splat(wd));
+        let prep = |g: f32x8, t: f32x8| {
+            // wide's max and min return the other operand for a NaN lane, as f32's do.
+            let g = if clip > 0.0 { g.max(lo).min(hi) } else { g };
             if wd > 0.0 {
-                g + mulb(wd, t)
+                g + wdv * t
             } else {
                 g
             }
-        });
+        };
+        if adam {
+            opt_range_with::<true>(net, pn, from, to, ap, lr_t, prep);
+        } else {
+            opt_range_with::<false>(net, pn, from, to, ap, lr_t, prep);
+        }
+    } else if adam {
+        opt_range_with::<true>(net, pn, from, to, ap, lr_t, |g, _| g);
     } else {
-        opt_range_with(net, pn, from, to, ap, lr_t, |g: f32, _| g);
+        opt_range_with::<false>(net, pn, from, to, ap, lr_t, |g, _| g);
     }
 }
 
+/// [`opt_range`] with the gradient's preparation `prep(g, theta)` (clip, decay), Adam when `ADAM`
+/// (else SGD), in blocks of eight lanes. Each lane's new values come from its old ones alone, so
+/// a range that is not whole blocks ends with the last eight lanes: computed before the block
+/// they overlap is stored, they give the shared lanes the values that block wrote. Ranges under
+/// eight lanes go through [`get8`] and [`put8`]'s padding.
 #[inline(always)]
-fn opt_range_with(
+fn opt_range_with<const ADAM: bool>(
     net: &mut [f32],
     pn: usize,
     from: usize,
     to: usize,
     ap: &DqnAgentParams,
     lr_t: f32,
-    prep: impl Fn(f32, f32) -> f32,
+    prep: impl Fn(f32x8, f32x8) -> f32x8,
 ) {
     let (th, rest) = net.split_at_mut(pn);
     let (_, rest) = rest.split_at_mut(pn);
     let (grad, rest) = rest.split_at_mut(pn);
     let (th, grad) = (&mut th[from..to], &grad[from..to]);
-    if ap.optimizer == OPT_ADAM {
-        let (m, v) = rest.split_at_mut(pn);
-        let (b1, b2, c1, c2, eps) = (ap.beta1, ap.beta2, 1.0 - ap.beta1, 1.0 - ap.beta2, ap.adam_eps);
-        for (((t, &g), m), v) in th.iter_mut().zip(grad).zip(&mut m[from..to]).zip(&mut v[from..to]) {
-            let g = prep(g, *t);
-            *m = flush(mulb(b1, *m) + mulb(c1, g));
-            *v = flush(mulb(b2, *v) + mulb(c2, g * g));
-            *t -= lr_t * *m / (v.sqrt() + eps);
+    let (m, v) = if ADAM { rest.split_at_mut(pn) } else { (&mut [][..], &mut [][..]) };
+    let (m, v) = if ADAM { (&mut m[from..to], &mut v[from..to]) } else { (m, v) };
+    let sp = f32x8::splat;
+    let (b1, b2, c1, c2) = (sp(ap.beta1), sp(ap.beta2), sp(1.0 - ap.beta1), sp(1.0 - ap.beta2));
+    let (eps, lr) = (sp(ap.adam_eps), sp(lr_t));
+    // The new weight, m and v of lanes `at..at + len`.
+    let step = |th: &[f32], m: &[f32], v: &[f32], at: usize, len: usize| -> [f32x8; 3] {
+        let t = get8(th, at, len);
+        let g = prep(get8(grad, at, len), t);
+        if ADAM {
+            let m = flush8(b1 * get8(m, at, len) + c1 * g);
+            let v = flush8(b2 * get8(v, at, len) + c2 * (g * g));
+            [t - lr * m / (v.sqrt() + eps), m, v]
+        } else {
+            [t - lr * g, t, t]
         }
-    } else {
-        for (t, &g) in th.iter_mut().zip(grad) {
-            let g = prep(g, *t);
-            *t -= mulb(lr_t, g);
+    };
+    let put = |th: &mut [f32], m: &mut [f32], v: &mut [f32], at: usize, len: usize, new: [f32x8; 3]| {
+        put8(th, at, len, new[0]);
+        if ADAM {
+            put8(m, at, len, new[1]);
+            put8(v, at, len, new[2]);
         }
+    };
+    let n = to - from;
+    if n < LANES {
+        let new = step(th, m, v, 0, n);
+        put(th, m, v, 0, n, new);
+        return;
+    }
+    // The last eight lanes, unless they are a whole block: read before the blocks they overlap
+    // are stored.
+    let last = (n % LANES != 0).then(|| step(th, m, v, n - LANES, LANES));
+    for at in (0..n - n % LANES).step_by(LANES) {
+        let new = step(th, m, v, at, LANES);
+        put(th, m, v, at, LANES, new);
+    }
+    if let Some(new) = last {
+        put(th, m, v, n - LANES, LANES, new);
     }
 }
 
-/// Adam's moments with subnormals flushed to zero. The moments of a weight whose gradient stays 0
+/// Lanes `at..at + len` of `s` (`len <= 8`), zero past `len`.
+#[inline(always)]
+fn get8(s: &[f32], at: usize, len: usize) -> f32x8 {
+    if len == LANES {
+        lanes(s, at)
+    } else {
+        let mut a = [0.0f32; LANES];
+        a[..len].copy_from_slice(&s[at..at + len]);
+        f32x8::from(a)
+    }
+}
+
+/// The first `len` lanes of `x` into `s[at..at + len]`.
+#[inline(always)]
+fn put8(s: &mut [f32], at: usize, len: usize, x: f32x8) {
+    s[at..at + len].copy_from_slice(&x.to_array()[..len]);
+}
+
+/// Adam's moments with subnormals flushed to zero, lane by lane. The moments of a weight whose gradient stays 0
 /// (a dead ReLU's, a one-hot row never sampled again) decay by `beta` each step, and `m` (beta1
 /// 0.9) spends about 150 steps in the subnormal range on its way to 0, where every x86 f32
 /// operation that touches it takes a microcode assist (a block of eight with one subnormal lane:
@@ -638,12 +732,8 @@ fn opt_range_with(
 /// place of any weight larger than about 1e-20.
 // SYNC: shaders/dqn_train.wgsl (flush)
 #[inline(always)]
-fn flush(x: f32) -> f32 {
-    if x.abs() < f32::MIN_POSITIVE {
-        0.0
-    } else {
-        x
-    }
+fn flush8(x: f32x8) -> f32x8 {
+    x.abs().simd_lt(f32x8::splat(f32::MIN_POSITIVE)).select(f32x8::ZERO, x)
 }
 
 /// The n-step part of the TD target of stored transition `idx` (see the module docs of
@@ -724,7 +814,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.inputs.extend_from_slice(&sc.boot_inputs);
     }
     sc.online.load(&net[..pn], &l, d_dense);
-    online_passes(&net[..pn], cx, sc, b, hp);
+    online_passes(&net[..pn], cx, sc);
     for (a, col) in sc.w3t.iter_mut().enumerate() {
         for (k, w) in col[..h].iter_mut().enumerate() {
             *w = net[l.w3 + k * 4 + a];
@@ -737,12 +827,17 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             None => sc.ret[i],
             Some(bi) => {
                 let qt = sc.boot_q[bi];
-                let qn = if double_q { qt[argmax_first(q4(&sc.on.q[b + bi])) as usize] } else { max4(qt) };
+                let qn = if double_q {
+                    qt[argmax_first(q4(&sc.uniq_acts.q[sc.pass_of[b + bi]])) as usize]
+                } else {
+                    max4(qt)
+                };
                 sc.ret[i] + mulb(sc.disc[i], qn)
             }
         };
         let a = sc.act[i];
-        let e = sc.on.q[i][a] - y;
+        let u = sc.pass_of[i];
+        let e = sc.uniq_acts.q[u][a] - y;
         let g = if ap.loss == LOSS_HUBER {
             let ae = e.abs();
             batch_loss += if ae <= ap.huber_delta {
@@ -756,7 +851,8 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             (e + e) * ap.inv_batch
         };
         // dz2[k] = W3[k][a] g where z2[k] > 0.
-        for ((dz, &a2), &w) in sc.dz2[i][..hp].iter_mut().zip(&sc.on.a2[i][..hp]).zip(&sc.w3t[a][..hp]) {
+        for ((dz, &a2), &w) in sc.dz2[i][..hp].iter_mut().zip(&sc.uniq_acts.a2[u][..hp]).zip(&sc.w3t[a][..hp])
+        {
             *dz = if a2 > 0.0 { w * g } else { 0.0 };
         }
         sc.g[i] = g;
@@ -774,7 +870,9 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     }
     gemm::<false>(&sc.w2t[..h], &sc.dz2[..b], &[0.0; HMAX], hp, &mut sc.da1);
     for i in 0..b {
-        for ((dz, &a1), &da) in sc.dz1[i][..hp].iter_mut().zip(&sc.on.a1[i][..hp]).zip(&sc.da1[i][..hp]) {
+        for ((dz, &a1), &da) in
+            sc.dz1[i][..hp].iter_mut().zip(&sc.uniq_acts.a1[sc.pass_of[i]][..hp]).zip(&sc.da1[i][..hp])
+        {
             *dz = if a1 > 0.0 { da } else { 0.0 };
         }
     }
@@ -785,7 +883,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     for i in 0..b {
         let (a, g) = (sc.act[i], sc.g[i]);
         gb3[a] += g;
-        for (gw, &a2) in g3t[a][..hp].iter_mut().zip(&sc.on.a2[i][..hp]) {
+        for (gw, &a2) in g3t[a][..hp].iter_mut().zip(&sc.uniq_acts.a2[sc.pass_of[i]][..hp]) {
             *gw += mulb(a2, g);
         }
         for (gb, &dz) in gb2[..hp].iter_mut().zip(&sc.dz2[i][..hp]) {
@@ -796,13 +894,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         }
     }
     // W2[k][j] = sum_i a1[i][k] dz2[i][j]: a product of a1 transposed and dz2.
-    let a1 = &sc.on.a1[..b];
-    for (k, row) in sc.a1t[..h].iter_mut().enumerate() {
-        for (t, a) in row[..b].iter_mut().zip(a1) {
-            *t = a[k];
-        }
-    }
-    gemm::<false>(&sc.dz2[..b], &sc.a1t[..h], &[0.0; HMAX], hp, &mut sc.g2);
+    gemm_xt(&sc.dz2[..b], &sc.uniq_acts.a1, &sc.pass_of[..b], h, hp, &mut sc.g2);
     let grad = &mut net[2 * pn..3 * pn];
     if onehot {
         for i in 0..b {
@@ -851,13 +943,12 @@ fn input_slot(cx: &DqnCtx<'_>, (maze, cell): (u32, u32)) -> usize {
     ((maze - cx.ap.maze) * cx.p.cells + cell) as usize
 }
 
-/// The online network's passes over `sc.inputs` (the `b` samples, then the bootstrap states) into
-/// `sc.on`: each distinct input passed once, then its activations copied to every pass of it (the
-/// samples' `a1`, `a2` and Q, the bootstrap states' Q, all the backward pass reads). A pass of one
-/// network on one input gives the same bits whatever else is in its batch, so this changes no bit;
-/// a minibatch repeats about a third of its inputs (a sample's state is often another's
-/// bootstrap state).
-fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: usize) {
+/// The online network's passes over `sc.inputs` (the samples, then the bootstrap states): each
+/// distinct input passed once, into `sc.uniq_acts`, and `sc.pass_of[i]` its row there for pass `i`.
+/// A pass of one network on one input gives the same bits whatever else is in its batch, so this
+/// changes no bit; a minibatch repeats about a third of its inputs (a sample's state is often
+/// another's bootstrap state).
+fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
     let p = cx.p;
     let slots = input_slots(cx);
     if sc.first.len() < slots {
@@ -876,14 +967,6 @@ fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch, b: usize, hp: us
         sc.pass_of.push(sc.first[slot]);
     }
     forward_batch(&sc.online, th, &cx.l, p, cx.feat, &sc.uniq, &mut sc.uniq_acts);
-    let (u, on) = (&sc.uniq_acts, &mut sc.on);
-    for (i, &k) in sc.pass_of.iter().enumerate() {
-        if i < b {
-            on.a1[i][..hp].copy_from_slice(&u.a1[k][..hp]);
-            on.a2[i][..hp].copy_from_slice(&u.a2[k][..hp]);
-        }
-        on.q[i][..4].copy_from_slice(&u.q[k][..4]);
-    }
 }
 
 /// The target network `th`'s Q-values of `sc.boot_inputs` into `sc.boot_q`: from the cache, and
@@ -928,9 +1011,11 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     let n = s.stored.min(ap.capacity);
     let b = ap.batch as usize;
     sc.cells.clear();
-    for i in 0..b {
-        let idx = rng::below(rng::hash(ap.seed, ap.stream, s.updates, DRAW_SAMPLE + i as u32), n);
-        sc.cells.push(idx);
+    // hash(seed, stream, updates, DRAW_SAMPLE + i) for sample i, eight at a time.
+    for i in (0..b).step_by(LANES) {
+        let words = rng::hash_draws::<LANES>(ap.seed, ap.stream, s.updates, DRAW_SAMPLE + i as u32);
+        let take = (b - i).min(LANES);
+        sc.cells.extend(words[..take].iter().map(|&w| rng::below(w, n)));
     }
     let batch_loss = minibatch_grad(net, replay, cx, sc);
     let dense_from = if onehot { l.b1 } else { 0 };
@@ -1168,6 +1253,70 @@ fn split_regions<T>(mut buf: &mut [T], lens: impl Iterator<Item = usize>) -> Vec
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The optimiser's scalar rule, element by element (the WGSL's `opt_update`).
+    fn opt_reference(net: &mut [f32], pn: usize, i: usize, ap: &DqnAgentParams, lr_t: f32) {
+        let th = net[i];
+        let mut g = net[2 * pn + i];
+        if ap.grad_clip > 0.0 {
+            g = g.max(-ap.grad_clip).min(ap.grad_clip);
+        }
+        if ap.weight_decay > 0.0 {
+            g += mulb(ap.weight_decay, th);
+        }
+        let flush = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
+        if ap.optimizer == OPT_ADAM {
+            let m = flush(mulb(ap.beta1, net[3 * pn + i]) + mulb(1.0 - ap.beta1, g));
+            let v = flush(mulb(ap.beta2, net[4 * pn + i]) + mulb(1.0 - ap.beta2, g * g));
+            (net[3 * pn + i], net[4 * pn + i]) = (m, v);
+            net[i] = th - lr_t * m / (v.sqrt() + ap.adam_eps);
+        } else {
+            net[i] = th - mulb(lr_t, g);
+        }
+    }
+
+    /// [`opt_range`]'s blocks of eight lanes (the overlapping last block, the padded short range)
+    /// give every parameter of the range the scalar rule's bits and leave the rest alone, for
+    /// every range length and start, with and without clip and decay, NaN gradients included.
+    #[test]
+    fn opt_range_equals_the_scalar_rule() {
+        let pn = 48;
+        let word = |i: usize, k: u32| rng::unit_f32(rng::hash(7, k, i as u32, 0)) - 0.5;
+        for (optimizer, clip, wd) in
+            [(OPT_ADAM, 0.0, 0.0), (OPT_ADAM, 0.05, 1e-2), (0, 0.0, 0.0), (0, 0.1, 0.0), (0, 0.0, 1e-2)]
+        {
+            let ap = DqnAgentParams {
+                optimizer,
+                grad_clip: clip,
+                weight_decay: wd,
+                beta1: 0.9,
+                beta2: 0.999,
+                adam_eps: 1e-8,
+                ..DqnAgentParams::default()
+            };
+            let copies = if optimizer == OPT_ADAM { 5 } else { 3 };
+            for from in 0..9 {
+                for to in from + 1..=pn {
+                    let mut net: Vec<f32> = (0..copies * pn).map(|i| word(i, 1)).collect();
+                    for x in &mut net[3 * pn..] {
+                        *x = x.abs() * 1e-3;
+                    }
+                    net[2 * pn + (from + to) / 2] = f32::NAN;
+                    let mut want = net.clone();
+                    for i in from..to {
+                        opt_reference(&mut want, pn, i, &ap, 1e-2);
+                    }
+                    opt_range(&mut net, pn, from, to, &ap, 1e-2);
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(
+                        bits(&net),
+                        bits(&want),
+                        "optimizer {optimizer} clip {clip} wd {wd}: {from}..{to}"
+                    );
+                }
+            }
+        }
+    }
 
     /// Adam's moments of a weight whose gradient stays 0 decay to exactly 0 without ever being
     /// subnormal ([`flush`], the WGSL's rule too), while a weight with a gradient is stepped.
