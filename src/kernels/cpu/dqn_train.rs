@@ -126,6 +126,12 @@ pub fn input<'a>(p: &DqnParams, feat: &'a [f32], maze: u32, cell: u32) -> Input<
     }
 }
 
+/// [`relu`] of each lane.
+#[inline(always)]
+fn relu8(z: f32x8) -> f32x8 {
+    z.simd_gt(f32x8::ZERO).select(z, f32x8::ZERO)
+}
+
 #[inline(always)]
 fn relu(z: f32) -> f32 {
     if z > 0.0 {
@@ -277,30 +283,104 @@ impl Default for PaddedNet {
     }
 }
 
-/// `dst[..src.len()] = src`, zero after.
+/// `dst[j] = src[at + j]` for the lanes `j < len`, zero for `len <= j < hp` (a multiple of
+/// [`LANES`]); lanes from `hp` on are left alone (no pass reads them). In blocks of eight lanes,
+/// masked where a block reads past `len` (reading on into the rest of `src` where it can).
 #[inline(always)]
-fn pad_row(dst: &mut Row, src: &[f32]) {
-    dst.fill(0.0);
-    dst[..src.len()].copy_from_slice(src);
+fn pad_row(dst: &mut Row, src: &[f32], at: usize, len: usize, hp: usize) {
+    const IDX: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+    for j in (0..hp).step_by(LANES) {
+        let x = if j >= len {
+            f32x8::ZERO
+        } else if len - j >= LANES {
+            lanes(src, at + j)
+        } else if at + j + LANES <= src.len() {
+            let keep = (f32x8::from(IDX) + f32x8::splat(j as f32)).simd_lt(f32x8::splat(len as f32));
+            keep.select(lanes(src, at + j), f32x8::ZERO)
+        } else {
+            get8(src, at + j, len - j)
+        };
+        dst[j..j + LANES].copy_from_slice(&x.to_array());
+    }
+}
+
+/// `t[j][k] = rows[k][j]` for the lanes `k < kp` and the rows `j < jp` of `t` that exist (`kp`
+/// and `jp` multiples of [`LANES`]), rows `k >= n` of `rows` taken as zero: in 8 x 8 blocks, each
+/// eight row loads, wide's shuffles and eight stores.
+#[inline(always)]
+fn transpose_rows(rows: &[Row], n: usize, kp: usize, jp: usize, t: &mut [Row]) {
+    for k0 in (0..kp).step_by(LANES) {
+        for j0 in (0..jp).step_by(LANES) {
+            let block =
+                std::array::from_fn(|q| if k0 + q < n { lanes(&rows[k0 + q], j0) } else { f32x8::ZERO });
+            for (row, col) in t.iter_mut().skip(j0).zip(f32x8::transpose(block)) {
+                row[k0..k0 + LANES].copy_from_slice(&col.to_array());
+            }
+        }
+    }
+}
+
+/// `dst = src[..dst.len()]`, in blocks of eight lanes (the last block overlapping the one before
+/// it where the length is not a multiple of eight).
+#[inline(always)]
+fn copy_lanes(dst: &mut [f32], src: &Row) {
+    let n = dst.len();
+    if n < LANES {
+        dst.copy_from_slice(&src[..n]);
+        return;
+    }
+    for j in (0..n - n % LANES).step_by(LANES) {
+        dst[j..j + LANES].copy_from_slice(&src[j..j + LANES]);
+    }
+    if n % LANES != 0 {
+        dst[n - LANES..].copy_from_slice(&src[n - LANES..n]);
+    }
+}
+
+/// `row[j] = base[j] + d[j]` for the lanes of `row`, where `base` is `row` itself, or zero when
+/// `fresh` (the row's first sample of a minibatch: the sum starts from zero). In blocks of eight
+/// lanes; a length that is not a multiple of eight ends with the last eight lanes, computed before
+/// the block they overlap is stored (so the shared lanes get that block's values).
+#[inline(always)]
+fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
+    let n = row.len();
+    let new = |row: &[f32], at: usize, len: usize| {
+        let base = if fresh { f32x8::ZERO } else { get8(row, at, len) };
+        base + get8(d, at, len)
+    };
+    if n < LANES {
+        let x = new(row, 0, n);
+        put8(row, 0, n, x);
+        return;
+    }
+    let last = (n % LANES != 0).then(|| new(row, n - LANES, LANES));
+    for at in (0..n - n % LANES).step_by(LANES) {
+        let x = new(row, at, LANES);
+        put8(row, at, LANES, x);
+    }
+    if let Some(x) = last {
+        put8(row, n - LANES, LANES, x);
+    }
 }
 
 impl PaddedNet {
-    /// Copies network `th` (laid out by `l`, `d_dense` dense inputs or 0 for one-hot).
+    /// Copies network `th` (laid out by `l`, `d_dense` dense inputs or 0 for one-hot): the rows
+    /// of each layer, each zero from its width to the next multiple of eight lanes.
     fn load(&mut self, th: &[f32], l: &NetLayout, d_dense: usize) {
-        let h = l.h;
+        let (h, hp) = (l.h, padded(l.h));
         self.w1.resize(d_dense, [0.0; HMAX]);
         for (k, row) in self.w1.iter_mut().enumerate() {
-            pad_row(row, &th[l.w1 + k * h..l.w1 + (k + 1) * h]);
+            pad_row(row, th, l.w1 + k * h, h, hp);
         }
-        pad_row(&mut self.b1, &th[l.b1..l.b1 + h]);
+        pad_row(&mut self.b1, th, l.b1, h, hp);
         for (k, row) in self.w2[..h].iter_mut().enumerate() {
-            pad_row(row, &th[l.w2 + k * h..l.w2 + (k + 1) * h]);
+            pad_row(row, th, l.w2 + k * h, h, hp);
         }
-        pad_row(&mut self.b2, &th[l.b2..l.b2 + h]);
+        pad_row(&mut self.b2, th, l.b2, h, hp);
         for (k, row) in self.w3[..h].iter_mut().enumerate() {
-            pad_row(row, &th[l.w3 + k * 4..l.w3 + (k + 1) * 4]);
+            pad_row(row, th, l.w3 + k * 4, 4, LANES);
         }
-        pad_row(&mut self.b3, &th[l.b3..l.b3 + 4]);
+        pad_row(&mut self.b3, th, l.b3, 4, LANES);
     }
 }
 
@@ -372,6 +452,8 @@ pub struct Scratch {
     /// the backward pass.
     w2t: Rows,
     w3t: [Row; 4],
+    /// The one-hot `W1` rows sampled in this gradient step, each once, in order of first sample.
+    rows: Vec<usize>,
     /// The target network's passes over the bootstrap states missing from `cache`.
     boot: BatchActs,
     cache: TargetCache,
@@ -380,10 +462,8 @@ pub struct Scratch {
     dz1: Rows,
     /// The `W2` gradient (row `k`, lane `j`).
     g2: Rows,
-    /// Per sample: the TD gradient on Q(s, a), the action, the input (one-hot cell, or the
-    /// feature row's offset), the partial n-step return and its discount, and which bootstrap
-    /// row (if any) completes it.
-    g: Vec<f32>,
+    /// Per sample: the action, the input (one-hot cell, or the feature row's offset), the
+    /// partial n-step return and its discount, and which bootstrap row (if any) completes it.
     act: Vec<usize>,
     at: Vec<usize>,
     ret: Vec<f32>,
@@ -397,7 +477,7 @@ pub struct Scratch {
     miss_slots: Vec<usize>,
     /// The target Q-values of each bootstrap state.
     boot_q: Vec<[f32; 4]>,
-    /// The one-hot `W1` rows updated in this gradient step (each sampled row once).
+    /// The one-hot `W1` rows seen so far in this gradient step (see `rows`).
     rows_done: Stamps,
     /// The online passes' distinct inputs (`uniq`, each once, passed into `uniq_acts`), which of
     /// them each pass is (`pass_of`), and the first pass of each input slot (`first`, `seen`).
@@ -419,13 +499,13 @@ impl Default for Scratch {
             target: PaddedNet::default(),
             w2t: rows(HMAX),
             w3t: [[0.0; HMAX]; 4],
+            rows: Vec::with_capacity(b),
             boot: BatchActs::new(b),
             cache: TargetCache::default(),
             dz2: rows(b),
             da1: rows(b),
             dz1: rows(b),
             g2: rows(HMAX),
-            g: vec![0.0; b],
             act: vec![0; b],
             at: vec![0; b],
             ret: vec![0.0; b],
@@ -460,25 +540,21 @@ impl Scratch {
 /// once per block.
 #[inline(always)]
 fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut [Row]) {
-    let n = w.len();
+    let w = &w[..w.len().min(HMAX)];
     let ns = x.len();
-    let mut s0 = 0;
-    while s0 < ns {
-        let m = (ns - s0).min(4);
+    for (s0, out) in (0..ns).step_by(4).zip(out.chunks_mut(4)) {
         // Missing samples of a short block repeat the last one; their results are dropped.
-        let last = s0 + m - 1;
-        let r = [&x[s0][..n], &x[(s0 + 1).min(last)][..n], &x[(s0 + 2).min(last)][..n], &x[last][..n]];
+        let r: [&Row; 4] = std::array::from_fn(|q| &x[(s0 + q).min(ns - 1)]);
         let mut j = 0;
         while j + 16 <= hp {
             let acc = block4::<2>(w, r, init, j);
-            store::<2, RELU>(&mut out[s0..s0 + m], j, &acc);
+            store::<2, RELU>(out, j, &acc);
             j += 16;
         }
         if j < hp {
             let acc = block4::<1>(w, r, init, j);
-            store::<1, RELU>(&mut out[s0..s0 + m], j, &acc);
+            store::<1, RELU>(out, j, &acc);
         }
-        s0 += 4;
     }
 }
 
@@ -493,13 +569,13 @@ fn lanes(row: &[f32], j: usize) -> f32x8 {
 /// values, not an array in memory, so they stay in registers (16 ymm registers hold 8 of them,
 /// the row of `w` and the broadcast input).
 #[inline(always)]
-fn block4<const V: usize>(w: &[Row], r: [&[f32]; 4], init: &Row, j: usize) -> [[f32x8; V]; 4] {
+fn block4<const V: usize>(w: &[Row], r: [&Row; 4], init: &Row, j: usize) -> [[f32x8; V]; 4] {
     let start: [f32x8; V] = std::array::from_fn(|v| lanes(init, j + v * LANES));
     let mut acc = [start; 4];
-    for ((((wr, &x0), &x1), &x2), &x3) in w.iter().zip(r[0]).zip(r[1]).zip(r[2]).zip(r[3]) {
+    for (k, wr) in w.iter().enumerate() {
         let wv: [f32x8; V] = std::array::from_fn(|v| lanes(wr, j + v * LANES));
-        let xs = [f32x8::splat(x0), f32x8::splat(x1), f32x8::splat(x2), f32x8::splat(x3)];
-        for (a, x) in acc.iter_mut().zip(xs) {
+        for (a, x) in acc.iter_mut().zip(r) {
+            let x = f32x8::splat(x[k]);
             for v in 0..V {
                 // mulb: the product rounded on its own, then the add.
                 a[v] += wv[v] * x;
@@ -554,10 +630,8 @@ fn block4_xt<const V: usize>(w: &[Row], x: &[Row], rows: &[usize], k0: usize, j:
 fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; 4]) {
     for (o, a) in out.iter_mut().zip(acc) {
         for v in 0..V {
-            let vals = a[v].to_array();
-            for (o, &z) in o[j + v * LANES..j + (v + 1) * LANES].iter_mut().zip(&vals) {
-                *o = if RELU { relu(z) } else { z };
-            }
+            let z = if RELU { relu8(a[v]) } else { a[v] };
+            o[j + v * LANES..j + (v + 1) * LANES].copy_from_slice(&z.to_array());
         }
     }
 }
@@ -815,13 +889,16 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     }
     sc.online.load(&net[..pn], &l, d_dense);
     online_passes(&net[..pn], cx, sc);
-    for (a, col) in sc.w3t.iter_mut().enumerate() {
-        for (k, w) in col[..h].iter_mut().enumerate() {
-            *w = net[l.w3 + k * 4 + a];
-        }
-        col[h..].fill(0.0);
-    }
+    // W3's columns and W2 transposed, for the backward pass.
+    transpose_rows(&sc.online.w3, h, hp, LANES, &mut sc.w3t);
+    transpose_rows(&sc.online.w2, h, hp, hp, &mut sc.w2t);
+    let nv = hp / LANES;
+    let zero = f32x8::ZERO;
+    // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
     let mut batch_loss = 0.0f32;
+    let mut gb3 = [0.0f32; 4];
+    let mut g3t = [[zero; HMAX / LANES]; 4];
+    let (mut gb2, mut gb1) = ([zero; HMAX / LANES], [zero; HMAX / LANES]);
     for i in 0..b {
         let y = match sc.boot_of[i] {
             None => sc.ret[i],
@@ -850,75 +927,62 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             batch_loss += mulb(e, e);
             (e + e) * ap.inv_batch
         };
-        // dz2[k] = W3[k][a] g where z2[k] > 0.
-        for ((dz, &a2), &w) in sc.dz2[i][..hp].iter_mut().zip(&sc.uniq_acts.a2[u][..hp]).zip(&sc.w3t[a][..hp])
-        {
-            *dz = if a2 > 0.0 { w * g } else { 0.0 };
+        // dz2[k] = W3[k][a] g where z2[k] > 0; the gradients of b3, W3's column a and b2.
+        gb3[a] += g;
+        let (a2, w3a, gv) = (&sc.uniq_acts.a2[u], &sc.w3t[a], f32x8::splat(g));
+        for v in 0..nv {
+            let a2v = lanes(a2, v * LANES);
+            let dz = a2v.simd_gt(zero).select(lanes(w3a, v * LANES) * gv, zero);
+            sc.dz2[i][v * LANES..(v + 1) * LANES].copy_from_slice(&dz.to_array());
+            g3t[a][v] += a2v * gv;
+            gb2[v] += dz;
         }
-        sc.g[i] = g;
         let (maze, cell) = sc.inputs[i];
         sc.at[i] =
             if onehot { cell as usize } else { (maze as usize * p.cells as usize + cell as usize) * d_in };
     }
-    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed.
-    let w2 = &net[l.w2..l.w2 + h * h];
-    for (j, row) in sc.w2t[..h].iter_mut().enumerate() {
-        for (k, t) in row[..h].iter_mut().enumerate() {
-            *t = w2[k * h + j];
-        }
-        row[h..].fill(0.0);
-    }
+    // da1[k] = sum_j W2[k][j] dz2[j], through W2 transposed; dz1 = da1 where z1 > 0.
     gemm::<false>(&sc.w2t[..h], &sc.dz2[..b], &[0.0; HMAX], hp, &mut sc.da1);
     for i in 0..b {
-        for ((dz, &a1), &da) in
-            sc.dz1[i][..hp].iter_mut().zip(&sc.uniq_acts.a1[sc.pass_of[i]][..hp]).zip(&sc.da1[i][..hp])
-        {
-            *dz = if a1 > 0.0 { da } else { 0.0 };
-        }
-    }
-    // Gradients, each entry summed over the samples in order from zero, as the kernel adds them.
-    let mut gb3 = [0.0f32; 4];
-    let mut g3t = [[0.0f32; HMAX]; 4];
-    let (mut gb2, mut gb1) = ([0.0f32; HMAX], [0.0f32; HMAX]);
-    for i in 0..b {
-        let (a, g) = (sc.act[i], sc.g[i]);
-        gb3[a] += g;
-        for (gw, &a2) in g3t[a][..hp].iter_mut().zip(&sc.uniq_acts.a2[sc.pass_of[i]][..hp]) {
-            *gw += mulb(a2, g);
-        }
-        for (gb, &dz) in gb2[..hp].iter_mut().zip(&sc.dz2[i][..hp]) {
-            *gb += dz;
-        }
-        for (gb, &dz) in gb1[..hp].iter_mut().zip(&sc.dz1[i][..hp]) {
-            *gb += dz;
+        let a1 = &sc.uniq_acts.a1[sc.pass_of[i]];
+        for v in 0..nv {
+            let dz = lanes(a1, v * LANES).simd_gt(zero).select(lanes(&sc.da1[i], v * LANES), zero);
+            sc.dz1[i][v * LANES..(v + 1) * LANES].copy_from_slice(&dz.to_array());
+            gb1[v] += dz;
         }
     }
     // W2[k][j] = sum_i a1[i][k] dz2[i][j]: a product of a1 transposed and dz2.
     gemm_xt(&sc.dz2[..b], &sc.uniq_acts.a1, &sc.pass_of[..b], h, hp, &mut sc.g2);
     let grad = &mut net[2 * pn..3 * pn];
-    if onehot {
-        for i in 0..b {
-            grad[sc.at[i] * h..(sc.at[i] + 1) * h].fill(0.0);
-        }
-    } else {
-        grad[..l.b1].fill(0.0);
-    }
-    grad[l.b1..l.b1 + h].copy_from_slice(&gb1[..h]);
+    let flat =
+        |v: &[f32x8; HMAX / LANES]| -> Row { std::array::from_fn(|j| v[j / LANES].to_array()[j % LANES]) };
+    copy_lanes(&mut grad[l.b1..l.b1 + h], &flat(&gb1));
+    copy_lanes(&mut grad[l.b2..l.b2 + h], &flat(&gb2));
+    grad[l.b3..l.b3 + 4].copy_from_slice(&gb3);
+    let g3t = g3t.map(|c| flat(&c));
     for k in 0..h {
-        grad[l.w2 + k * h..l.w2 + (k + 1) * h].copy_from_slice(&sc.g2[k][..h]);
+        copy_lanes(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], &sc.g2[k]);
         for a in 0..4 {
             grad[l.w3 + k * 4 + a] = g3t[a][k];
         }
     }
-    grad[l.b2..l.b2 + h].copy_from_slice(&gb2[..h]);
-    grad[l.b3..l.b3 + 4].copy_from_slice(&gb3);
-    for i in 0..b {
-        if onehot {
-            let row = &mut grad[sc.at[i] * h..(sc.at[i] + 1) * h];
-            for (gw, &d) in row.iter_mut().zip(&sc.dz1[i][..h]) {
-                *gw += d;
+    if onehot {
+        // Each sampled row of W1: zero, then its samples' dz1 added in order. `sc.rows` lists the
+        // rows once each, for the optimiser.
+        sc.rows.clear();
+        sc.rows_done.reserve(d_in);
+        sc.rows_done.clear();
+        for i in 0..b {
+            let c = sc.at[i];
+            let fresh = sc.rows_done.mark(c);
+            if fresh {
+                sc.rows.push(c);
             }
-        } else {
+            add_row(&mut grad[c * h..(c + 1) * h], &sc.dz1[i], fresh);
+        }
+    } else {
+        grad[..l.b1].fill(0.0);
+        for i in 0..b {
             for d in 0..d_in {
                 let xd = cx.feat[sc.at[i] + d];
                 let row = &mut grad[l.w1 + d * h..l.w1 + (d + 1) * h];
@@ -1030,15 +1094,10 @@ fn train_step(s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCt
     }
     opt_range(net, pn, dense_from, pn, ap, lr_t);
     if onehot {
-        // Each sampled row once.
-        sc.rows_done.reserve(p.in_dim as usize);
-        sc.rows_done.clear();
-        for i in 0..b {
-            let c = (replay[REPLAY_WORDS * sc.cells[i] as usize] & ENTRY_CELL) as usize;
-            if sc.rows_done.mark(c) {
-                let row = l.w1 + c * h;
-                opt_range(net, pn, row, row + h, ap, lr_t);
-            }
+        // Each sampled row once (listed by minibatch_grad).
+        for &c in &sc.rows {
+            let row = l.w1 + c * h;
+            opt_range(net, pn, row, row + h, ap, lr_t);
         }
     }
     s.updates = s.updates.wrapping_add(1);
