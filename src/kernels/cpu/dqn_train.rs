@@ -344,10 +344,10 @@ fn copy_lanes(dst: &mut [f32], src: &Row) {
 #[inline(always)]
 fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
     let n = row.len();
-    let new = |row: &[f32], at: usize, len: usize| {
-        let base = if fresh { f32x8::ZERO } else { get8(row, at, len) };
-        base + get8(d, at, len)
-    };
+    // A lane mask rather than a branch on `fresh` (half the rows of a minibatch are new).
+    let keep = f32x8::splat(f32::from_bits(if fresh { 0 } else { u32::MAX }));
+    let new =
+        |row: &[f32], at: usize, len: usize| keep.select(get8(row, at, len), f32x8::ZERO) + get8(d, at, len);
     if n < LANES {
         let x = new(row, 0, n);
         put8(row, 0, n, x);
@@ -533,26 +533,32 @@ impl Scratch {
     }
 }
 
+/// Rows of a register block: samples in [`gemm`], outputs in [`gemm_xt`]. With two vectors of
+/// eight lanes per row, 12 accumulators, the two vectors of `w` and a broadcast fill 15 of AVX2's
+/// 16 ymm registers; each step of the `k` loop is then 2 loads of `w`, 6 broadcasts and 24 vector
+/// multiplies and adds (4 rows were 2, 4 and 16: more loads and loop per multiply).
+const BS: usize = 6;
+
 /// `out[s][j] = init[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ... + w[n-1][j] x[s][n-1]` for the
 /// lanes `j < hp` (a multiple of [`LANES`]), `n = w.len()`, each product rounded on its own and
-/// added in order of `k` (the kernel thread's order), through ReLU when `RELU`. Blocks of 4
+/// added in order of `k` (the kernel thread's order), through ReLU when `RELU`. Blocks of [`BS`]
 /// samples x 16 (or 8) lanes stay in registers over the whole `k` loop, each row of `w` loaded
 /// once per block.
 #[inline(always)]
 fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut [Row]) {
     let w = &w[..w.len().min(HMAX)];
     let ns = x.len();
-    for (s0, out) in (0..ns).step_by(4).zip(out.chunks_mut(4)) {
+    for (s0, out) in (0..ns).step_by(BS).zip(out.chunks_mut(BS)) {
         // Missing samples of a short block repeat the last one; their results are dropped.
-        let r: [&Row; 4] = std::array::from_fn(|q| &x[(s0 + q).min(ns - 1)]);
+        let r: [&Row; BS] = std::array::from_fn(|q| &x[(s0 + q).min(ns - 1)]);
         let mut j = 0;
         while j + 16 <= hp {
-            let acc = block4::<2>(w, r, init, j);
+            let acc = block_rows::<2>(w, r, init, j);
             store::<2, RELU>(out, j, &acc);
             j += 16;
         }
         if j < hp {
-            let acc = block4::<1>(w, r, init, j);
+            let acc = block_rows::<1>(w, r, init, j);
             store::<1, RELU>(out, j, &acc);
         }
     }
@@ -565,13 +571,12 @@ fn lanes(row: &[f32], j: usize) -> f32x8 {
     f32x8::from(a)
 }
 
-/// One block: 4 samples x `V` vectors of 8 lanes from lane `j` on. The accumulators are vector
-/// values, not an array in memory, so they stay in registers (16 ymm registers hold 8 of them,
-/// the row of `w` and the broadcast input).
+/// One block of [`gemm`]: [`BS`] samples x `V` vectors of 8 lanes from lane `j` on. The
+/// accumulators are vector values, not an array in memory, so they stay in registers.
 #[inline(always)]
-fn block4<const V: usize>(w: &[Row], r: [&Row; 4], init: &Row, j: usize) -> [[f32x8; V]; 4] {
+fn block_rows<const V: usize>(w: &[Row], r: [&Row; BS], init: &Row, j: usize) -> [[f32x8; V]; BS] {
     let start: [f32x8; V] = std::array::from_fn(|v| lanes(init, j + v * LANES));
-    let mut acc = [start; 4];
+    let mut acc = [start; BS];
     for (k, wr) in w.iter().enumerate() {
         let wv: [f32x8; V] = std::array::from_fn(|v| lanes(wr, j + v * LANES));
         for (a, x) in acc.iter_mut().zip(r) {
@@ -587,37 +592,39 @@ fn block4<const V: usize>(w: &[Row], r: [&Row; 4], init: &Row, j: usize) -> [[f3
 
 /// `out[k][j] = w[0][j] x[r0][k] + w[1][j] x[r1][k] + ...` (the sum over `i` from zero in order,
 /// `ri = rows[i]`, `n = w.len()` terms) for `k < nk` and the lanes `j < hp`: [`gemm`] with `x`
-/// read transposed, through `rows`, so that no transposed copy is built. Blocks of 4 `k` x 16 (or
-/// 8) lanes, each step broadcasting four consecutive entries of one row of `x`.
+/// read transposed, through `rows`, so that no transposed copy is built. Blocks of [`BS`] `k` x
+/// 16 (or 8) lanes, each step broadcasting [`BS`] consecutive entries of one row of `x`.
 #[inline(always)]
 fn gemm_xt(w: &[Row], x: &[Row], rows: &[usize], nk: usize, hp: usize, out: &mut [Row]) {
     let mut k0 = 0;
     while k0 < nk {
-        let m = (nk - k0).min(4);
+        let m = (nk - k0).min(BS);
         let mut j = 0;
         while j + 16 <= hp {
-            let acc = block4_xt::<2>(w, x, rows, k0, j);
+            let acc = block_xt::<2>(w, x, rows, k0, j);
             store::<2, false>(&mut out[k0..k0 + m], j, &acc);
             j += 16;
         }
         if j < hp {
-            let acc = block4_xt::<1>(w, x, rows, k0, j);
+            let acc = block_xt::<1>(w, x, rows, k0, j);
             store::<1, false>(&mut out[k0..k0 + m], j, &acc);
         }
-        k0 += 4;
+        k0 += BS;
     }
 }
 
-/// One block of [`gemm_xt`]: outputs `k0..k0 + 4` x `V` vectors of 8 lanes from lane `j` on.
-/// Outputs past `nk` (at most `HMAX`) read lanes of `x` past its width; they are dropped.
+/// One block of [`gemm_xt`]: outputs `k0..k0 + BS` x `V` vectors of 8 lanes from lane `j` on.
+/// Outputs past `nk` read lanes of `x` past its width (the last lane, past `HMAX`); they are
+/// dropped.
 #[inline(always)]
-fn block4_xt<const V: usize>(w: &[Row], x: &[Row], rows: &[usize], k0: usize, j: usize) -> [[f32x8; V]; 4] {
-    let mut acc = [[f32x8::ZERO; V]; 4];
+fn block_xt<const V: usize>(w: &[Row], x: &[Row], rows: &[usize], k0: usize, j: usize) -> [[f32x8; V]; BS] {
+    let mut acc = [[f32x8::ZERO; V]; BS];
+    let ks: [usize; BS] = std::array::from_fn(|q| (k0 + q).min(HMAX - 1));
     for (wr, &r) in w.iter().zip(rows) {
         let wv: [f32x8; V] = std::array::from_fn(|v| lanes(wr, j + v * LANES));
-        let xr: &[f32; 4] = x[r][k0..k0 + 4].try_into().expect("four lanes");
-        for (a, &xk) in acc.iter_mut().zip(xr) {
-            let xk = f32x8::splat(xk);
+        let xr = &x[r];
+        for (a, &k) in acc.iter_mut().zip(&ks) {
+            let xk = f32x8::splat(xr[k]);
             for v in 0..V {
                 a[v] += wv[v] * xk;
             }
@@ -627,7 +634,7 @@ fn block4_xt<const V: usize>(w: &[Row], x: &[Row], rows: &[usize], k0: usize, j:
 }
 
 #[inline(always)]
-fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; 4]) {
+fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; BS]) {
     for (o, a) in out.iter_mut().zip(acc) {
         for v in 0..V {
             let z = if RELU { relu8(a[v]) } else { a[v] };
@@ -954,12 +961,18 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     // W2[k][j] = sum_i a1[i][k] dz2[i][j]: a product of a1 transposed and dz2.
     gemm_xt(&sc.dz2[..b], &sc.uniq_acts.a1, &sc.pass_of[..b], h, hp, &mut sc.g2);
     let grad = &mut net[2 * pn..3 * pn];
-    let flat =
-        |v: &[f32x8; HMAX / LANES]| -> Row { std::array::from_fn(|j| v[j / LANES].to_array()[j % LANES]) };
+    // The first `hp` lanes of a row of vectors.
+    let flat = |v: &[f32x8; HMAX / LANES]| -> Row {
+        let mut row = [0.0; HMAX];
+        for (lanes, x) in row[..hp].chunks_exact_mut(LANES).zip(v) {
+            lanes.copy_from_slice(&x.to_array());
+        }
+        row
+    };
     copy_lanes(&mut grad[l.b1..l.b1 + h], &flat(&gb1));
     copy_lanes(&mut grad[l.b2..l.b2 + h], &flat(&gb2));
     grad[l.b3..l.b3 + 4].copy_from_slice(&gb3);
-    let g3t = g3t.map(|c| flat(&c));
+    let g3t = [flat(&g3t[0]), flat(&g3t[1]), flat(&g3t[2]), flat(&g3t[3])];
     for k in 0..h {
         copy_lanes(&mut grad[l.w2 + k * h..l.w2 + (k + 1) * h], &sc.g2[k]);
         for a in 0..4 {
@@ -969,17 +982,18 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
     if onehot {
         // Each sampled row of W1: zero, then its samples' dz1 added in order. `sc.rows` lists the
         // rows once each, for the optimiser.
-        sc.rows.clear();
+        sc.rows.resize(b, 0);
         sc.rows_done.reserve(d_in);
         sc.rows_done.clear();
+        let mut len = 0;
         for i in 0..b {
             let c = sc.at[i];
             let fresh = sc.rows_done.mark(c);
-            if fresh {
-                sc.rows.push(c);
-            }
+            sc.rows[len] = c;
+            len += fresh as usize;
             add_row(&mut grad[c * h..(c + 1) * h], &sc.dz1[i], fresh);
         }
+        sc.rows.truncate(len);
     } else {
         grad[..l.b1].fill(0.0);
         for i in 0..b {
@@ -1020,16 +1034,22 @@ fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
     }
     sc.seen.reserve(slots);
     sc.seen.clear();
-    sc.uniq.clear();
-    sc.pass_of.clear();
-    for &input in &sc.inputs {
+    let n = sc.inputs.len();
+    sc.uniq.resize(n, (0, 0));
+    sc.pass_of.resize(n, 0);
+    // Without a branch on whether an input is new (a third of them repeat, unpredictably): each
+    // input is written at the end of `uniq`, which grows past it only if it is new.
+    let mut len = 0;
+    for (&input, pass) in sc.inputs.iter().zip(&mut sc.pass_of) {
         let slot = input_slot(cx, input);
-        if sc.seen.mark(slot) {
-            sc.first[slot] = sc.uniq.len();
-            sc.uniq.push(input);
-        }
-        sc.pass_of.push(sc.first[slot]);
+        let fresh = sc.seen.mark(slot);
+        sc.uniq[len] = input;
+        let k = if fresh { len } else { sc.first[slot] };
+        sc.first[slot] = k;
+        *pass = k;
+        len += fresh as usize;
     }
+    sc.uniq.truncate(len);
     forward_batch(&sc.online, th, &cx.l, p, cx.feat, &sc.uniq, &mut sc.uniq_acts);
 }
 
