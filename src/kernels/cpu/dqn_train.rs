@@ -288,19 +288,25 @@ impl Default for PaddedNet {
 /// masked where a block reads past `len` (reading on into the rest of `src` where it can).
 #[inline(always)]
 fn pad_row(dst: &mut Row, src: &[f32], at: usize, len: usize, hp: usize) {
-    const IDX: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
     for j in (0..hp).step_by(LANES) {
-        let x = if j >= len {
-            f32x8::ZERO
-        } else if len - j >= LANES {
-            lanes(src, at + j)
-        } else if at + j + LANES <= src.len() {
-            let keep = (f32x8::from(IDX) + f32x8::splat(j as f32)).simd_lt(f32x8::splat(len as f32));
-            keep.select(lanes(src, at + j), f32x8::ZERO)
-        } else {
-            get8(src, at + j, len - j)
-        };
-        dst[j..j + LANES].copy_from_slice(&x.to_array());
+        dst[j..j + LANES].copy_from_slice(&row_block(src, at, len, j).to_array());
+    }
+}
+
+/// Lanes `j..j + 8` of the row of `len` lanes at `src[at..]`, zero from lane `len` on: one load,
+/// masked where the block runs past `len` (reading on into the rest of `src` where it can).
+#[inline(always)]
+fn row_block(src: &[f32], at: usize, len: usize, j: usize) -> f32x8 {
+    const IDX: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+    if j >= len {
+        f32x8::ZERO
+    } else if len - j >= LANES {
+        lanes(src, at + j)
+    } else if at + j + LANES <= src.len() {
+        let keep = (f32x8::from(IDX) + f32x8::splat(j as f32)).simd_lt(f32x8::splat(len as f32));
+        keep.select(lanes(src, at + j), f32x8::ZERO)
+    } else {
+        get8(src, at + j, len - j)
     }
 }
 
@@ -660,10 +666,11 @@ fn forward_batch(
     }
     let hp = padded(h);
     if p.encoding == ENC_ONEHOT {
-        for (s, &(_, cell)) in inputs.iter().enumerate() {
-            let row = &th[l.w1 + cell as usize * h..l.w1 + (cell as usize + 1) * h];
-            for ((a, &b), &w) in ba.a1[s][..h].iter_mut().zip(&pn.b1[..h]).zip(row) {
-                *a = relu(b + w);
+        for (a1, &(_, cell)) in ba.a1.iter_mut().zip(inputs) {
+            let at = l.w1 + cell as usize * h;
+            for j in (0..hp).step_by(LANES) {
+                let z = lanes(&pn.b1, j) + row_block(th, at, h, j);
+                a1[j..j + LANES].copy_from_slice(&relu8(z).to_array());
             }
         }
     } else {
