@@ -351,7 +351,7 @@ fn copy_lanes(dst: &mut [f32], src: &Row) {
 fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
     let n = row.len();
     // A lane mask rather than a branch on `fresh` (half the rows of a minibatch are new).
-    let keep = f32x8::splat(f32::from_bits(if fresh { 0 } else { u32::MAX }));
+    let keep = f32x8::splat(f32::from_bits((fresh as u32).wrapping_sub(1)));
     let new =
         |row: &[f32], at: usize, len: usize| keep.select(get8(row, at, len), f32x8::ZERO) + get8(d, at, len);
     if n < LANES {
@@ -420,6 +420,13 @@ impl Stamps {
         if self.stamp.len() < len {
             self.stamp.resize(len, 0);
         }
+    }
+
+    /// The stamps and the current generation, for a loop that marks many slots: `stamp[slot] !=
+    /// generation` is unmarked; marking is `stamp[slot] = generation` (through a plain slice the
+    /// compiler keeps both in registers).
+    fn slots(&mut self) -> (&mut [u32], u32) {
+        (&mut self.stamp, self.generation)
     }
 
     /// Marks `slot`; whether it was unmarked.
@@ -931,11 +938,9 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         let e = sc.uniq_acts.q[u][a] - y;
         let g = if ap.loss == LOSS_HUBER {
             let ae = e.abs();
-            batch_loss += if ae <= ap.huber_delta {
-                mulb(0.5 * e, e)
-            } else {
-                mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta)
-            };
+            // Both sides and a select: which side an error falls on is unpredictable early on.
+            let (quad, lin) = (mulb(0.5 * e, e), mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta));
+            batch_loss += std::hint::select_unpredictable(ae <= ap.huber_delta, quad, lin);
             e.max(-ap.huber_delta).min(ap.huber_delta) * ap.inv_batch
         } else {
             batch_loss += mulb(e, e);
@@ -992,13 +997,14 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
         sc.rows.resize(b, 0);
         sc.rows_done.reserve(d_in);
         sc.rows_done.clear();
+        let (stamp, generation) = sc.rows_done.slots();
         let mut len = 0;
-        for i in 0..b {
-            let c = sc.at[i];
-            let fresh = sc.rows_done.mark(c);
+        for (&c, dz1) in sc.at[..b].iter().zip(&sc.dz1) {
+            let fresh = stamp[c] != generation;
+            stamp[c] = generation;
             sc.rows[len] = c;
             len += fresh as usize;
-            add_row(&mut grad[c * h..(c + 1) * h], &sc.dz1[i], fresh);
+            add_row(&mut grad[c * h..(c + 1) * h], dz1, fresh);
         }
         sc.rows.truncate(len);
     } else {
@@ -1046,13 +1052,18 @@ fn online_passes(th: &[f32], cx: &DqnCtx<'_>, sc: &mut Scratch) {
     sc.pass_of.resize(n, 0);
     // Without a branch on whether an input is new (a third of them repeat, unpredictably): each
     // input is written at the end of `uniq`, which grows past it only if it is new.
+    // Plain slices, so that the loop keeps their addresses in registers (through `sc` the
+    // compiler reloads them after every store).
+    let (uniq, first) = (&mut sc.uniq[..], &mut sc.first[..]);
+    let (stamp, generation) = sc.seen.slots();
     let mut len = 0;
     for (&input, pass) in sc.inputs.iter().zip(&mut sc.pass_of) {
         let slot = input_slot(cx, input);
-        let fresh = sc.seen.mark(slot);
-        sc.uniq[len] = input;
-        let k = if fresh { len } else { sc.first[slot] };
-        sc.first[slot] = k;
+        let fresh = stamp[slot] != generation;
+        stamp[slot] = generation;
+        uniq[len] = input;
+        let k = std::hint::select_unpredictable(fresh, len, first[slot]);
+        first[slot] = k;
         *pass = k;
         len += fresh as usize;
     }

@@ -81,15 +81,10 @@ pub fn max2(a: f32, b: f32) -> f32 {
 #[inline(always)]
 pub fn argmax_first(q: [f32; 4]) -> u32 {
     let m = max4(q);
-    if q[0] == m {
-        0
-    } else if q[1] == m {
-        1
-    } else if q[2] == m {
-        2
-    } else {
-        3
-    }
+    // Selects from the last action back rather than branches: which action is first is
+    // unpredictable (a DQN minibatch picks the bootstrap action of 64 states in a row).
+    let pick = |c: bool, a: u32, b: u32| std::hint::select_unpredictable(c, a, b);
+    pick(q[0] == m, 0, pick(q[1] == m, 1, pick(q[2] == m, 2, 3)))
 }
 
 /// The greedy action, ties broken uniformly: the `k`-th of the tied actions (in index order),
