@@ -14,7 +14,9 @@
 //! register-blocked matrix products over its samples ([`Scratch`]), the online network passes each
 //! distinct input of a minibatch once, and the target network's Q-values are cached per cell until
 //! the target network changes (the kernel recomputes them; a pass of one network on one input
-//! gives the same bits whatever else is in its batch).
+//! gives the same bits whatever else is in its batch). Element-wise work (the optimiser, padded
+//! copies, the backward pass's masks and sums) runs in explicit blocks of eight lanes; a length
+//! that is not a multiple of eight ends with its last eight lanes, overlapping the block before.
 //!
 //! The network: `x -> W1,b1 -> ReLU -> W2,b2 -> ReLU -> W3,b3 -> Q[4]`, weights input-major
 //! (`W[k][j]` at `k * out + j`), see [`NetLayout`]. With the one-hot encoding `x` is never built:
@@ -261,8 +263,9 @@ impl BatchActs {
     }
 }
 
-/// A network's dense layers copied into rows of `HMAX` lanes, zero past the layer's width, so
-/// that every register block of a batched pass reads whole rows of this network alone.
+/// A network's dense layers copied into rows of `HMAX` lanes, zero from the layer's width to the
+/// next multiple of eight lanes (no pass reads further), so that every register block of a batched
+/// pass reads whole rows of this network alone.
 #[derive(Clone, Debug)]
 struct PaddedNet {
     /// `W1`, one row per input (dense encodings only).
