@@ -329,46 +329,49 @@ fn transpose_rows(rows: &[Row], n: usize, kp: usize, jp: usize, t: &mut [Row]) {
     }
 }
 
-/// `dst = src[..dst.len()]`, in blocks of eight lanes (the last block overlapping the one before
-/// it where the length is not a multiple of eight).
+/// `dst = src[..dst.len()]`, in blocks of eight lanes ([`in_blocks`]).
 #[inline(always)]
 fn copy_lanes(dst: &mut [f32], src: &Row) {
     let n = dst.len();
-    if n < LANES {
-        dst.copy_from_slice(&src[..n]);
-        return;
-    }
-    for j in (0..n - n % LANES).step_by(LANES) {
-        dst[j..j + LANES].copy_from_slice(&src[j..j + LANES]);
-    }
-    if n % LANES != 0 {
-        dst[n - LANES..].copy_from_slice(&src[n - LANES..n]);
-    }
+    in_blocks(dst, n, |_, at, len| get8(src, at, len), put8);
 }
 
 /// `row[j] = base[j] + d[j]` for the lanes of `row`, where `base` is `row` itself, or zero when
-/// `fresh` (the row's first sample of a minibatch: the sum starts from zero). In blocks of eight
-/// lanes; a length that is not a multiple of eight ends with the last eight lanes, computed before
-/// the block they overlap is stored (so the shared lanes get that block's values).
+/// `fresh` (the row's first sample of a minibatch: the sum starts from zero), in blocks of eight
+/// lanes ([`in_blocks`]).
 #[inline(always)]
 fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
-    let n = row.len();
     // A lane mask rather than a branch on `fresh` (half the rows of a minibatch are new).
     let keep = f32x8::splat(f32::from_bits((fresh as u32).wrapping_sub(1)));
-    let new =
-        |row: &[f32], at: usize, len: usize| keep.select(get8(row, at, len), f32x8::ZERO) + get8(d, at, len);
+    let n = row.len();
+    in_blocks(row, n, |row, at, len| keep.select(get8(row, at, len), f32x8::ZERO) + get8(d, at, len), put8);
+}
+
+/// An element-wise update of the lanes `0..n` of `s` in blocks of eight: `step(s, at, len)`
+/// computes lanes `at..at + len` from their old values alone, `put` stores them. A length under
+/// eight is one short block (`len = n`, through [`get8`] and [`put8`]'s padding). Otherwise a
+/// length that is not a multiple of eight ends with the last eight lanes, which overlap the whole
+/// block before them: they are computed before any block is stored, so the shared lanes get the
+/// values that block stores.
+#[inline(always)]
+fn in_blocks<S: ?Sized, T>(
+    s: &mut S,
+    n: usize,
+    step: impl Fn(&S, usize, usize) -> T,
+    put: impl Fn(&mut S, usize, usize, T),
+) {
     if n < LANES {
-        let x = new(row, 0, n);
-        put8(row, 0, n, x);
+        let x = step(s, 0, n);
+        put(s, 0, n, x);
         return;
     }
-    let last = (n % LANES != 0).then(|| new(row, n - LANES, LANES));
+    let last = (n % LANES != 0).then(|| step(s, n - LANES, LANES));
     for at in (0..n - n % LANES).step_by(LANES) {
-        let x = new(row, at, LANES);
-        put8(row, at, LANES, x);
+        let x = step(s, at, LANES);
+        put(s, at, LANES, x);
     }
     if let Some(x) = last {
-        put8(row, n - LANES, LANES, x);
+        put(s, n - LANES, LANES, x);
     }
 }
 
@@ -742,10 +745,8 @@ fn opt_range(net: &mut [f32], pn: usize, from: usize, to: usize, ap: &DqnAgentPa
 }
 
 /// [`opt_range`] with the gradient's preparation `prep(g, theta)` (clip, decay), Adam when `ADAM`
-/// (else SGD), in blocks of eight lanes. Each lane's new values come from its old ones alone, so
-/// a range that is not whole blocks ends with the last eight lanes: computed before the block
-/// they overlap is stored, they give the shared lanes the values that block wrote. Ranges under
-/// eight lanes go through [`get8`] and [`put8`]'s padding.
+/// (else SGD), in blocks of eight lanes ([`in_blocks`]: each lane's new values come from its old
+/// ones alone).
 #[inline(always)]
 fn opt_range_with<const ADAM: bool>(
     net: &mut [f32],
@@ -766,7 +767,7 @@ fn opt_range_with<const ADAM: bool>(
     let (b1, b2, c1, c2) = (sp(ap.beta1), sp(ap.beta2), sp(1.0 - ap.beta1), sp(1.0 - ap.beta2));
     let (eps, lr) = (sp(ap.adam_eps), sp(lr_t));
     // The new weight, m and v of lanes `at..at + len`.
-    let step = |th: &[f32], m: &[f32], v: &[f32], at: usize, len: usize| -> [f32x8; 3] {
+    let step = |(th, m, v): &(&mut [f32], &mut [f32], &mut [f32]), at: usize, len: usize| -> [f32x8; 3] {
         let t = get8(th, at, len);
         let g = prep(get8(grad, at, len), t);
         if ADAM {
@@ -777,29 +778,15 @@ fn opt_range_with<const ADAM: bool>(
             [t - lr * g, t, t]
         }
     };
-    let put = |th: &mut [f32], m: &mut [f32], v: &mut [f32], at: usize, len: usize, new: [f32x8; 3]| {
-        put8(th, at, len, new[0]);
-        if ADAM {
-            put8(m, at, len, new[1]);
-            put8(v, at, len, new[2]);
-        }
-    };
-    let n = to - from;
-    if n < LANES {
-        let new = step(th, m, v, 0, n);
-        put(th, m, v, 0, n, new);
-        return;
-    }
-    // The last eight lanes, unless they are a whole block: read before the blocks they overlap
-    // are stored.
-    let last = (n % LANES != 0).then(|| step(th, m, v, n - LANES, LANES));
-    for at in (0..n - n % LANES).step_by(LANES) {
-        let new = step(th, m, v, at, LANES);
-        put(th, m, v, at, LANES, new);
-    }
-    if let Some(new) = last {
-        put(th, m, v, n - LANES, LANES, new);
-    }
+    let put =
+        |(th, m, v): &mut (&mut [f32], &mut [f32], &mut [f32]), at: usize, len: usize, new: [f32x8; 3]| {
+            put8(th, at, len, new[0]);
+            if ADAM {
+                put8(m, at, len, new[1]);
+                put8(v, at, len, new[2]);
+            }
+        };
+    in_blocks(&mut (th, m, v), to - from, step, put);
 }
 
 /// Lanes `at..at + len` of `s` (`len <= 8`), zero past `len`.
