@@ -14,7 +14,7 @@
 
 use std::collections::HashMap;
 
-use super::Encoding;
+use crate::env::encoding::{feature_table, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::reward_of;
 use crate::kernels::cpu::common::policy::{argmax_first, max4};
@@ -190,7 +190,7 @@ impl EvalSet {
         // The training batch's stride (p.cells) keeps `input` valid for every maze up to it; the
         // evaluation table uses its own largest maze.
         let cells = set.descs.iter().map(|d| d.cells).max().unwrap_or(1).max(p.cells);
-        Ok(Some(Self { feat: super::feature_table(mazes, enc, cells), set }))
+        Ok(Some(Self { feat: feature_table(mazes, enc, cells), set }))
     }
 
     /// Fraction of the mazes whose greedy path from the start reaches a goal.

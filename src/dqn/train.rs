@@ -239,7 +239,7 @@ pub(super) fn train(
         backend: batch.device().kind().to_string(),
         adapter: batch.device().name(),
         software_adapter: batch.device().is_software(),
-        encoding: super::Encoding::from_code(p.encoding).name().to_string(),
+        encoding: crate::env::encoding::Encoding::from_code(p.encoding).name().to_string(),
         total_steps,
         total_updates,
         wall_seconds,

@@ -8,7 +8,8 @@
 
 use std::collections::BTreeMap;
 
-use super::{BatchShape, Encoding};
+use super::BatchShape;
+use crate::env::encoding::Encoding;
 use crate::error::{Error, Result};
 use crate::kernels::cpu::dqn_train::NetLayout;
 

@@ -23,6 +23,7 @@
 //! [`ENTRY_BUMP`].
 
 mod batch;
+pub mod encoding;
 pub mod obs;
 
 pub use crate::kernels::layout::{
@@ -32,6 +33,7 @@ pub use crate::kernels::layout::{
 pub use crate::kernels::MazeSet;
 pub use crate::maze::Rewards;
 pub use batch::{check_actions, replicate, Actions, EnvBatch, MAX_ENVS};
+pub use encoding::{feature_table, Encoding};
 pub use obs::{ObsKind, Observer};
 
 use crate::error::{Error, Result};

@@ -11,12 +11,12 @@
 //!   present), as MiniGrid's fully observable view and jumanji's `walls` field; cells outside a
 //!   smaller maze read as walls.
 //!
-//! `coords` and `sensors` are rows of [`crate::dqn::feature_table`] (the one definition the DQN's
+//! `coords` and `sensors` are rows of [`super::encoding::feature_table`] (the one definition the DQN's
 //! kernels read too), so an agent brought from Python sees exactly what mazerl's DQN sees.
 
 use rayon::prelude::*;
 
-use crate::dqn::{feature_table, Encoding};
+use super::encoding::{feature_table, Encoding};
 use crate::error::{Error, Result};
 use crate::maze::{Cell, Maze};
 

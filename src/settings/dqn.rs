@@ -7,7 +7,8 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 
 use super::{at_most_one_schedule, check, off_or, unit, PAPER_MAZE_PATH};
-use crate::dqn::{Encoding, MAX_N_STEP, MAX_TRAIN_MAZES};
+use crate::dqn::{MAX_N_STEP, MAX_TRAIN_MAZES};
+use crate::env::encoding::Encoding;
 use crate::error::{Error, Result};
 use crate::kernels::dqn_train::DqnTrainData;
 use crate::kernels::layout::{
