@@ -5,6 +5,7 @@
 mod common;
 
 mod cli;
+mod dqn_golden;
 mod dqn_grad;
 mod dqn_learning;
 mod dqn_parity;
