@@ -1,6 +1,6 @@
 //! What the learners share: epsilon schedules and their device form, the dispatch loop that
 //! trains a batch until every agent's budget is spent (or the caller stops it), the layout of the
-//! learning curves the kernels record, and the fit measures ([`pearson`], [`r_squared`]).
+//! learning curves the kernels record. The fit measures (Pearson R, R^2) are in [`crate::stats`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -220,44 +220,4 @@ impl CurveLayout {
 /// `v`, or `None` for the "not yet" marker [`NEVER`].
 pub fn opt(v: u32) -> Option<u32> {
     (v != NEVER).then_some(v)
-}
-
-/// The mean of `v`, `None` when empty.
-pub fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    (n > 0).then(|| s / n as f64)
-}
-
-/// Pearson's correlation of `a` and `b`; `None` when their lengths differ, there are fewer than
-/// two values, a value is not finite, or either side is constant.
-pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
-    if a.len() != b.len() || a.len() < 2 || a.iter().chain(b).any(|v| !v.is_finite()) {
-        return None;
-    }
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (&x, &y) in a.iter().zip(b) {
-        let (dx, dy) = (x - ma, y - mb);
-        sab += dx * dy;
-        saa += dx * dx;
-        sbb += dy * dy;
-    }
-    if saa == 0.0 || sbb == 0.0 {
-        return None;
-    }
-    Some((sab / (saa.sqrt() * sbb.sqrt())).clamp(-1.0, 1.0))
-}
-
-/// The coefficient of determination of `outputs` for `targets`, `1 - SS_res / SS_tot`; `None`
-/// when the lengths differ, a value is not finite, or the targets are constant.
-pub fn r_squared(outputs: &[f64], targets: &[f64]) -> Option<f64> {
-    if outputs.len() != targets.len() || outputs.iter().chain(targets).any(|v| !v.is_finite()) {
-        return None;
-    }
-    let n = targets.len() as f64;
-    let mean = targets.iter().sum::<f64>() / n;
-    let ss_tot: f64 = targets.iter().map(|t| (t - mean) * (t - mean)).sum();
-    let ss_res: f64 = outputs.iter().zip(targets).map(|(o, t)| (o - t) * (o - t)).sum();
-    (ss_tot > 0.0).then(|| 1.0 - ss_res / ss_tot)
 }

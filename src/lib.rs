@@ -16,6 +16,7 @@ pub mod qlearn;
 mod report;
 pub mod rng;
 pub mod settings;
+pub mod stats;
 pub mod sweep;
 
 pub use error::{Error, Result};

@@ -23,8 +23,8 @@ use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, ENTRY_CELL, ENTRY_GOAL, FLAG_DOUBLE_Q, NEVER,
 };
 use crate::kernels::MazeSet;
-use crate::learn::{pearson, r_squared};
 use crate::maze::{Cell, Maze, Rewards, SolveOptions};
+use crate::stats::{pearson, r_squared};
 
 /// Q-values of every cell of maze `maze` under network `th` (walls included, as the network sees
 /// them), row-major: the `--save-q` layout.

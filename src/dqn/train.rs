@@ -10,8 +10,9 @@ use super::DqnBatch;
 use crate::error::Result;
 use crate::kernels::cpu::dqn_train::{net_region_len, NetLayout};
 use crate::kernels::layout::{DqnAgentState, NEVER};
-use crate::learn::{dispatch_loop, mean, opt, seconds_at, CurveLayout, Snapshot};
+use crate::learn::{dispatch_loop, opt, seconds_at, CurveLayout, Snapshot};
 use crate::maze::Maze;
+use crate::stats::mean;
 
 /// One point of a DQN learning curve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -112,9 +112,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::learn::{pearson, r_squared};
 use crate::maze::{Action, Cell, Maze, Rewards, SolveOptions};
 use crate::rng;
+use crate::stats::{pearson, r_squared};
 
 /// The widths of the paper's Table 5, cases 1 to 9.
 pub const PAPER_WIDTHS: [u32; 9] = [20, 20, 15, 10, 25, 5, 30, 18, 15];
@@ -507,31 +507,6 @@ mod tests {
     fn timeless(mut r: FitResult) -> FitResult {
         r.seconds = 0.0;
         r
-    }
-
-    #[test]
-    fn pearson_of_perfect_and_anti_correlated_fits() {
-        let a = [1.0, 2.0, 4.0, 8.0, 9.5];
-        let up: Vec<f64> = a.iter().map(|x| 3.0 * x - 7.0).collect();
-        let down: Vec<f64> = a.iter().map(|x| 2.0 - 0.5 * x).collect();
-        assert!((pearson(&a, &up).unwrap() - 1.0).abs() < 1e-12);
-        assert!((pearson(&a, &down).unwrap() + 1.0).abs() < 1e-12);
-        let r = pearson(&[1.0, 2.0, 3.0, 4.0], &[1.0, 3.0, 2.0, 4.0]).unwrap();
-        assert!((r - 0.8).abs() < 1e-12, "{r}");
-        assert_eq!(pearson(&a, &[5.0; 5]), None, "a constant side has no correlation");
-        assert_eq!(pearson(&a, &a[..4]), None, "lengths differ");
-        assert_eq!(pearson(&[1.0], &[2.0]), None);
-        assert_eq!(pearson(&[1.0, f64::NAN], &[1.0, 2.0]), None);
-    }
-
-    #[test]
-    fn r_squared_of_mean_and_perfect_predictors() {
-        let t = [0.2, 0.5, 0.9, 0.4, 1.0];
-        let mean = t.iter().sum::<f64>() / t.len() as f64;
-        assert!(r_squared(&[mean; 5], &t).unwrap().abs() < 1e-12);
-        assert_eq!(r_squared(&t, &t), Some(1.0));
-        assert!(r_squared(&[0.0; 5], &t).unwrap() < 0.0, "worse than the mean is negative");
-        assert_eq!(r_squared(&t, &[0.3; 5]), None, "constant targets");
     }
 
     #[test]

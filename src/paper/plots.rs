@@ -10,7 +10,7 @@ use super::tables::{DqnRow, QRow, Tables};
 use crate::error::Result;
 use crate::maze::{render, Maze, Overlay};
 use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series};
-use crate::sweep::summary::Stats;
+use crate::stats::{mean, Stats};
 
 /// One picture of the report.
 #[derive(Clone, Debug)]
@@ -44,7 +44,7 @@ fn mean_or_nan(s: &Option<Stats>) -> f64 {
 }
 
 fn half_ci(s: &Option<Stats>) -> f64 {
-    s.and_then(|s| s.ci95).map_or(0.0, |(lo, hi)| (hi - lo) / 2.0)
+    s.and_then(|s| s.ci95_half()).unwrap_or(0.0)
 }
 
 /// Mean Pearson R per width of the supervised fits (cases of equal width pooled).
@@ -55,7 +55,7 @@ fn supervised_r(fits: &[crate::fit::FitResult]) -> Vec<(f64, f64)> {
             m.entry(f.hidden).or_default().push(r);
         }
     }
-    m.into_iter().map(|(h, v)| (h as f64, v.iter().sum::<f64>() / v.len() as f64)).collect()
+    m.into_iter().filter_map(|(h, v)| mean(v).map(|m| (h as f64, m))).collect()
 }
 
 /// Draws every picture into `out`; returns them in report order.
@@ -172,7 +172,7 @@ pub fn draw(t: &Tables, maze: &Maze, out: &Path) -> Result<Vec<Picture>> {
         for (i, &h) in paper::TABLE5_HIDDEN.iter().enumerate() {
             m.entry(h).or_default().push(vals[i]);
         }
-        m.into_iter().map(|(h, v)| (h as f64, v.iter().sum::<f64>() / v.len() as f64)).collect()
+        m.into_iter().filter_map(|(h, v)| mean(v).map(|m| (h as f64, m))).collect()
     };
     let ours_t = pooled(&|r| r.seconds.map(|s| s.mean));
     let mut series = vec![Series::new("paper (MATLAB), Table 5", paper_by_width(&paper::TABLE5_SECONDS))];

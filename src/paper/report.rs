@@ -18,7 +18,7 @@ use super::reference as paper;
 use super::tables::{QRow, Tables};
 use super::{PaperOptions, PaperTimes};
 use crate::error::Result;
-use crate::sweep::summary::Stats;
+use crate::stats::{pct, spearman, Stats};
 
 fn mean_of(s: &Option<Stats>) -> Option<f64> {
     s.as_ref().map(|s| s.mean)
@@ -32,41 +32,6 @@ fn fmt_stat(s: &Option<Stats>, digits: usize) -> String {
             None => format!("{:.digits$}", s.mean),
         },
     }
-}
-
-fn pct(x: f64) -> String {
-    format!("{:.0}%", 100.0 * x)
-}
-
-/// Spearman's rank correlation of two equal-length samples (ties get mean ranks).
-pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
-    if x.len() != y.len() || x.len() < 3 {
-        return None;
-    }
-    let ranks = |v: &[f64]| {
-        let mut idx: Vec<usize> = (0..v.len()).collect();
-        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
-        let mut r = vec![0.0; v.len()];
-        let mut i = 0;
-        while i < idx.len() {
-            let mut j = i;
-            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-                j += 1;
-            }
-            for k in i..=j {
-                r[idx[k]] = (i + j) as f64 / 2.0 + 1.0;
-            }
-            i = j + 1;
-        }
-        r
-    };
-    let (rx, ry) = (ranks(x), ranks(y));
-    let n = x.len() as f64;
-    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
-    let cov: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let vx: f64 = rx.iter().map(|a| (a - mx).powi(2)).sum();
-    let vy: f64 = ry.iter().map(|b| (b - my).powi(2)).sum();
-    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
 /// The cases ordered by a key, fastest first (cases without a value last).

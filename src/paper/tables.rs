@@ -8,9 +8,9 @@ use std::path::Path;
 use crate::error::Result;
 use crate::fit::FitResult;
 use crate::maze::Metrics as MazeMetrics;
+use crate::stats::{stats, Stats};
 use crate::sweep::store::{self, Metrics, RunRecord};
 pub use crate::sweep::summary::mean_curve;
-use crate::sweep::summary::{stats, Stats};
 use crate::sweep::Spec;
 
 /// One Q-learning configuration of the paper's sweep: a case with or without epsilon-greedy, with

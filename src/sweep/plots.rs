@@ -16,9 +16,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::summary::{metrics, Row, Stats, Summary};
+use super::summary::{metrics, Row, Summary};
 use crate::error::Result;
 use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series};
+use crate::stats::{mean, Stats};
 
 /// Most configurations drawn in one learning-curve plot.
 pub const MAX_CURVES: usize = 10;
@@ -106,10 +107,6 @@ fn metric(s: &Summary, name: &str) -> Option<usize> {
     metrics(s.algorithm).0.iter().position(|(n, _)| *n == name)
 }
 
-fn mean(xs: &[f64]) -> Option<f64> {
-    (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
-}
-
 /// Draws the plots that fit `s` into `dir`; returns the stems written.
 pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
     let mut out = Vec::new();
@@ -179,7 +176,10 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                     .iter()
                     .map(|v| if dims[0].name == "case" { format!("case {v}") } else { v.clone() })
                     .collect(),
-                values: cells.iter().map(|row| row.iter().map(|c| mean(c)).collect()).collect(),
+                values: cells
+                    .iter()
+                    .map(|row| row.iter().map(|c| mean(c.iter().copied())).collect())
+                    .collect(),
                 range: Some((0.0, 1.0)),
                 annotate: Some(2),
                 colorbar_label: "converged".into(),
@@ -239,7 +239,7 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                     acc.entry(w).or_default().push(st.mean);
                 }
             }
-            acc.into_iter().filter_map(|(w, v)| mean(&v).map(|m| (w as f64, m))).collect()
+            acc.into_iter().filter_map(|(w, v)| mean(v).map(|m| (w as f64, m))).collect()
         };
         let time = by_width("agent_seconds");
         if !time.is_empty() {

@@ -13,56 +13,7 @@ use std::path::Path;
 use super::settings::Algorithm;
 use super::store::{self, Metrics, RunRecord};
 use crate::error::{Error, Result};
-
-/// Mean, spread and centre of one metric over a configuration's runs.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Stats {
-    /// Values summarised (at least 1).
-    pub n: usize,
-    /// Arithmetic mean.
-    pub mean: f64,
-    /// Sample standard deviation (n - 1); `None` for a single value.
-    pub std: Option<f64>,
-    /// Median (the mean of the two middle values for an even `n`).
-    pub median: f64,
-    /// 95% confidence interval of the mean; `None` for a single value.
-    pub ci95: Option<(f64, f64)>,
-}
-
-/// Two-sided 95% quantiles of Student's t for 1..=30 degrees of freedom.
-const T95: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-    2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-];
-
-/// t_{0.975, df}: the table up to 30, then the Cornish-Fisher expansion around the normal
-/// quantile (error below 1e-4 there).
-pub fn t95(df: usize) -> f64 {
-    if (1..=30).contains(&df) {
-        return T95[df - 1];
-    }
-    let z: f64 = 1.959_963_985;
-    let d = df.max(1) as f64;
-    z + (z.powi(3) + z) / (4.0 * d) + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * d * d)
-}
-
-/// The statistics of `xs`; `None` when it is empty.
-pub fn stats(xs: &[f64]) -> Option<Stats> {
-    let n = xs.len();
-    if n == 0 {
-        return None;
-    }
-    let mean = xs.iter().sum::<f64>() / n as f64;
-    let mut sorted = xs.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
-    let std = (n > 1).then(|| (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
-    let ci95 = std.map(|s| {
-        let h = t95(n - 1) * s / (n as f64).sqrt();
-        (mean - h, mean + h)
-    });
-    Some(Stats { n, mean, std, median, ci95 })
-}
+use crate::stats::{pct, stats, Stats};
 
 /// The metrics summarised per configuration: name and how to read it from a run.
 type Metric = (&'static str, fn(&RunRecord) -> Option<f64>);
@@ -390,10 +341,6 @@ impl Summary {
         }
         md
     }
-}
-
-fn pct(x: f64) -> String {
-    format!("{:.0}%", 100.0 * x)
 }
 
 fn md_stat(s: &Stats, digits: usize) -> String {

@@ -96,16 +96,8 @@ fn learns_a_small_maze_in_seconds() {
             want.push(sol.v[c]);
         }
     }
-    let mine = mazerl::learn::r_squared(&pred, &want).unwrap();
+    let mine = mazerl::stats::r_squared(&pred, &want).unwrap();
     assert!((mine - r.rows[0].r2_vstar.unwrap()).abs() < 1e-9, "{mine} vs {:?}", r.rows[0].r2_vstar);
-}
-
-#[test]
-fn r2_is_one_minus_the_residual_share() {
-    assert_eq!(mazerl::learn::r_squared(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]), Some(1.0));
-    assert_eq!(mazerl::learn::r_squared(&[2.0, 2.0, 2.0], &[1.0, 2.0, 3.0]), Some(0.0));
-    assert!(mazerl::learn::r_squared(&[0.0, 0.0], &[1.0, 1.0]).is_none(), "constant targets have no R^2");
-    assert!(mazerl::learn::r_squared(&[1.0], &[1.0]).is_none());
 }
 
 #[test]

@@ -98,15 +98,3 @@ fn paper_rejects_nonsense_counts() {
         assert!(text.contains(flag) && text.contains("at least 1"), "{text}");
     }
 }
-
-#[test]
-fn spearman_is_one_for_monotone_and_handles_ties() {
-    use mazerl::paper::report::spearman;
-    assert_eq!(spearman(&[1.0, 2.0, 3.0, 4.0], &[10.0, 20.0, 25.0, 90.0]), Some(1.0));
-    assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), Some(-1.0));
-    // Ties get mean ranks: x ranks 1.5 1.5 3, y ranks 1 2 3 -> r = 0.866.
-    let r = spearman(&[1.0, 1.0, 2.0], &[1.0, 2.0, 3.0]).unwrap();
-    assert!((r - 0.8660254).abs() < 1e-6, "{r}");
-    assert_eq!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
-    assert_eq!(spearman(&[1.0, 2.0], &[1.0, 2.0]), None);
-}

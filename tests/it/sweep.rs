@@ -583,24 +583,6 @@ fn shard_auto_reads_slurm_and_kubernetes_variables() {
 }
 
 #[test]
-fn stats_match_hand_computed_values() {
-    use mazerl::sweep::summary::{stats, t95};
-    let s = stats(&[4.0, 1.0, 3.0, 2.0]).unwrap();
-    assert_eq!((s.n, s.mean, s.median), (4, 2.5, 2.5));
-    let sd = (5.0f64 / 3.0).sqrt();
-    assert!((s.std.unwrap() - sd).abs() < 1e-12);
-    let half = 3.182 * sd / 2.0;
-    let (lo, hi) = s.ci95.unwrap();
-    assert!((lo - (2.5 - half)).abs() < 1e-9 && (hi - (2.5 + half)).abs() < 1e-9);
-    let one = stats(&[7.0]).unwrap();
-    assert_eq!((one.median, one.std, one.ci95), (7.0, None, None));
-    assert!(stats(&[]).is_none());
-    // Past the table, the expansion continues it smoothly toward 1.96.
-    assert!((t95(31) - 2.0395).abs() < 1e-3 && (t95(49) - 2.0096).abs() < 1e-3);
-    assert!((t95(1000) - 1.9623).abs() < 1e-3);
-}
-
-#[test]
 fn summary_csv_has_a_row_per_configuration_with_its_rates() {
     let dir = tmp("summary");
     let spec = tiny_spec(&dir, 6);
