@@ -9,7 +9,7 @@
 
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::settings::{Algorithm, Settings};
@@ -64,7 +64,7 @@ pub struct RunReport {
     pub trained: u32,
     /// Batches trained and written now.
     pub batches: usize,
-    /// Stopped by `stop` before the end (the batch in flight was not written).
+    /// Stopped by `stop` before the end (a batch cut short was not written; finished ones were).
     pub interrupted: bool,
     /// Wall seconds of the whole call, checks and folder setup included.
     pub seconds: f64,
@@ -109,6 +109,16 @@ fn prepare(
                 ));
             }
             if old.spec_hash != manifest.spec_hash {
+                if let Some(mazes) = store::changed_mazes(spec, &old) {
+                    return Err(Error::invalid(
+                        "--resume",
+                        format!(
+                            "{} holds results on other maze cells: {mazes}. Resume from the folder the \
+                             sweep was started in, restore the maze, or choose another --out",
+                            dir.display()
+                        ),
+                    ));
+                }
                 return Err(Error::invalid(
                     "--resume",
                     format!(
@@ -129,6 +139,9 @@ fn prepare(
                     "--shard",
                     format!("{} holds {}, not {}", dir.display(), name(old.shard), name(manifest.shard)),
                 ));
+            }
+            if store::restore_spec_copy(dir, spec, &old)? {
+                log(&format!("{}/{} was missing: rewrote it from the spec", dir.display(), store::SPEC_FILE));
             }
             let (records, torn) = store::read_runs(dir, true)?;
             if torn {
@@ -152,6 +165,9 @@ fn prepare(
             }
         }
         None => {
+            if let Some(e) = store::missing_manifest(dir) {
+                return Err(e);
+            }
             let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
             for entry in entries {
                 let entry = entry.map_err(|e| Error::io(dir, e))?;
@@ -234,7 +250,8 @@ impl Iterator for Batches<'_> {
 }
 
 /// Runs the sweep `spec` into `opts.out`. `stop` ends it after the dispatch in flight (that batch
-/// is dropped, to be trained again on resume); `log` receives one-line notes.
+/// is dropped, to be trained again on resume) or, set between two batches, before the next one;
+/// `log` receives one-line notes.
 ///
 /// Every option is checked, and the device found, before the folder is made or touched; the folder
 /// is then locked until the sweep ends, so a second process on it is refused.
@@ -299,6 +316,12 @@ pub fn run_sweep(
     let t_runs = Instant::now();
     let mut done = done_before as f64;
     for ids in batches {
+        // Ctrl-C between batches (a short batch may end before the flag is read inside it): every
+        // finished batch is on disk; the next is not started.
+        if stop.load(Ordering::Relaxed) {
+            report.interrupted = true;
+            break;
+        }
         let mut draw = |frac: f64| {
             let now = done + frac * ids.len() as f64;
             bar.set(now as u64, &rate(now - done_before as f64, t_runs.elapsed().as_secs_f64(), "runs"));

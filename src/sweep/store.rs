@@ -5,6 +5,7 @@
 //! A line's fields are deterministic (a pure function of the spec) except `timing`, which holds
 //! wall times and the device: compare results without it.
 
+use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -48,6 +49,70 @@ pub struct Manifest {
     pub shard: Option<Shard>,
     /// JSON key `mazerl_version`: the crate version of the mazerl that wrote the folder.
     pub mazerl_version: String,
+    /// JSON key `mazes`: each maze the spec names (its `maze` value), with where it was read and a
+    /// digest of its cells, so a changed maze is told apart from an edited spec. Absent in folders
+    /// written before it was recorded.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub mazes: BTreeMap<String, MazeStamp>,
+}
+
+/// Which file a spec's maze was read from and what it held, as recorded in the manifest.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MazeStamp {
+    /// JSON key `file`: where the `maze` value was resolved ([`maze_file`]).
+    pub file: String,
+    /// JSON key `cells`: [`super::spec::fnv1a`] of the maze's digits.
+    pub cells: String,
+}
+
+/// Where a spec's `maze` value is read from, as a message shows it: an absolute path as is, a
+/// relative one with the folder it was resolved from, the built-in paper maze by that name.
+pub fn maze_file(name: &str) -> String {
+    let path = Path::new(name);
+    if name == crate::settings::PAPER_MAZE_PATH && !path.exists() {
+        return format!("the built-in {name}");
+    }
+    if path.is_absolute() {
+        return name.to_string();
+    }
+    match std::env::current_dir() {
+        Ok(cwd) => {
+            format!("{} (resolved from the current folder {})", cwd.join(path).display(), cwd.display())
+        }
+        Err(_) => name.to_string(),
+    }
+}
+
+/// The stamps of `spec`'s mazes.
+fn maze_stamps(spec: &Spec) -> BTreeMap<String, MazeStamp> {
+    spec.mazes
+        .iter()
+        .map(|(name, m)| {
+            let stamp =
+                MazeStamp { file: maze_file(name), cells: super::spec::fnv1a(m.maze.to_digits().as_bytes()) };
+            (name.clone(), stamp)
+        })
+        .collect()
+}
+
+/// When `spec`'s hash differs from the manifest's because a maze's cells changed: a message
+/// naming each such maze, where it was read at the start and where now. `None` when every maze
+/// the manifest recorded is unchanged (the settings differ), or the manifest records none.
+pub fn changed_mazes(spec: &Spec, manifest: &Manifest) -> Option<String> {
+    let now = maze_stamps(spec);
+    let changed: Vec<String> = now
+        .iter()
+        .filter_map(|(name, stamp)| {
+            let then = manifest.mazes.get(name)?;
+            (then.cells != stamp.cells).then(|| {
+                format!(
+                    "maze \"{name}\" was read from {} at the start but {} now holds other cells",
+                    then.file, stamp.file
+                )
+            })
+        })
+        .collect();
+    (!changed.is_empty()).then(|| changed.join("; "))
 }
 
 impl Manifest {
@@ -64,6 +129,7 @@ impl Manifest {
             seed: spec.seed,
             shard,
             mazerl_version: env!("CARGO_PKG_VERSION").into(),
+            mazes: maze_stamps(spec),
         }
     }
 
@@ -306,9 +372,28 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
 /// The manifest of `dir`, which must be a sweep output folder.
 pub fn require_manifest(dir: &Path) -> Result<Manifest> {
     read_manifest(dir)?.ok_or_else(|| {
+        missing_manifest(dir).unwrap_or_else(|| {
+            Error::invalid(
+                dir.display().to_string(),
+                format!("has no {MANIFEST_FILE}: not a sweep output folder"),
+            )
+        })
+    })
+}
+
+/// The error for a folder that holds a `runs.jsonl` but no manifest (deleted, or lost): the
+/// results stay as they are. `None` when `dir` has no `runs.jsonl` either.
+pub fn missing_manifest(dir: &Path) -> Option<Error> {
+    let runs = dir.join(RUNS_FILE);
+    std::fs::symlink_metadata(&runs).is_ok().then(|| {
         Error::invalid(
             dir.display().to_string(),
-            format!("has no {MANIFEST_FILE}: not a sweep output folder"),
+            format!(
+                "holds {RUNS_FILE} but its {MANIFEST_FILE} is missing (deleted or never written); {} is kept \
+                 as it is. Restore {MANIFEST_FILE} (from a backup or a shard of the same sweep), or choose \
+                 another folder",
+                runs.display()
+            ),
         )
     })
 }
@@ -487,10 +572,25 @@ pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
     let spec = match Spec::parse(&text, &origin) {
         Ok(spec) => {
             if spec.hash != manifest.spec_hash {
+                if let Some(mazes) = changed_mazes(&spec, manifest) {
+                    return Err(Error::invalid(
+                        origin,
+                        format!(
+                            "names a maze that changed since the run: {mazes}; restore the maze, or run \
+                             this from the folder the sweep was started in"
+                        ),
+                    ));
+                }
+                let also = if manifest.mazes.is_empty() {
+                    let files: Vec<String> = spec.mazes.keys().map(|m| maze_file(m)).collect();
+                    format!(" (or a maze it names changed: {})", files.join(", "))
+                } else {
+                    String::new()
+                };
                 return Err(Error::invalid(
                     origin,
                     format!(
-                        "has hash {} but {MANIFEST_FILE} records {}: the spec was edited after the run; \
+                        "has hash {} but {MANIFEST_FILE} records {}: the spec was edited after the run{also}; \
                          restore it",
                         spec.hash, manifest.spec_hash
                     ),
@@ -514,4 +614,41 @@ pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
         ));
     }
     Ok(spec)
+}
+
+/// On resume, `dir`'s copy of the spec ([`SPEC_FILE`]): rewritten from `spec` (whose hash is the
+/// manifest's) when missing, and refused, naming it and the manifest, when it no longer gives the
+/// manifest's hash (edited, or not a spec any more). Returns true when it was rewritten.
+pub fn restore_spec_copy(dir: &Path, spec: &Spec, manifest: &Manifest) -> Result<bool> {
+    let path = dir.join(SPEC_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            crate::io::write_file(&path, spec.text.as_bytes())?;
+            return Ok(true);
+        }
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    if text == spec.text {
+        return Ok(false);
+    }
+    let origin = path.display().to_string();
+    let found = match Spec::parse(&text, &origin) {
+        Ok(copy) if copy.hash == manifest.spec_hash => return Ok(false),
+        Ok(copy) => format!("gives hash {}", copy.hash),
+        Err(e) => {
+            let e = e.to_string();
+            let why = e.strip_prefix(&format!("invalid {origin}: ")).unwrap_or(&e);
+            format!("no longer reads as a spec ({})", why.lines().next().unwrap_or(""))
+        }
+    };
+    Err(Error::invalid(
+        origin,
+        format!(
+            "{found} but {} records {}: the copy was edited after the sweep started. The spec given to \
+             --resume matches the manifest: copy it over {SPEC_FILE}, or choose another --out",
+            dir.join(MANIFEST_FILE).display(),
+            manifest.spec_hash
+        ),
+    ))
 }

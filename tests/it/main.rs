@@ -11,6 +11,7 @@ mod dqn_learning;
 mod dqn_parity;
 mod env_parity;
 mod env_rules;
+mod hostile;
 mod kernel_table;
 mod maze_formats;
 mod maze_fuzz;
