@@ -25,6 +25,18 @@ pub fn params_block<T: bytemuck::Pod>() -> Vec<u32> {
     vec![0; std::mem::size_of::<T>().div_ceil(4)]
 }
 
+/// `v` as host words, moved where `T`'s alignment is a word's (every layout struct: no copy; a
+/// batch's Q-tables are most of its memory), copied otherwise.
+pub fn words<T: bytemuck::Pod>(v: Vec<T>) -> Vec<u32> {
+    bytemuck::allocation::try_cast_vec(v).unwrap_or_else(|(_, v)| bytemuck::pod_collect_to_vec(&v))
+}
+
+/// Host words as a vector of `T`, moved where the layouts allow it (as [`words`]), copied
+/// otherwise.
+pub fn from_words<T: bytemuck::Pod>(w: Vec<u32>) -> Vec<T> {
+    bytemuck::allocation::try_cast_vec(w).unwrap_or_else(|(_, w)| bytemuck::pod_collect_to_vec(&w))
+}
+
 enum Imp {
     Cpu(CpuArgs),
     Gpu(Chunked),
@@ -133,11 +145,20 @@ impl Exec {
         }
     }
 
-    /// Binding `b` as a vector of `T`.
+    /// Binding `b` as a vector of `T` (a copy on the CPU; on a GPU the readback itself).
     pub fn read_as<T: bytemuck::Pod>(&self, b: usize) -> Result<Vec<T>> {
         match &self.imp {
             Imp::Cpu(args) => Ok(bytemuck::pod_collect_to_vec(&args.bufs[b])),
-            Imp::Gpu(g) => Ok(bytemuck::pod_collect_to_vec(&g.read(b)?)),
+            Imp::Gpu(g) => Ok(from_words(g.read(b)?)),
+        }
+    }
+
+    /// Binding `b` as a vector of `T`, ending the executor: on the CPU the buffer itself, moved
+    /// out (no copy, so no second copy of a batch's tables at its end); on a GPU a readback.
+    pub fn into_binding<T: bytemuck::Pod>(self, b: usize) -> Result<Vec<T>> {
+        match self.imp {
+            Imp::Cpu(mut args) => Ok(from_words(std::mem::take(&mut args.bufs[b]))),
+            Imp::Gpu(g) => Ok(from_words(g.read(b)?)),
         }
     }
 
@@ -170,5 +191,43 @@ impl Exec {
     /// Items of the largest span.
     pub fn largest_span(&self) -> usize {
         self.spans().iter().map(|s| s.n as usize).max().unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::gpu::Part;
+    use crate::kernels::layout::{AgentState, RngTestParams};
+    use crate::kernels::table::RNG_TEST;
+
+    /// A batch's buffers go into the kernel and come out of it moved, not copied (a large batch's
+    /// tables would otherwise exist twice).
+    #[test]
+    fn host_buffers_are_moved_in_and_out() {
+        let q: Vec<[f32; 4]> = (0..5000).map(|i| [i as f32; 4]).collect();
+        let at = q.as_ptr() as usize;
+        let w = words(q);
+        assert_eq!((w.as_ptr() as usize, w.len()), (at, 20_000));
+        let back: Vec<[f32; 4]> = from_words(w.clone());
+        assert_eq!(back[4321], [4321.0; 4]);
+        let states = words(vec![AgentState::default(); 3]);
+        assert_eq!(states.len(), 3 * std::mem::size_of::<AgentState>() / 4);
+
+        let out = vec![7u32; 2 * 1000];
+        let at = out.as_ptr() as usize;
+        let host = vec![params_block::<RngTestParams>(), out];
+        let exec = Exec::new(
+            &Device::Cpu,
+            &RNG_TEST,
+            host,
+            vec![Part::Shared, Part::Fields(2)],
+            &[],
+            1000,
+            usize::MAX,
+        )
+        .unwrap();
+        let out: Vec<[u32; 2]> = exec.into_binding(1).unwrap();
+        assert_eq!((out.as_ptr() as usize, out.len(), out[999]), (at, 1000, [7, 7]));
     }
 }

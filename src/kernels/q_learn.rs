@@ -6,7 +6,7 @@
 //! storage binding limit runs in chunks with their own buffers; results do not change, since each
 //! agent's draws depend only on its own seed and stream.
 
-use super::exec::{params_block, Exec};
+use super::exec::{params_block, words, Exec};
 use super::gpu::Part;
 use super::layout::{AgentParams, AgentState, QParams};
 use super::table::Q_LEARN;
@@ -68,28 +68,29 @@ impl QLearn {
             d if d.is_software() => (60_000 / (5 + walk)).clamp(1, MAX_STEPS_PER_DISPATCH),
             _ => MAX_STEPS_PER_DISPATCH,
         };
+        // Moved, not copied: the Q-tables are most of a large batch's memory.
         let host = vec![
             params_block::<QParams>(),
-            bytemuck::cast_slice(&data.set.descs).to_vec(),
+            words(data.set.descs),
             data.set.trans,
             data.set.open,
-            bytemuck::cast_slice(&data.agents).to_vec(),
-            bytemuck::cast_slice(&data.recip).to_vec(),
-            bytemuck::cast_slice(&data.state).to_vec(),
-            bytemuck::cast_slice(&data.q).to_vec(),
-            bytemuck::cast_slice(&data.curve).to_vec(),
+            words(data.agents),
+            words(data.recip),
+            words(data.state),
+            words(data.q),
+            words(data.curve),
         ];
-        let words = |w: u64| Part::stride(w, n);
+        let stride = |w: u64| Part::stride(w, n);
         let parts = vec![
             Part::Shared,
             Part::Shared,
             Part::Shared,
             Part::Shared,
-            words(16),
+            stride(16),
             Part::Shared,
-            words(16),
-            words(cells * 4),
-            words(curve_len * 2),
+            stride(16),
+            stride(cells * 4),
+            stride(curve_len * 2),
         ];
         let exec = Exec::new(device, &Q_LEARN, host, parts, &[], n, max_chunk)?;
         Ok(Self { exec, params: data.params, steps_cap })
@@ -123,6 +124,12 @@ impl QLearn {
     /// All Q-tables, `[agents][cells][4]`.
     pub fn q_tables(&self) -> Result<Vec<[f32; 4]>> {
         self.exec.read_as(Q)
+    }
+
+    /// All Q-tables, as [`Self::q_tables`], ending the kernel: on the CPU the tables themselves,
+    /// moved out rather than copied.
+    pub fn into_q_tables(self) -> Result<Vec<[f32; 4]>> {
+        self.exec.into_binding(Q)
     }
 
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits]`.

@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::episode_start;
 use crate::kernels::layout::{AgentParams, AgentState, QParams, NEVER, PARAM_RANDOM_START};
-use crate::kernels::mem::{check_host_memory, too_large_host};
+use crate::kernels::mem::{check_host_memory, par_collect};
 use crate::kernels::q_learn::{QLearn, QLearnData};
 use crate::kernels::{Device, MazeSet};
 use crate::learn::{CurveLayout, Snapshot};
@@ -99,11 +99,10 @@ pub fn batch_data(
         "agents of this maze",
     )?;
     let recip = std::iter::once(0.0).chain((1..=recip_len).map(|t| (1.0 / t as f64) as f32)).collect();
-    let mut q = Vec::new();
-    q.try_reserve_exact(n * cells as usize).map_err(|_| too_large_host(bytes))?;
-    for &v in q_init {
-        q.extend(std::iter::repeat_n([v; 4], cells as usize));
-    }
+    // The tables are the batch's memory: made once at their size, filled in place by every thread
+    // (on huge pages where the host allows), and moved, not copied, into the kernel's buffers.
+    let rows = cells as usize;
+    let q = par_collect(n * rows, |r| [q_init[r / rows]; 4])?;
     let params = QParams {
         n_agents: n as u32,
         k_steps: 0,
@@ -171,6 +170,12 @@ impl QBatch {
     /// All Q-tables, `[agents][cells][4]` (`cells` of the batch's largest maze).
     pub fn q_tables(&self) -> Result<Vec<[f32; 4]>> {
         self.kernel.q_tables()
+    }
+
+    /// All Q-tables, as [`Self::q_tables`], ending the batch: on the CPU the tables themselves,
+    /// moved out rather than copied (so saving them needs no second copy of a large batch).
+    pub fn into_q_tables(self) -> Result<Vec<[f32; 4]>> {
+        self.kernel.into_q_tables()
     }
 
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits]`.

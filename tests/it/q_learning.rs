@@ -201,3 +201,27 @@ fn the_last_episode_counts_and_interrupted_agents_get_a_full_greedy_walk() {
     assert!(r.interrupted);
     assert_eq!(r.rows[0].final_path_len, Some(93));
 }
+
+/// A batch whose Q-tables cannot fit the host is refused before anything is allocated, in one
+/// line naming its size and the largest agent count that fits; `into_q_tables` hands back the
+/// tables `q_tables` reads.
+#[test]
+fn a_batch_too_large_for_the_host_is_refused_and_tables_come_back_whole() {
+    let big =
+        Maze::load(concat!(env!("CARGO_MANIFEST_DIR"), "/mazes/1001x1001.txt"), &Default::default()).unwrap();
+    let s = QSettings::default();
+    // 1e6 cells x 16 bytes x 200,000 agents: 3.2 TB.
+    let runs: Vec<QRun<'_>> = (0..200_000).map(|i| QRun { settings: &s, seed: 0, stream: i }).collect();
+    let e = batch_data(MazeSet::single(&big).unwrap(), &runs).unwrap_err().to_string();
+    assert!(e.contains("MiB") && e.contains("agents of this maze"), "{e}");
+    assert!(!e.contains('\n'), "one line: {e}");
+
+    let maze = paper_maze();
+    let cfg = QSettings { episodes: 3, ..QSettings::default() };
+    let mut b = batch(&maze, &[cfg.clone(), cfg.clone(), cfg], &[0, 1, 2]);
+    b.train(0, &AtomicBool::new(false), |_| {}).unwrap();
+    let read = b.q_tables().unwrap();
+    assert_eq!(read.len(), 3 * maze.len());
+    let moved = b.into_q_tables().unwrap();
+    assert!(read.iter().zip(&moved).all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits)));
+}

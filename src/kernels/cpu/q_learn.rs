@@ -39,6 +39,9 @@ pub fn run(a: &mut CpuArgs) {
 /// lanes. Eight tables of 20 KiB (61x21) stay in L2 for a whole dispatch.
 pub const LANES: usize = 8;
 
+/// Q rows (16 bytes) in a 64-byte cache line.
+const ROWS_PER_LINE: usize = 4;
+
 type U = u32x8;
 type F = f32x8;
 
@@ -269,8 +272,12 @@ fn run_group<'a>(
     // The tables come in from DRAM at the start of a dispatch when the batch's tables outgrow the
     // caches (4096 agents on 61x21: 84 MB). A sequential pass over them, one read a cache line,
     // streams them in at the memory's bandwidth, where the steps would fetch them one random miss
-    // at a time.
-    std::hint::black_box(q.iter().step_by(4).fold(0u32, |acc, row| acc ^ row[0].to_bits()));
+    // at a time. Only when the dispatch is long enough to touch as many lines as the pass reads:
+    // on a large maze (401x201: 1.3 MB a table) a short dispatch touches a few hundred rows, and
+    // streaming whole tables each time cost 96% of the run.
+    if params.k_steps as usize * ROWS_PER_LINE >= cells {
+        std::hint::black_box(q.iter().step_by(ROWS_PER_LINE).fold(0u32, |acc, row| acc ^ row[0].to_bits()));
+    }
     let mut s = Lanes::new(st);
     for _ in 0..params.k_steps {
         if !s.live.any() {
