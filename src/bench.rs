@@ -3,6 +3,8 @@
 //! measurement repeats with 2-8x more work until it lasts long enough to trust; then it runs that
 //! much work [`BenchOptions::repeats`] times in all and reports the median rate, with the fastest
 //! and slowest beside it (a shared machine's speed drifts by tens of percent within minutes).
+//! Building a batch (its buffers allocated, filled and uploaded) is timed apart from the run
+//! ([`BenchRow::setup_seconds`]): on a large maze it is the first touch of gigabytes of tables.
 
 use std::time::{Duration, Instant};
 
@@ -29,8 +31,15 @@ pub struct BenchRow {
     pub adapter: String,
     /// True for a software GPU adapter: a correctness tool, not a speed figure.
     pub software: bool,
+    /// The maze, `WIDTHxHEIGHT`.
+    pub maze: String,
     /// Batch size (environments / agents).
     pub n: usize,
+    /// Bytes of the batch's per-item buffers (env states, Q-tables, networks and replay memories),
+    /// as the memory check counts them.
+    pub batch_bytes: u64,
+    /// Seconds to build the batch (allocate, fill and upload its buffers), not part of the rate.
+    pub setup_seconds: f64,
     /// Steps timed in total (n x steps per environment).
     pub steps: u64,
     /// Wall seconds of the timed run (through completion: submit and wait on the GPU).
@@ -49,15 +58,27 @@ pub struct BenchRow {
 }
 
 impl BenchRow {
-    /// A row of `units` per step (1, or a DQN's minibatch size) from measurement `m`.
-    fn new(workload: &str, device: &Device, n: usize, m: &Measured, units: u64) -> Self {
+    /// A row of `units` per step (1, or a DQN's minibatch size) from measurement `m` of a batch
+    /// that took `setup` to build.
+    fn new(
+        workload: &str,
+        device: &Device,
+        maze: &Maze,
+        n: usize,
+        setup: Setup,
+        m: &Measured,
+        units: u64,
+    ) -> Self {
         let steps = m.steps * units;
         Self {
             workload: workload.into(),
             backend: device.kind().into(),
             adapter: device.name(),
             software: device.is_software(),
+            maze: format!("{}x{}", maze.width(), maze.height()),
             n,
+            batch_bytes: setup.bytes,
+            setup_seconds: setup.seconds,
             steps,
             seconds: m.seconds,
             steps_per_second: steps as f64 / m.seconds,
@@ -77,6 +98,20 @@ impl BenchRow {
     pub fn range(&self) -> String {
         format!("{:.1e}-{:.1e} ({})", self.min_per_second, self.max_per_second, self.repeats)
     }
+}
+
+/// A batch's build: its per-item bytes and the seconds it took.
+#[derive(Clone, Copy, Debug)]
+struct Setup {
+    bytes: u64,
+    seconds: f64,
+}
+
+/// Builds a batch with `make`, timed.
+fn timed_setup<B>(bytes: u64, make: impl FnOnce() -> Result<B>) -> Result<(B, Setup)> {
+    let t0 = Instant::now();
+    let batch = make()?;
+    Ok((batch, Setup { bytes, seconds: t0.elapsed().as_secs_f64() }))
 }
 
 /// What [`measure`] found: the steps of one timed run (the same for every repeat), and the median,
@@ -161,7 +196,10 @@ pub fn env_step_rows(
     let config = EnvConfig::default();
     let mut rows = Vec::new();
     for &n in sizes {
-        let mut batch = EnvBatch::new(device, set.clone(), crate::env::replicate(n)?, config)?;
+        let (mut batch, setup) =
+            timed_setup(n as u64 * (crate::kernels::layout::N_FIELDS as u64 * 4 + 4), || {
+                EnvBatch::new(device, set.clone(), crate::env::replicate(n)?, config)
+            })?;
         // Warm-up: pipeline compilation, first-touch page faults, thread-pool start.
         batch.run(Actions::Random, 64)?;
         batch.sync()?;
@@ -169,7 +207,7 @@ pub fn env_step_rows(
             batch.run(Actions::Random, k)?;
             batch.sync()
         })?;
-        let row = BenchRow::new("env_step", device, n, &m, 1);
+        let row = BenchRow::new("env_step", device, maze, n, setup, &m, 1);
         progress(&row);
         rows.push(row);
     }
@@ -215,7 +253,8 @@ pub fn q_learn_rows(
 ) -> Result<Vec<BenchRow>> {
     let mut rows = Vec::new();
     for &n in sizes {
-        let mut batch = q_learn_batch(maze, device, n)?;
+        let bytes = crate::qlearn::bytes_per_agent(maze.len(), batch_curve_len()) * n as u64;
+        let (mut batch, setup) = timed_setup(bytes, || q_learn_batch(maze, device, n))?;
         batch.run(64)?;
         batch.states()?;
         let m = measure(n, opts, |k| {
@@ -223,33 +262,58 @@ pub fn q_learn_rows(
             // A readback waits for the GPU; on the CPU it is a copy of 64 bytes per agent.
             batch.states().map(|_| ())
         })?;
-        let row = BenchRow::new("q_learn", device, n, &m, 1);
+        let row = BenchRow::new("q_learn", device, maze, n, setup, &m, 1);
         progress(&row);
         rows.push(row);
     }
     Ok(rows)
 }
 
+/// The learning-curve slots per agent of the bench batches (the settings' default layout).
+fn batch_curve_len() -> u32 {
+    crate::learn::CurveLayout::DEFAULT_LEN
+}
+
 /// The rows as an aligned text table.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut out = format!(
-        "{:<10} {:<8} {:<34} {:>8} {:>12}  {:<19}  {}\n",
-        "workload", "backend", "adapter", "n", "per second", "range (runs)", "unit"
+        "{:<10} {:<8} {:<34} {:>9} {:>8} {:>10} {:>8} {:>12}  {:<19}  {}\n",
+        "workload",
+        "backend",
+        "adapter",
+        "maze",
+        "n",
+        "memory",
+        "setup s",
+        "per second",
+        "range (runs)",
+        "unit"
     );
     for r in rows {
         let adapter = if r.software { format!("{} (software)", r.adapter) } else { r.adapter.clone() };
         out.push_str(&format!(
-            "{:<10} {:<8} {:<34} {:>8} {:>12.3e}  {:<19}  {}\n",
+            "{:<10} {:<8} {:<34} {:>9} {:>8} {:>10} {:>8.2} {:>12.3e}  {:<19}  {}\n",
             r.workload,
             r.backend,
             adapter,
+            r.maze,
             r.n,
+            mib(r.batch_bytes),
+            r.setup_seconds,
             r.steps_per_second,
             r.range(),
             r.unit
         ));
     }
     out
+}
+
+/// `bytes` as MiB or GiB, for the table.
+fn mib(bytes: u64) -> String {
+    match bytes as f64 / 1048576.0 {
+        m if m >= 1024.0 => format!("{:.1} GiB", m / 1024.0),
+        m => format!("{m:.1} MiB"),
+    }
 }
 
 /// The DQN benchmark's settings: networks of width `hidden` with the default settings, except a
@@ -286,7 +350,10 @@ pub fn dqn_rows(
     let mut rows = Vec::new();
     for &hidden in widths {
         for &n in sizes {
-            let mut batch = dqn_batch(maze, device, n, hidden)?;
+            let s = dqn_workload(hidden);
+            let in_dim = s.encoding()?.in_dim(maze.len() as u32);
+            let per = crate::dqn::bytes_per_agent(in_dim, &s.agent_params(0, 0, 0, 1), batch_curve_len());
+            let (mut batch, setup) = timed_setup(per * n as u64, || dqn_batch(maze, device, n, hidden))?;
             batch.run(80)?;
             batch.states()?;
             let k0 = (4096 / n as u64).clamp(4, 256) as u32;
@@ -295,7 +362,7 @@ pub fn dqn_rows(
                 batch.states().map(|_| ())
             })?;
             let units = dqn_workload(hidden).batch_size as u64;
-            let row = BenchRow::new(&format!("dqn_h{hidden}"), device, n, &m, units);
+            let row = BenchRow::new(&format!("dqn_h{hidden}"), device, maze, n, setup, &m, units);
             progress(&row);
             rows.push(row);
         }

@@ -153,6 +153,47 @@ fn gen_writes_what_info_reads() {
     assert!((v["wall_density"].as_f64().unwrap() - 0.45).abs() < 0.01);
 }
 
+/// `--mazes` takes maze files and generated sizes; each workload runs on each maze, and each row
+/// says which, with its batch's bytes and set-up time.
+#[test]
+fn bench_runs_every_workload_on_every_maze() {
+    let tiny = concat!(env!("CARGO_MANIFEST_DIR"), "/mazes/tiny-5x5.txt");
+    let mazes = format!("21x11,{tiny}");
+    let (code, out, err) = mazerl(&[
+        "bench",
+        "--json",
+        "--quick",
+        "--backend",
+        "cpu",
+        "--mazes",
+        &mazes,
+        "--sizes",
+        "3",
+        "--dqn-sizes",
+        "1",
+        "--dqn-hidden",
+        "5",
+        "--repeats",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
+    let got: Vec<(&str, &str)> =
+        rows.iter().map(|r| (r["workload"].as_str().unwrap(), r["maze"].as_str().unwrap())).collect();
+    let want = [("env_step", "21x11"), ("q_learn", "21x11"), ("dqn_h5", "21x11")];
+    let want: Vec<(&str, &str)> = want.into_iter().chain(want.map(|(w, _)| (w, "5x5"))).collect();
+    assert_eq!(got, want);
+    for r in &rows {
+        assert!(r["setup_seconds"].as_f64().unwrap() >= 0.0, "{r}");
+        assert!(r["batch_bytes"].as_u64().unwrap() > 0, "{r}");
+    }
+    // The Q-learning row counts its tables: 3 agents x 231 cells x 16 bytes, and more.
+    assert!(rows[1]["batch_bytes"].as_u64().unwrap() > 3 * 231 * 16, "{}", rows[1]);
+    let (code, _, err) = mazerl(&["bench", "--mazes", "12xfoo"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--mazes") && err.contains("12xfoo"), "{err}");
+}
+
 #[test]
 fn env_run_and_bench_json() {
     let (code, out, err) =

@@ -215,6 +215,9 @@ fn a_batch_too_large_for_the_host_is_refused_and_tables_come_back_whole() {
     let e = batch_data(MazeSet::single(&big).unwrap(), &runs).unwrap_err().to_string();
     assert!(e.contains("MiB") && e.contains("agents of this maze"), "{e}");
     assert!(!e.contains('\n'), "one line: {e}");
+    // The error `mazerl bench` skips a row on, with a note.
+    let r = mazerl::bench::q_learn_rows(&big, &Device::Cpu, &[100_000], &Default::default(), |_| {});
+    assert!(matches!(r, Err(mazerl::Error::TooLarge(_))), "{r:?}");
 
     let maze = paper_maze();
     let cfg = QSettings { episodes: 3, ..QSettings::default() };

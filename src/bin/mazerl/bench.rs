@@ -1,5 +1,6 @@
-//! `mazerl bench`: env-steps/s, Q-learning agent-steps/s and DQN sample-gradients/s per backend
-//! and batch size, labelled with the adapter.
+//! `mazerl bench`: env-steps/s, Q-learning agent-steps/s and DQN sample-gradients/s per backend,
+//! maze and batch size, labelled with the adapter. A row whose batch does not fit the host's memory
+//! is skipped with a note naming what would fit.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -9,13 +10,18 @@ use clap::Args;
 use super::{emit, load_or_paper, ReadArgs};
 use mazerl::bench::{self, BenchOptions};
 use mazerl::kernels::Device;
+use mazerl::maze::{GenOptions, Maze};
 use mazerl::{Error, Result};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Maze file (default: the shipped paper maze).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "mazes")]
     maze: Option<PathBuf>,
+    /// Mazes to measure each workload on, comma-separated: maze files, or WIDTHxHEIGHT for a
+    /// generated maze (`mazerl maze gen --seed 0`), e.g. 61x21,121x41,201x101,401x201.
+    #[arg(long, value_delimiter = ',')]
+    mazes: Vec<String>,
     /// Batch sizes, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096,65536")]
     sizes: Vec<usize>,
@@ -42,7 +48,12 @@ pub struct BenchArgs {
 
 /// Runs `mazerl bench`.
 pub fn run(a: BenchArgs) -> Result<()> {
-    let maze = load_or_paper(a.maze.as_deref(), &ReadArgs { allow_unreachable: false })?;
+    let read = ReadArgs { allow_unreachable: false };
+    let mazes = if a.mazes.is_empty() {
+        vec![load_or_paper(a.maze.as_deref(), &read)?]
+    } else {
+        a.mazes.iter().map(|m| maze_arg(m, &read)).collect::<Result<_>>()?
+    };
     if a.sizes.is_empty() || a.sizes.contains(&0) {
         return Err(Error::setting("sizes", "give one or more batch sizes, each at least 1"));
     }
@@ -70,14 +81,18 @@ pub fn run(a: BenchArgs) -> Result<()> {
     };
     let progress = |r: &bench::BenchRow| {
         let (w, b, n) = (&r.workload, &r.backend, r.n);
-        eprintln!("  {w} {b} n={n}: {:.3e} {}, range {}", r.steps_per_second, r.unit, r.range());
+        let (m, setup) = (&r.maze, r.setup_seconds);
+        eprintln!(
+            "  {w} {b} {m} n={n}: {:.3e} {}, range {} (set-up {setup:.2} s)",
+            r.steps_per_second,
+            r.unit,
+            r.range()
+        );
     };
     let mut rows = Vec::new();
+    let mut devices = Vec::new();
     if cpu {
-        let cpu = Device::Cpu;
-        rows.extend(bench::env_step_rows(&maze, &cpu, &a.sizes, &opts, progress)?);
-        rows.extend(bench::q_learn_rows(&maze, &cpu, &a.sizes, &opts, progress)?);
-        rows.extend(bench::dqn_rows(&maze, &cpu, &a.dqn_sizes, &a.dqn_hidden, &opts, progress)?);
+        devices.push(Device::Cpu);
     }
     if gpu {
         match Device::gpu(true) {
@@ -88,17 +103,65 @@ pub fn run(a: BenchArgs) -> Result<()> {
                         gpu.name()
                     );
                 }
-                rows.extend(bench::env_step_rows(&maze, &gpu, &a.sizes, &opts, progress)?);
-                rows.extend(bench::q_learn_rows(&maze, &gpu, &a.sizes, &opts, progress)?);
-                rows.extend(bench::dqn_rows(&maze, &gpu, &a.dqn_sizes, &a.dqn_hidden, &opts, progress)?);
+                devices.push(gpu);
             }
             Err(e) if cpu => eprintln!("skipping GPU rows: {e}"),
             Err(e) => return Err(e),
+        }
+    }
+    for device in &devices {
+        let b = device.kind();
+        for maze in &mazes {
+            let m = format!("{}x{}", maze.width(), maze.height());
+            for &n in &a.sizes {
+                let r = bench::env_step_rows(maze, device, &[n], &opts, progress);
+                rows.extend(fitting(&format!("env_step {b} {m} n={n}"), r)?);
+            }
+            for &n in &a.sizes {
+                let r = bench::q_learn_rows(maze, device, &[n], &opts, progress);
+                rows.extend(fitting(&format!("q_learn {b} {m} n={n}"), r)?);
+            }
+            for &h in &a.dqn_hidden {
+                for &n in &a.dqn_sizes {
+                    let r = bench::dqn_rows(maze, device, &[n], &[h], &opts, progress);
+                    rows.extend(fitting(&format!("dqn_h{h} {b} {m} n={n}"), r)?);
+                }
+            }
         }
     }
     if a.json {
         emit(&(serde_json::to_string(&rows).map_err(|e| Error::invalid("json", e.to_string()))? + "\n"))
     } else {
         emit(&bench::table(&rows))
+    }
+}
+
+/// A `--mazes` entry: a maze file, or `WIDTHxHEIGHT` for a generated one (seed 0) when no file of
+/// that name exists.
+fn maze_arg(arg: &str, read: &ReadArgs) -> Result<Maze> {
+    let path = std::path::Path::new(arg);
+    if path.exists() {
+        return load_or_paper(Some(path), read);
+    }
+    let size =
+        arg.split_once('x').and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)));
+    match size {
+        Some((w, h)) => Ok(Maze::generate(&GenOptions::new(w, h, 0))?),
+        None => Err(Error::setting(
+            "mazes",
+            format!("'{arg}' is neither a maze file nor a size WIDTHxHEIGHT (e.g. 401x201)"),
+        )),
+    }
+}
+
+/// The rows of one measurement, or none, with a note, when its batch does not fit the host's
+/// memory (the note names what would fit); any other error stops the bench.
+fn fitting(what: &str, rows: Result<Vec<bench::BenchRow>>) -> Result<Vec<bench::BenchRow>> {
+    match rows {
+        Err(Error::TooLarge(why)) => {
+            eprintln!("  {what}: skipped, {why}");
+            Ok(Vec::new())
+        }
+        r => r,
     }
 }
