@@ -6,7 +6,12 @@
 #   - SIGINT: exit 130, then --resume;
 #   - a full disk: a small tmpfs in a private mount namespace (unshare -m, needs root): a clear
 #     error, then the same --resume after the tmpfs grows;
-#   - two concurrent writers on one folder: the second is refused, naming the first one's pid.
+#   - two concurrent writers on one folder: the second is refused, naming the first one's pid;
+#   - SIGINT between batches (runs of one dispatch each): exit 130 before the next batch, then
+#     --resume to the uninterrupted result;
+#   - every file output of every command into a FIFO whose reader was started first
+#     (`cat f > got &`): the reader gets what a regular file gets, and nothing hangs;
+#   - endless inputs (/dev/zero as a maze, as a spec's maze, as a spec): refused at the size limit.
 # Usage: bash .ci/faults.sh   (builds mazerl with cargo unless MAZERL names a binary)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -127,4 +132,76 @@ wait "$pid" || fail "the first writer failed"
 [ "$rc" = 1 ] && grep -q "in use by another mazerl process (pid $pid)" <<<"$msg" || fail "second writer: rc $rc: $msg"
 same "$out" "two writers"
 say "two writers: the second refused: $(grep error <<<"$msg")"
+# SIGINT between batches: 2000 runs of 5 episodes, one batch each, so every batch ends in one
+# dispatch and only the check between batches can see the flag.
+SHORT=$D/short.toml
+cat > "$SHORT" <<EOF
+algorithm = "q"
+name = "short"
+seed = 5
+repeats = 2000
+[fixed]
+maze = "$D/maze.txt"
+episodes = 5
+max_steps = 50
+EOF
+out=$D/short
+"$MAZERL" sweep run "$SHORT" --out "$out" --batch 1 2>>"$D/log" &
+pid=$!
+for _ in $(seq 1000); do [ "$(cat "$out/runs.jsonl" 2>/dev/null | wc -l)" -ge 3 ] && break; sleep 0.01; done
+kill -INT "$pid"
+rc=0; wait "$pid" || rc=$?
+kept=$(wc -l < "$out/runs.jsonl")
+[ "$rc" = 130 ] || fail "SIGINT between batches: exit $rc with $kept of 2000 runs, not 130"
+[ "$kept" -lt 2000 ] || fail "SIGINT between batches: all 2000 runs trained"
+"$MAZERL" sweep run "$SHORT" --out "$out" --resume --batch 1000 2>>"$D/log" || fail "resume after SIGINT between batches"
+"$MAZERL" sweep run "$SHORT" --out "$D/short-ref" --batch 1000 2>>"$D/log" || fail "short reference sweep"
+canon "$out" > "$out.canon"
+canon "$D/short-ref" > "$D/short-ref.canon"
+cmp -s "$out.canon" "$D/short-ref.canon" || fail "SIGINT between batches: differs from the uninterrupted sweep"
+say "SIGINT between batches: exit 130 with $kept of 2000 runs kept, resumed to the uninterrupted result"
+
+# Every file output of every command into a FIFO whose reader (started first) reads until end of
+# file: it must get what a regular file gets, and the command must not hang.
+M=$D/maze.txt
+fifo_outputs=(
+  "maze gen --width 9 --height 9 --seed 2 --out @"
+  "maze show $M --png @"
+  "maze show $M --svg @"
+  "maze solve $M --save-v @"
+  "train q --maze $M --agents 2 --episodes 20 --save-q @"
+  "train dqn --maze $M --agents 2 --iterations 10 --hidden 5 --save-q @"
+  "train dqn --maze $M --agents 2 --iterations 10 --hidden 5 --save-weights @"
+)
+for cmd in "${fifo_outputs[@]}"; do
+  # shellcheck disable=SC2086 # the command is split into its words on purpose
+  "$MAZERL" ${cmd//@/$D/regular.out} >/dev/null 2>>"$D/log" || fail "$cmd into a file"
+  rm -f "$D/out.fifo" "$D/got"
+  mkfifo "$D/out.fifo"
+  cat "$D/out.fifo" > "$D/got" &
+  reader=$!
+  rc=0
+  # shellcheck disable=SC2086
+  timeout 60 "$MAZERL" ${cmd//@/$D/out.fifo} >/dev/null 2>>"$D/log" || rc=$?
+  # A reader still waiting for a writer is stopped, so the script itself cannot hang.
+  sleep 0.2
+  kill "$reader" 2>/dev/null || true
+  wait "$reader" 2>/dev/null || true
+  [ "$rc" = 0 ] || fail "$cmd into a FIFO: exit $rc (124: hung)"
+  cmp -s "$D/got" "$D/regular.out" \
+    || fail "$cmd into a FIFO: the reader got $(wc -c < "$D/got") of $(wc -c < "$D/regular.out") bytes"
+done
+say "FIFO outputs: ${#fifo_outputs[@]} outputs, each read whole by a reader started first"
+
+# Endless inputs: refused at the size limit, in one line naming the file and the limit.
+printf 'algorithm = "q"\n[fixed]\nmaze = "/dev/zero"\n' > "$D/zero-maze.toml"
+for args in "maze info /dev/zero|64 MiB" "sweep run $D/zero-maze.toml --out $D/zero|64 MiB" \
+  "sweep run /dev/zero --out $D/zero|16 MiB"; do
+  rc=0
+  # shellcheck disable=SC2086
+  msg=$(timeout 20 "$MAZERL" ${args%|*} 2>&1) || rc=$?
+  { [ "$rc" = 1 ] && grep -q "/dev/zero" <<<"$msg" && grep -q "${args#*|}" <<<"$msg"; } \
+    || fail "${args%|*}: exit $rc (124: still reading): $msg"
+done
+say "endless inputs: $(timeout 20 "$MAZERL" maze info /dev/zero 2>&1 || true)"
 echo "faults.sh: OK"

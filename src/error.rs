@@ -125,6 +125,17 @@ impl Error {
     }
 }
 
+/// `text` with every control character (ESC, NUL, CR, newline, DEL, ...) written as an escape
+/// (`\u{1b}`, `\r`), so a string from a file cannot move the cursor or rewrite a terminal line;
+/// `keep_newlines` leaves `\n` as it is (a message whose source quote spans lines).
+pub fn printable(text: &str, keep_newlines: bool) -> std::borrow::Cow<'_, str> {
+    let escaped = |c: char| c.is_control() && !(keep_newlines && c == '\n');
+    if !text.chars().any(escaped) {
+        return text.into();
+    }
+    text.chars().map(|c| if escaped(c) { c.escape_debug().to_string() } else { c.to_string() }).collect()
+}
+
 /// The command-line flag of setting `key`: `batch_size` -> `--batch-size`.
 pub fn flag(key: &str) -> String {
     format!("--{}", key.replace('_', "-"))
@@ -147,5 +158,13 @@ mod tests {
         assert_eq!(spec.to_string(), "invalid alpha: bad (configuration 3)");
         // Anything else passes through.
         assert_eq!(Error::invalid("DIR", "x").for_cli().to_string(), "invalid DIR: x");
+    }
+
+    #[test]
+    fn control_characters_are_escaped() {
+        assert_eq!(printable("plain text", false), "plain text");
+        assert_eq!(printable("a\u{1b}[2Jb\r\0\u{7f}", false), "a\\u{1b}[2Jb\\r\\0\\u{7f}");
+        assert_eq!(printable("one\ntwo", false), "one\\ntwo");
+        assert_eq!(printable("one\ntwo\t", true), "one\ntwo\\t");
     }
 }

@@ -1,9 +1,14 @@
 //! Every file mazerl writes goes through here: [`write_file`] writes a temporary file beside the
 //! target (a name no other writer uses), fsyncs it, renames it over the target and fsyncs the
 //! folder, so a crash or a full disk leaves the old file or the new one, never half of one. A path
-//! that is not a regular file (a device such as `/dev/stdout`, a FIFO) is written in place, and a
-//! symlink is followed to its target. [`check_output`] refuses paths that cannot be written before
-//! any work starts, so a long run is never lost to a typo in its output path.
+//! that is not a regular file (a device such as `/dev/stdout`, a FIFO) is written in place, opened
+//! once, and a symlink is followed to its target. [`check_output`] refuses paths that cannot be
+//! written before any work starts, so a long run is never lost to a typo in its output path; it
+//! never opens a FIFO (a reader would see the end of its input and go, and the real write would
+//! then block or go nowhere).
+//!
+//! Inputs are read with a size limit ([`read_at_most`], [`read_text`]), so an endless one
+//! (`/dev/zero`, a runaway FIFO) is refused instead of filling memory.
 //!
 //! Also here: [`npy`] arrays, CSV tables from serde rows ([`write_csv`]).
 
@@ -11,7 +16,7 @@ pub mod lock;
 pub mod npy;
 
 use std::fs::{File, OpenOptions};
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -38,10 +43,35 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
     Err(Error::invalid(path.display().to_string(), "is a chain of more than 32 symlinks"))
 }
 
-/// Whether `path` (resolved) is something other than a regular file that exists: a device, a
-/// FIFO or a socket, which are written in place.
+/// Whether `path` exists and is something other than a regular file or a folder: a device, a FIFO
+/// or a socket, which are written in place. The OS follows symlinks, `/proc` ones too: `/dev/stdout`
+/// is whatever file descriptor 1 is (a pipe, a terminal), though its link does not name a path.
 fn is_special(path: &Path) -> bool {
     std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+}
+
+/// Whether this process may write the existing file `path`, asked without opening it (`access`).
+#[cfg(unix)]
+fn may_write(path: &Path) -> std::io::Result<()> {
+    rustix::fs::access(path, rustix::fs::Access::WRITE_OK).map_err(std::io::Error::from)
+}
+
+#[cfg(not(unix))]
+fn may_write(_path: &Path) -> std::io::Result<()> {
+    Ok(())
+}
+
+/// The error for a temporary file that cannot be made beside `path` (in `dir`): the real cause,
+/// since the target itself may well exist.
+fn cannot_create(path: &Path, dir: &Path, e: std::io::Error) -> Error {
+    Error::invalid(
+        path.display().to_string(),
+        format!(
+            "cannot create a file in {} ({e}); mazerl writes a new file beside the target and renames it \
+             over it, so the folder must take new files; choose another path",
+            dir.display()
+        ),
+    )
 }
 
 /// The folder a file at `path` lands in.
@@ -61,15 +91,16 @@ fn temp_beside(path: &Path) -> PathBuf {
 }
 
 /// Checks, before any work, that a file can be written at `path`: not a folder, its folder
-/// exists, and a file can be created there (a device or FIFO must open for writing).
+/// exists, and a file can be created there. A device or FIFO must be writable by this process; it
+/// is not opened (see the module docs).
 pub fn check_output(path: &Path) -> Result<()> {
+    if is_special(path) {
+        return may_write(path).map_err(|e| Error::io(path, e));
+    }
     let target = resolve(path)?;
     let shown = path.display().to_string();
     if target.is_dir() {
         return Err(Error::invalid(shown, "is a folder; give a file name"));
-    }
-    if is_special(&target) {
-        return OpenOptions::new().write(true).open(&target).map(|_| ()).map_err(|e| Error::io(path, e));
     }
     let dir = parent_of(&target);
     if !dir.is_dir() {
@@ -84,7 +115,7 @@ pub fn check_output(path: &Path) -> Result<()> {
             let _ = std::fs::remove_file(&probe);
             Ok(())
         }
-        Err(e) => Err(Error::io(path, e)),
+        Err(e) => Err(cannot_create(path, dir, e)),
     }
 }
 
@@ -118,14 +149,18 @@ pub fn make_dir(dir: &Path) -> Result<()> {
 /// Writes `bytes` to `path` whole or not at all (see the module docs); errors name `path`, never
 /// the temporary file, which is removed.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    let target = resolve(path)?;
-    if is_special(&target) {
-        let mut f = OpenOptions::new().write(true).open(&target).map_err(|e| Error::io(path, e))?;
+    if is_special(path) {
+        let mut f = OpenOptions::new().write(true).open(path).map_err(|e| Error::io(path, e))?;
         return f.write_all(bytes).and_then(|_| f.flush()).map_err(|e| Error::io(path, e));
     }
+    let target = resolve(path)?;
     let tmp = temp_beside(&target);
+    let mut f = OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .map_err(|e| cannot_create(path, parent_of(&target), e))?;
     let written = (|| {
-        let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, &target)
@@ -136,6 +171,41 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     sync_dir(&target);
     Ok(())
+}
+
+/// Reads `path` whole when it holds at most `limit` bytes; `Ok(None)` when it holds more, found by
+/// reading one byte past the limit (so an endless input such as `/dev/zero` ends there).
+pub fn read_at_most(path: &Path, limit: u64) -> std::io::Result<Option<Vec<u8>>> {
+    let mut bytes = Vec::new();
+    File::open(path)?.take(limit.saturating_add(1)).read_to_end(&mut bytes)?;
+    Ok((bytes.len() as u64 <= limit).then_some(bytes))
+}
+
+/// `limit` bytes as a message shows them: `16 MiB`.
+pub fn show_bytes(limit: u64) -> String {
+    match limit {
+        l if l >= 1 << 20 && l % (1 << 20) == 0 => format!("{} MiB", l >> 20),
+        l if l >= 1 << 10 && l % (1 << 10) == 0 => format!("{} KiB", l >> 10),
+        l => format!("{l} bytes"),
+    }
+}
+
+/// The UTF-8 text of `path`, at most `limit` bytes of it; `what` names the file's kind in the
+/// error for a larger one (`a sweep spec`).
+pub fn read_text(path: &Path, limit: u64, what: &str) -> Result<String> {
+    let bytes = read_at_most(path, limit).map_err(|e| Error::io(path, e))?.ok_or_else(|| {
+        Error::invalid(
+            path.display().to_string(),
+            format!("is larger than {}, the most {what} may hold; is it the right file?", show_bytes(limit)),
+        )
+    })?;
+    String::from_utf8(bytes).map_err(|e| {
+        let valid = e.utf8_error().valid_up_to();
+        Error::invalid(
+            path.display().to_string(),
+            format!("is not UTF-8 text (byte {} is not); {what} is text", valid + 1),
+        )
+    })
 }
 
 /// Makes a rename or a new file in `path`'s folder durable (not every platform can open a folder).
@@ -211,6 +281,20 @@ mod tests {
         let e = write_file(Path::new("/dev/full"), b"x").unwrap_err().to_string();
         assert!(e.starts_with("/dev/full:"), "{e}");
         assert!(!std::fs::metadata("/dev/full").unwrap().is_file(), "/dev/full was replaced");
+    }
+
+    #[test]
+    fn inputs_are_read_up_to_their_limit() {
+        assert!(read_at_most(Path::new("/dev/zero"), 1000).unwrap().is_none());
+        let d = dir("limit");
+        let f = d.join("spec.toml");
+        std::fs::write(&f, b"12345").unwrap();
+        assert_eq!(read_at_most(&f, 5).unwrap().as_deref(), Some(&b"12345"[..]));
+        assert!(read_at_most(&f, 4).unwrap().is_none());
+        let e = read_text(Path::new("/dev/zero"), 16 << 20, "a sweep spec").unwrap_err().to_string();
+        assert!(e.contains("/dev/zero") && e.contains("16 MiB"), "{e}");
+        std::fs::write(&f, b"ok\xff").unwrap();
+        assert!(read_text(&f, 100, "a sweep spec").unwrap_err().to_string().contains("byte 3"));
     }
 
     #[test]

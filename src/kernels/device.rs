@@ -95,13 +95,18 @@ impl FromStr for DeviceRequest {
 }
 
 impl DeviceRequest {
-    /// `MAZERL_BACKEND`, or `Auto` when unset.
+    /// `MAZERL_BACKEND`, or `Auto` when unset; a bad value is an error naming the variable.
     pub fn from_env() -> Result<Self> {
+        let bad = |v: &str| {
+            Error::invalid(
+                "MAZERL_BACKEND",
+                format!("'{}' is not one of auto, gpu, cpu; set it to one, or unset it", v.escape_debug()),
+            )
+        };
         match std::env::var("MAZERL_BACKEND") {
-            Ok(v) => v
-                .parse()
-                .map_err(|_| Error::invalid("MAZERL_BACKEND", format!("'{v}' is not one of auto, gpu, cpu"))),
-            Err(_) => Ok(Self::Auto),
+            Ok(v) => v.parse().map_err(|_| bad(&v)),
+            Err(std::env::VarError::NotPresent) => Ok(Self::Auto),
+            Err(std::env::VarError::NotUnicode(v)) => Err(bad(&v.to_string_lossy())),
         }
     }
 }

@@ -21,7 +21,7 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
-use super::{Cell, Maze, MazeError, MazeErrorKind, MAX_CELLS, MAX_SIDE};
+use super::{Cell, Maze, MazeError, MazeErrorKind, MAX_CELLS, MAX_FILE_BYTES, MAX_SIDE};
 
 /// The two text formats of a maze (see the module docs of `maze::format`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -358,13 +358,29 @@ impl Maze {
         })
     }
 
-    /// Reads a maze file. Errors carry `opts.file`, or else the path, as their file name.
+    /// Reads a maze file of at most [`MAX_FILE_BYTES`]. Errors carry `opts.file`, or else the
+    /// path, as their file name.
     pub fn load(path: impl AsRef<Path>, opts: &ParseOptions) -> Result<Maze, MazeError> {
         let path = path.as_ref();
         let name = opts.file.clone().unwrap_or_else(|| path.display().to_string());
-        let bytes = std::fs::read(path).map_err(|e| {
-            MazeError::new(MazeErrorKind::Io { path: path.display().to_string(), message: e.to_string() })
-        })?;
+        let io =
+            |message: String| MazeError::new(MazeErrorKind::Io { path: path.display().to_string(), message });
+        if path.as_os_str().is_empty() {
+            let kind = MazeErrorKind::Io {
+                path: "\"\"".into(),
+                message: "the path is empty; give a maze file".into(),
+            };
+            return Err(MazeError::new(kind));
+        }
+        let bytes = crate::io::read_at_most(path, MAX_FILE_BYTES)
+            .map_err(|e| io(e.to_string()))?
+            .ok_or_else(|| {
+                io(format!(
+                "it holds more than {}, the most a maze file may (the largest maze, {MAX_CELLS} cells, is \
+                 32 MiB as digits); is it the right file?",
+                crate::io::show_bytes(MAX_FILE_BYTES)
+            ))
+            })?;
         let text = String::from_utf8(bytes).map_err(|e| {
             let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
             // The valid prefix is UTF-8 by definition, so this never falls back.

@@ -24,6 +24,9 @@ pub use solve::{Solution, SolveOptions};
 pub const MAX_SIDE: usize = 8192;
 /// Largest accepted number of cells (2^24: cell indices then fit the 24 bits the GPU tables use).
 pub const MAX_CELLS: usize = 1 << 24;
+/// Largest maze file [`Maze::load`] reads: 64 MiB, twice the largest maze written as digits and
+/// spaces (2^24 cells, 32 MiB), so an endless input (`/dev/zero`) or a wrong file ends there.
+pub const MAX_FILE_BYTES: u64 = 64 << 20;
 
 /// One grid cell. The discriminants are the paper's matrix digits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

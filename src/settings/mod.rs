@@ -31,6 +31,12 @@ pub const PAPER_MAZE: &str = include_str!("../../mazes/paper-61x21.txt");
 /// Loads the maze a `maze` setting names: a file, or the built-in paper maze when the setting is
 /// [`PAPER_MAZE_PATH`] and no such file exists here.
 pub fn load_maze(name: &str, opts: &ParseOptions) -> Result<Maze> {
+    if name.is_empty() {
+        return Err(Error::setting(
+            "maze",
+            "is empty; give the path of a maze file, or leave it out for the paper maze",
+        ));
+    }
     let path = Path::new(name);
     if !path.exists() && name == PAPER_MAZE_PATH {
         let opts = ParseOptions { file: Some(name.into()), ..opts.clone() };
@@ -74,6 +80,13 @@ pub fn from_table<S: Serialize + DeserializeOwned + Default>(table: &toml::Table
     let pairs = table
         .iter()
         .map(|(k, v)| {
+            // JSON has no NaN or infinity: serde_json would make them null, which reads as "off".
+            if let Some(f) = non_finite(v) {
+                return Err(Error::setting(
+                    k,
+                    format!("`{f}` is not a finite number; give a number such as 0.5"),
+                ));
+            }
             Ok((k.clone(), serde_json::to_value(v).map_err(|e| Error::setting(k, e.to_string()))?, v))
         })
         .collect::<Result<Vec<_>>>()?;
@@ -104,6 +117,16 @@ pub fn overlay<'a, S: Serialize + DeserializeOwned + Default>(
         base[k] = v;
     }
     serde_json::from_value(base).map_err(|e| Error::invalid(what, e.to_string()))
+}
+
+/// The first NaN or infinity in `v` (a list's items too), spelled as TOML writes it.
+fn non_finite(v: &toml::Value) -> Option<&'static str> {
+    match v {
+        toml::Value::Float(f) if f.is_nan() => Some("nan"),
+        toml::Value::Float(f) if f.is_infinite() => Some(if *f > 0.0 { "inf" } else { "-inf" }),
+        toml::Value::Array(items) => items.iter().find_map(non_finite),
+        _ => None,
+    }
 }
 
 /// A TOML value for an error message (written as JSON, which reads the same for scalars and lists).

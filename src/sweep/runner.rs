@@ -77,7 +77,9 @@ pub struct RunReport {
 fn leftover_of_a_start(dir: &std::path::Path, name: &str, spec: &Spec) -> bool {
     name == crate::io::lock::LOCK_FILE
         || (name.starts_with('.') && name.ends_with(".tmp"))
-        || (name == store::SPEC_FILE && std::fs::read_to_string(dir.join(name)).is_ok_and(|t| t == spec.text))
+        || (name == store::SPEC_FILE
+            && crate::io::read_at_most(&dir.join(name), super::spec::MAX_SPEC_BYTES)
+                .is_ok_and(|t| t.is_some_and(|t| t == spec.text.as_bytes())))
 }
 
 /// Opens or creates the output folder, locked for this process, returning which of its runs are

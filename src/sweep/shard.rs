@@ -48,10 +48,18 @@ impl Shard {
         if text.trim() == "auto" {
             return Self::auto(shards, var);
         }
-        let bad = || Error::invalid("--shard", format!("`{text}` is neither k/n (like 0/4) nor auto"));
-        let (k, n) = text.split_once('/').ok_or_else(bad)?;
-        let k: u32 = k.trim().parse().map_err(|_| bad())?;
-        let n: u32 = n.trim().parse().map_err(|_| bad())?;
+        let (k, n) = text.split_once('/').ok_or_else(|| {
+            Error::invalid("--shard", format!("`{text}` is neither k/n (like 0/4) nor auto"))
+        })?;
+        let part = |v: &str, name: &str| {
+            whole(v).map_err(|why| {
+                Error::invalid(
+                    "--shard",
+                    format!("`{text}`: {name} `{}` {why}; give k/n with 0 <= k < n (like 0/4)", v.trim()),
+                )
+            })
+        };
+        let (k, n) = (part(k, "the index k")?, part(n, "the count n")?);
         Self::new(k, n, &format!("`{text}`"))
     }
 
@@ -62,9 +70,9 @@ impl Shard {
         let num = |name: &str| -> Result<Option<u32>> {
             match var(name) {
                 None => Ok(None),
-                Some(v) => v.trim().parse().map(Some).map_err(|_| {
-                    Error::invalid(name, format!("`{v}` is not a whole number (read for --shard auto)"))
-                }),
+                Some(v) => whole(&v)
+                    .map(Some)
+                    .map_err(|why| Error::invalid(name, format!("`{v}` {why} (read for --shard auto)"))),
             }
         };
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
@@ -118,5 +126,49 @@ impl Shard {
             "auto found neither SLURM_ARRAY_TASK_ID (Slurm job array) nor JOB_COMPLETION_INDEX \
              (Kubernetes Indexed Job); give --shard k/n instead",
         ))
+    }
+}
+
+/// `text` as a shard number (0..=u32::MAX), or why it is not one: negative, too large, or not a
+/// whole number at all.
+fn whole(text: &str) -> std::result::Result<u32, String> {
+    let t = text.trim();
+    if let Ok(v) = t.parse::<u32>() {
+        return Ok(v);
+    }
+    let digits = t.strip_prefix(['-', '+']).unwrap_or(t);
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        Err("is not a whole number".into())
+    } else if t.starts_with('-') {
+        Err("is negative".into())
+    } else {
+        Err(format!("is too large (at most {})", u32::MAX))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        Shard::parse(text, None, |_| None).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn out_of_range_parts_are_named() {
+        assert_eq!(Shard::parse(" 3/4 ", None, |_| None).unwrap(), Shard { index: 3, count: 4 });
+        assert!(err("0/4294967296").contains("the count n `4294967296` is too large (at most 4294967295)"));
+        assert!(err("1/999999999999").contains("the count n `999999999999` is too large"));
+        assert!(err("-1/3").contains("the index k `-1` is negative"));
+        assert!(err("x/3").contains("the index k `x` is not a whole number"));
+        assert!(err("4/4").contains("shard 4 of 4"));
+        assert!(err("four").contains("neither k/n"));
+        let slurm = |k: &str| match k {
+            "SLURM_ARRAY_TASK_ID" => Some("1180591620717411303424".to_string()),
+            "SLURM_ARRAY_TASK_COUNT" => Some("4".to_string()),
+            _ => None,
+        };
+        let e = Shard::auto(None, slurm).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID") && e.contains("is too large"), "{e}");
     }
 }

@@ -13,7 +13,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::settings::{Algorithm, Settings};
-use crate::error::{Error, Result};
+use crate::error::{printable, Error, Result};
 use crate::kernels::MazeSet;
 use crate::maze::{Maze, ParseOptions};
 use crate::settings::{load_maze, show};
@@ -23,6 +23,10 @@ pub const SEED_DRAW: u32 = 0x5357_4550;
 
 /// Most configurations one spec may expand to (the check runs before anything is built).
 pub const MAX_CONFIGS: u64 = 1_000_000;
+
+/// Largest spec file [`Spec::load`] reads (16 MiB, far above any spec written by hand or script),
+/// so an endless input (`/dev/zero`) or a wrong file ends there.
+pub const MAX_SPEC_BYTES: u64 = 16 << 20;
 
 /// Most values one range may produce.
 const MAX_RANGE: u64 = 100_000;
@@ -117,9 +121,10 @@ struct Axis {
 }
 
 impl Spec {
-    /// Reads and expands the spec at `path`. Maze paths are relative to the current folder.
+    /// Reads (at most [`MAX_SPEC_BYTES`]) and expands the spec at `path`. Maze paths are relative
+    /// to the current folder.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::io::read_text(path, MAX_SPEC_BYTES, "a sweep spec")?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -137,6 +142,7 @@ impl Spec {
 
     fn parse_with(text: &str, origin: &str, with_mazes: bool) -> Result<Self> {
         let table: toml::Table = toml::from_str(text).map_err(|e| Error::invalid(origin, e.to_string()))?;
+        check_printable(&table, "")?;
         let algorithm = match table.get("algorithm") {
             None => {
                 return Err(Error::invalid(
@@ -210,7 +216,7 @@ impl Spec {
         };
         Ok(Self {
             algorithm,
-            name: raw.name.unwrap_or_else(|| origin.to_string()),
+            name: raw.name.unwrap_or_else(|| printable(origin, false).into_owned()),
             seed: raw.seed,
             repeats: raw.repeats,
             configs,
@@ -306,9 +312,10 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
         toml::Value::Array(items) if is_setting => {
             items.iter().map(|x| toml::Table::from_iter([(name.to_string(), x.clone())])).collect()
         }
-        toml::Value::Table(t) if is_setting => {
-            range(&at, t)?.into_iter().map(|x| toml::Table::from_iter([(name.to_string(), x)])).collect()
-        }
+        toml::Value::Table(t) if is_setting => range(&at, t, whole_setting(algorithm, name))?
+            .into_iter()
+            .map(|x| toml::Table::from_iter([(name.to_string(), x)]))
+            .collect(),
         toml::Value::Array(items) => items
             .iter()
             .enumerate()
@@ -331,9 +338,16 @@ fn axis(algorithm: Algorithm, name: &str, v: &toml::Value) -> Result<Axis> {
     Ok(Axis { name: name.to_string(), values })
 }
 
+/// True when setting `name` takes whole numbers only (it reads 1 but not 1.5).
+fn whole_setting(algorithm: Algorithm, name: &str) -> bool {
+    let one = |v: toml::Value| algorithm.settings(&toml::Table::from_iter([(name.to_string(), v)])).is_ok();
+    one(toml::Value::Integer(1)) && !one(toml::Value::Float(1.5))
+}
+
 /// `{ start, stop, step }` (stop included when reached) or `{ start, stop, count }` (evenly spaced,
-/// both ends included). All-integer bounds and step give integers.
-fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
+/// both ends included; `count = 1` needs `start = stop`). All-integer bounds and step give
+/// integers. `whole`: the setting takes whole numbers, so every value must be one.
+fn range(at: &str, t: &toml::Table, whole: bool) -> Result<Vec<toml::Value>> {
     if let Some(k) = t.keys().find(|k| !["start", "stop", "step", "count"].contains(&k.as_str())) {
         return Err(Error::invalid(
             format!("{at}.{k}"),
@@ -343,7 +357,14 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
     let num = |k: &str| -> Result<f64> {
         match t.get(k) {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
+            Some(toml::Value::Float(f)) if whole && f.is_finite() && f.fract() != 0.0 => Err(Error::invalid(
+                format!("{at}.{k}"),
+                format!("{f} is not a whole number; this setting takes whole numbers, so start, stop and step must be whole"),
+            )),
             Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
+            Some(toml::Value::Float(f)) => {
+                Err(Error::invalid(format!("{at}.{k}"), format!("`{f}` is not a finite number")))
+            }
             Some(other) => {
                 Err(Error::invalid(format!("{at}.{k}"), format!("`{}` is not a finite number", show(other))))
             }
@@ -384,12 +405,30 @@ fn range(at: &str, t: &toml::Table) -> Result<Vec<toml::Value>> {
                     ))
                 }
             };
+            if count == 1 && start != stop {
+                return Err(Error::invalid(
+                    format!("{at}.count"),
+                    format!(
+                        "1 gives one value, but start ({start}) and stop ({stop}) differ; give start = stop, \
+                         or a list such as [{start}]"
+                    ),
+                ));
+            }
             let span = if count > 1 { (stop - start) / (count - 1) as f64 } else { 0.0 };
             (0..count).map(|i| if i + 1 == count { stop } else { start + i as f64 * span }).collect()
         }
     };
-    // Integer bounds give integers (for episodes, max_steps, ...) when every value is whole.
-    let whole = ints && values.iter().all(|x| x.fract() == 0.0 && x.abs() < 9e15);
+    if whole {
+        if let Some(x) = values.iter().find(|x| x.fract() != 0.0) {
+            return Err(Error::invalid(
+                format!("{at}.count"),
+                format!("spaces the values {start}..{stop} so that one is {x}, not whole; this setting takes whole numbers"),
+            ));
+        }
+    }
+    // Integer bounds give integers (for episodes, max_steps, ...) when every value is whole, and so
+    // does a setting that takes whole numbers only.
+    let whole = (ints || whole) && values.iter().all(|x| x.fract() == 0.0 && x.abs() < 9e15);
     Ok(values
         .into_iter()
         .map(|x| if whole { toml::Value::Integer(x as i64) } else { toml::Value::Float(x) })
@@ -452,6 +491,51 @@ fn cases(algorithm: Algorithm, v: &toml::Value) -> Result<Vec<toml::Table>> {
     Ok(list)
 }
 
+/// Refuses control characters (ESC, NUL, CR, newline, ...) in the keys and strings of spec table
+/// `table` (at `at`): names, settings and labels reach terminals, messages and `summary.md`, where
+/// they would act raw. Only the top-level `description` (free text, never shown) may hold newlines
+/// and tabs.
+fn check_printable(table: &toml::Table, at: &str) -> Result<()> {
+    fn refuse(at: &str, what: &str, c: char) -> Error {
+        Error::invalid(
+            at,
+            format!(
+                "{what} holds the control character {} (U+{:04X}); a spec's keys and strings must be \
+                 printable text",
+                c.escape_debug(),
+                c as u32
+            ),
+        )
+    }
+    fn value(v: &toml::Value, at: &str, free_text: bool) -> Result<()> {
+        match v {
+            toml::Value::String(s) => {
+                match s.chars().find(|&c| c.is_control() && !(free_text && (c == '\n' || c == '\t'))) {
+                    Some(c) => Err(refuse(at, "its value", c)),
+                    None => Ok(()),
+                }
+            }
+            toml::Value::Array(items) => {
+                items.iter().enumerate().try_for_each(|(i, x)| value(x, &format!("{at}[{i}]"), false))
+            }
+            toml::Value::Table(t) => check_printable(t, at),
+            _ => Ok(()),
+        }
+    }
+    for (k, v) in table {
+        let here = if at.is_empty() {
+            printable(k, false).into_owned()
+        } else {
+            format!("{at}.{}", printable(k, false))
+        };
+        if let Some(c) = k.chars().find(|c| c.is_control()) {
+            return Err(refuse(&here, "the key", c));
+        }
+        value(v, &here, at.is_empty() && k == "description")?;
+    }
+    Ok(())
+}
+
 /// A setting may come from one place only: [fixed], one grid axis, or the cases.
 fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> Result<()> {
     let mut owner: BTreeMap<String, String> = BTreeMap::new();
@@ -485,7 +569,8 @@ fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
     let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze()).collect();
     let mut mazes = BTreeMap::new();
     for name in names {
-        let maze = load_maze(name, &ParseOptions::default())?;
+        // A spec names the setting by its key (`maze`), never as a flag.
+        let maze = load_maze(name, &ParseOptions::default()).map_err(|e| e.in_spec(""))?;
         let set = MazeSet::single(&maze)?;
         if set.descs[0].n_open == 0
             && configs.iter().any(|c| c.settings.maze() == name && c.settings.random_start())

@@ -567,7 +567,7 @@ pub fn check_record(spec: &Spec, r: &RunRecord, file: &Path) -> Result<()> {
 /// after the run is refused); otherwise only its settings are read.
 pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
     let path = dir.join(SPEC_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let text = crate::io::read_text(&path, super::spec::MAX_SPEC_BYTES, "a sweep spec")?;
     let origin = path.display().to_string();
     let spec = match Spec::parse(&text, &origin) {
         Ok(spec) => {
@@ -621,14 +621,11 @@ pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
 /// manifest's hash (edited, or not a spec any more). Returns true when it was rewritten.
 pub fn restore_spec_copy(dir: &Path, spec: &Spec, manifest: &Manifest) -> Result<bool> {
     let path = dir.join(SPEC_FILE);
-    let text = match std::fs::read_to_string(&path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            crate::io::write_file(&path, spec.text.as_bytes())?;
-            return Ok(true);
-        }
-        Err(e) => return Err(Error::io(&path, e)),
-    };
+    if std::fs::symlink_metadata(&path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
+        crate::io::write_file(&path, spec.text.as_bytes())?;
+        return Ok(true);
+    }
+    let text = crate::io::read_text(&path, super::spec::MAX_SPEC_BYTES, "a sweep spec")?;
     if text == spec.text {
         return Ok(false);
     }

@@ -14,9 +14,11 @@ mod train;
 use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, Parser, Subcommand};
 
+use mazerl::error::printable;
 use mazerl::kernels::{self, DeviceRequest, Selection};
 use mazerl::maze::{Maze, ParseOptions};
 use mazerl::settings::{load_maze, PAPER_MAZE_PATH};
@@ -73,12 +75,23 @@ fn main() -> ExitCode {
         Command::Devices(args) => devices::run(args),
     };
     match result {
+        // Stopped by Ctrl-C with its partial results kept: 130, as a shell reports SIGINT.
+        Ok(()) if STOPPED.load(Ordering::Relaxed) => ExitCode::from(130),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("mazerl: error: {}", e.for_cli());
+            // A message may quote a file or a setting: no control character reaches the terminal.
+            eprintln!("mazerl: error: {}", printable(&e.for_cli().to_string(), true));
             ExitCode::FAILURE
         }
     }
+}
+
+/// Set by a command whose work Ctrl-C cut short, after it kept and reported what it had.
+static STOPPED: AtomicBool = AtomicBool::new(false);
+
+/// Marks the command as stopped by Ctrl-C: it finishes normally, and mazerl exits with 130.
+fn stopped() {
+    STOPPED.store(true, Ordering::Relaxed);
 }
 
 /// `--allow-unreachable`, for every command that reads a maze.
@@ -98,14 +111,15 @@ impl ReadArgs {
 /// `--backend`, for every command that runs kernels.
 #[derive(Args, Debug)]
 struct BackendArg {
-    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu.
-    #[arg(long, env = "MAZERL_BACKEND", default_value = "auto")]
-    backend: String,
+    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu [default: auto, or
+    /// MAZERL_BACKEND when set].
+    #[arg(long)]
+    backend: Option<String>,
 }
 
 impl BackendArg {
     fn request(&self) -> Result<DeviceRequest> {
-        self.backend.parse()
+        backend_request(self.backend.as_deref())
     }
 
     /// The device, after saying which and why on stderr.
@@ -113,6 +127,15 @@ impl BackendArg {
         let s = kernels::select(self.request()?)?;
         eprintln!("{}", s.reason);
         Ok(s)
+    }
+}
+
+/// The device `--backend` asks for when given, else `MAZERL_BACKEND` (a bad value of either is
+/// named as the user set it).
+fn backend_request(flag: Option<&str>) -> Result<DeviceRequest> {
+    match flag {
+        Some(v) => v.parse(),
+        None => DeviceRequest::from_env(),
     }
 }
 

@@ -45,7 +45,8 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let t = mazerl::paper::run(&opts, &stop, &mut |line| eprintln!("{line}"))?;
     if let Some(why) = t.interrupted {
         eprintln!("mazerl: {why}");
-        std::process::exit(130);
+        super::stopped();
+        return Ok(());
     }
     eprintln!(
         "paper reproduction in {:.1} s (Q-learning {:.1} s, DQN {:.1} s): open {}",

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
+use mazerl::error::printable;
 use mazerl::progress::interrupt_flag;
 use mazerl::sweep::{run_sweep, RunOptions, Shard, Spec};
 use mazerl::{Error, Result};
@@ -34,14 +35,16 @@ pub struct RunArgs {
     /// Output folder: spec.toml, manifest.json, runs.jsonl.
     #[arg(long)]
     pub out: PathBuf,
-    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu.
-    #[arg(long, env = "MAZERL_BACKEND", default_value = "auto")]
-    pub backend: String,
+    /// auto (hardware GPU, else CPU), gpu (any adapter, software included) or cpu [default: auto, or
+    /// MAZERL_BACKEND when set].
+    #[arg(long)]
+    pub backend: Option<String>,
     /// Continue the sweep in --out, skipping finished runs (starts fresh when --out has none).
     #[arg(long)]
     pub resume: bool,
     /// Only the runs whose id % n == k (`k/n`), or `auto` from Slurm / Kubernetes variables.
-    #[arg(long)]
+    // A value such as `-1/2` is taken as the value (and refused by Shard::parse), not as a flag.
+    #[arg(long, allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Shard count for `--shard auto` under a Kubernetes Indexed Job (else MAZERL_SHARD_COUNT).
     #[arg(long)]
@@ -109,7 +112,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     }
     let opts = RunOptions {
         out: a.out.clone(),
-        backend: a.backend.parse()?,
+        backend: super::backend_request(a.backend.as_deref())?,
         resume: a.resume,
         shard,
         batch: a.batch,
@@ -117,7 +120,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     };
     eprintln!(
         "sweep {}: {} configurations x {} repeats = {} runs{}",
-        spec.name,
+        printable(&spec.name, false),
         spec.configs.len(),
         spec.repeats,
         spec.total_runs(),
@@ -134,7 +137,8 @@ fn run_cmd(a: RunArgs) -> Result<()> {
             r.expected,
             a.spec.display()
         );
-        std::process::exit(130);
+        super::stopped();
+        return Ok(());
     }
     if r.trained == 0 {
         eprintln!("nothing to do: all {} runs are in {dir}/runs.jsonl", r.expected);

@@ -125,6 +125,14 @@ fn lock_out(c: &Common) -> Result<Option<mazerl::io::lock::FolderLock>> {
     mazerl::io::lock::lock_dir(dir, "--out").map(Some)
 }
 
+/// Training was stopped by Ctrl-C: its partial results (marked interrupted) are written and
+/// printed as usual, and mazerl exits with 130 so scripts see it.
+fn interrupted(c: &Common) {
+    let saved = c.out.as_ref().map_or(String::new(), |d| format!("; partial results in {}", d.display()));
+    eprintln!("stopped by Ctrl-C before every budget was spent{saved} (marked interrupted); exit 130");
+    super::stopped();
+}
+
 /// The progress bar of a training run, fed by the learner.
 fn bar(total: u64) -> (Bar, impl Fn(&Snapshot)) {
     let bar = if std::io::stderr().is_terminal() { Bar::new(total, "episodes") } else { Bar::hidden() };
@@ -133,6 +141,9 @@ fn bar(total: u64) -> (Bar, impl Fn(&Snapshot)) {
 }
 
 fn train_q(a: TrainQArgs) -> Result<()> {
+    // Ctrl-C from here on stops training after the dispatch in flight (installed before the
+    // device line is printed, so a script that waits for that line can interrupt).
+    let stop = interrupt_flag();
     check_common(&a.common, &[&a.save_q])?;
     check_agents(a.agents)?;
     let maze = load_or_paper(a.maze.as_deref(), &a.common.read)?;
@@ -149,7 +160,6 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     let device = a.common.backend.select()?.device;
     let _lock = lock_out(&a.common)?;
     let mut batch = QBatch::new(&device, data)?;
-    let stop = interrupt_flag();
     let (shown, progress) = bar(a.agents as u64 * a.settings.episodes as u64);
     let result = batch.train(a.common.steps_per_dispatch, &stop, progress)?;
     shown.clear();
@@ -173,6 +183,9 @@ fn train_q(a: TrainQArgs) -> Result<()> {
         result.write_outputs(dir)?;
         eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
     }
+    if result.interrupted {
+        interrupted(&a.common);
+    }
     if a.common.json {
         return emit(&json_text(&result)?);
     }
@@ -194,6 +207,9 @@ fn train_q(a: TrainQArgs) -> Result<()> {
 }
 
 fn train_dqn(a: TrainDqnArgs) -> Result<()> {
+    // Ctrl-C from here on stops training after the dispatch in flight (installed before the
+    // device line is printed, so a script that waits for that line can interrupt).
+    let stop = interrupt_flag();
     check_common(&a.common, &[&a.save_q, &a.save_weights])?;
     check_agents(a.agents)?;
     if a.hidden.is_empty() {
@@ -228,7 +244,6 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     let device = a.common.backend.select()?.device;
     let _lock = lock_out(&a.common)?;
     let mut batch = DqnBatch::new(&device, data)?;
-    let stop = interrupt_flag();
     let (shown, progress) = bar(a.agents as u64 * a.settings.iterations as u64);
     let result = batch.train(&mazes, &eval, a.common.steps_per_dispatch, &stop, progress)?;
     shown.clear();
@@ -256,6 +271,9 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     if let Some(dir) = &a.common.out {
         result.write_outputs(dir)?;
         eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
+    }
+    if result.interrupted {
+        interrupted(&a.common);
     }
     if a.common.json {
         return emit(&json_text(&result)?);
