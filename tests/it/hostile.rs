@@ -230,8 +230,13 @@ fn mazerl_cmd(args: &[&str]) -> Command {
 /// until end of file (as `cat f > got &` does): the exit code (`None`: it hung) and what the
 /// reader got.
 fn through_fifo(dir: &Path, args: &[&str]) -> (Option<i32>, Vec<u8>, String) {
+    through_fifo_at(&dir.join("out.fifo"), args)
+}
+
+/// [`through_fifo`] with the FIFO at `fifo` (a file a command writes inside its output folder).
+fn through_fifo_at(fifo: &Path, args: &[&str]) -> (Option<i32>, Vec<u8>, String) {
     use std::os::unix::fs::OpenOptionsExt;
-    let fifo = dir.join("out.fifo");
+    let fifo = fifo.to_path_buf();
     let _ = std::fs::remove_file(&fifo);
     assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success(), "mkfifo");
     let reader = {
@@ -291,6 +296,27 @@ fn every_output_into_a_fifo_reaches_a_reader_that_reads_until_eof() {
             out.len(),
             err.trim()
         ));
+    }
+    // Files a command writes inside its output folder: a FIFO there is written in place too.
+    let train_out = dir.join("train-out");
+    std::fs::create_dir_all(&train_out).unwrap();
+    let sweep_out = dir.join("sweep-out");
+    let (code, text) = mazerl(&["sweep", "run", p(&tiny_spec(&dir, 1)), "--out", p(&sweep_out)]);
+    assert_eq!(code, 0, "{text}");
+    for (fifo, args, starts) in [
+        (train_out.join("summary.json"), [&train_q[..], &["--out", p(&train_out)]].concat(), "{"),
+        (sweep_out.join("summary.md"), vec!["sweep", "summary", p(&sweep_out)], "#"),
+    ] {
+        let (code, got, err) = through_fifo_at(&fifo, &args);
+        let text = String::from_utf8_lossy(&got);
+        if code != Some(0) || !text.starts_with(starts) || got.len() < 50 {
+            failed.push(format!(
+                "{args:?} into {}: exit {code:?}, {} bytes: {}",
+                fifo.display(),
+                got.len(),
+                err.trim()
+            ));
+        }
     }
     assert!(failed.is_empty(), "outputs lost or hung:\n{}", failed.join("\n"));
     let _ = std::fs::remove_dir_all(&dir);
