@@ -2,7 +2,8 @@
 // layer); up to k_steps environment steps per dispatch: act on the online network, store the
 // transition, and a minibatch gradient step every train_every steps. Networks, optimiser state,
 // replay memory and learning curves stay in device memory; the host reads back 96 bytes per agent.
-// Mirror: src/kernels/cpu/dqn_train.rs (read its module docs and src/dqn/mod.rs for the rules).
+// Mirror: src/kernels/cpu/dqn_train/mirror.rs, line by line (src/kernels/cpu/dqn_train.rs says how the
+// CPU's fast path keeps its bits; src/dqn/mod.rs gives the rules).
 //
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
@@ -23,7 +24,7 @@
 @group(0) @binding(8) var<storage, read_write> replay: array<u32>;
 @group(0) @binding(9) var<storage, read_write> curve: array<vec4<u32>>;
 
-// SYNC: src/kernels/cpu/dqn_train.rs
+// SYNC: src/kernels/cpu/dqn_train.rs, src/kernels/cpu/dqn_train/mirror.rs
 
 // Activations of the last forward pass, and the backward pass's dz2.
 var<workgroup> z1: array<f32, 64>;

@@ -1,4 +1,4 @@
-//! Host wrapper of `shaders/dqn_train.wgsl` (mirror: [`super::cpu::dqn_train`]): networks,
+//! Host wrapper of `shaders/dqn_train.wgsl` (CPU side: [`super::cpu::dqn_train`]): networks,
 //! optimiser state, replay memories and learning curves in device memory, one workgroup per agent;
 //! the host writes the step count, dispatches, and reads back agent states (96 bytes an agent)
 //! after each dispatch, the rest at the end.
@@ -12,7 +12,7 @@ use super::exec::{params_block, Exec};
 use super::gpu::{Part, Rebase};
 use super::layout::{DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT};
 use super::q_learn::longest_walk;
-use super::table::{DQN_TRAIN, WORKGROUP};
+use super::table::{Kernel, DQN_TRAIN, DQN_TRAIN_MIRROR, WORKGROUP};
 use super::{Device, MazeSet};
 use crate::error::{Error, Result};
 
@@ -75,6 +75,22 @@ impl DqnTrain {
     /// Uploads `data`, at most `max_chunk` agents per GPU chunk (`usize::MAX`: as the binding
     /// limits allow; tests cross chunk boundaries with small values).
     pub fn new(device: &Device, data: DqnTrainData, max_chunk: usize) -> Result<Self> {
+        Self::with_kernel(device, data, max_chunk, &DQN_TRAIN)
+    }
+
+    /// `data` on the CPU through the plain mirror of the kernel
+    /// ([`super::cpu::dqn_train::mirror`]) instead of the fast path: the reference the parity
+    /// tests compare both devices with.
+    pub fn reference(data: DqnTrainData) -> Result<Self> {
+        Self::with_kernel(&Device::Cpu, data, usize::MAX, &DQN_TRAIN_MIRROR)
+    }
+
+    fn with_kernel(
+        device: &Device,
+        data: DqnTrainData,
+        max_chunk: usize,
+        kernel: &'static Kernel,
+    ) -> Result<Self> {
         let p = data.params;
         let n = data.agents.len();
         let mut steps_cap = u32::MAX;
@@ -158,7 +174,7 @@ impl DqnTrain {
                 unit: REPLAY_WORDS as u64,
             },
         ];
-        let exec = Exec::new(device, &DQN_TRAIN, host, parts, &rebase, n, max_chunk)?;
+        let exec = Exec::new(device, kernel, host, parts, &rebase, n, max_chunk)?;
         Ok(Self { exec, params: p, steps_cap })
     }
 

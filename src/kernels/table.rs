@@ -194,6 +194,10 @@ pub const DQN_TRAIN: Kernel = Kernel {
     cpu: cpu::dqn_train::run,
 };
 
+/// [`DQN_TRAIN`] with the plain mirror as its CPU side instead of the fast path: the reference
+/// the parity tests hold the GPU and the fast path to (`DqnTrain::reference`).
+pub const DQN_TRAIN_MIRROR: Kernel = Kernel { cpu: cpu::dqn_train::run_mirror, ..DQN_TRAIN };
+
 /// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
 pub const RNG_TEST: Kernel = Kernel {
     name: "rng_test",

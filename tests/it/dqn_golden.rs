@@ -2,6 +2,8 @@
 //! `settings::dqn::batch_data` -> `DqnBatch`) on the CPU device, whose final weights must keep the
 //! bits recorded in `tests/data/dqn_golden.txt`. They pin the CPU path: a refactor of the learners,
 //! the mirror or the fast path that changes one bit of one weight fails here, with the run named.
+//! The same runs through the plain mirror of the kernel (`DqnTrain::reference`) must give the same
+//! lines.
 //!
 //! Between them the runs cover both optimisers, both losses, one-step and n-step targets, soft and
 //! hard target updates, double and plain targets, each encoding, clipping with weight decay, a
@@ -16,7 +18,8 @@
 
 use mazerl::dqn::DqnBatch;
 use mazerl::kernels::cpu::dqn_train::NetLayout;
-use mazerl::kernels::layout::OPT_ADAM;
+use mazerl::kernels::dqn_train::DqnTrain;
+use mazerl::kernels::layout::{DqnAgentState, OPT_ADAM};
 use mazerl::kernels::Device;
 use mazerl::maze::{GenOptions, Maze};
 use mazerl::settings::dqn::{batch_data, DqnRun};
@@ -177,8 +180,9 @@ fn fnv(xs: &[f32]) -> u64 {
         .fold(0xcbf2_9ce4_8422_2325, |h, byte| (h ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
-/// The golden lines of every run, in order.
-fn golden_lines() -> Vec<String> {
+/// The golden lines of every run, in order, through the fast path (`DqnBatch` on the CPU device)
+/// or the plain mirror.
+fn golden_lines(mirror: bool) -> Vec<String> {
     let mut out = Vec::new();
     for (mazes, runs) in batches() {
         let dqn_runs: Vec<DqnRun<'_>> = runs
@@ -187,18 +191,22 @@ fn golden_lines() -> Vec<String> {
             .map(|(i, (_, s))| DqnRun { settings: s, seed: 11, stream: i as u32 })
             .collect();
         let data = batch_data(&mazes, &dqn_runs).unwrap();
-        let init = data.net.clone();
-        let mut b = DqnBatch::new(&Device::Cpu, data).unwrap();
+        let (init, agents, in_dim) = (data.net.clone(), data.agents.clone(), data.params.in_dim);
+        let mut b = if mirror {
+            Runner::Mirror(DqnTrain::reference(data).unwrap())
+        } else {
+            Runner::Fast(DqnBatch::new(&Device::Cpu, data).unwrap())
+        };
         // Uneven dispatch lengths: a dispatch boundary must not show either.
         for k in (1..).map(|i| 37 + i % 5) {
-            if b.states().unwrap().iter().all(|s| s.done != 0) {
+            if b.states().iter().all(|s| s.done != 0) {
                 break;
             }
-            b.run(k).unwrap();
+            b.run(k);
         }
-        let (nets, states, shape) = (b.nets().unwrap(), b.states().unwrap(), b.layout());
-        for (((name, _), ap), s) in runs.iter().zip(&shape.agents).zip(&states) {
-            let pn = NetLayout::new(shape.params.in_dim, ap.hidden).len;
+        let (nets, states) = (b.nets(), b.states());
+        for (((name, _), ap), s) in runs.iter().zip(&agents).zip(&states) {
+            let pn = NetLayout::new(in_dim, ap.hidden).len;
             let region = &nets[ap.net_offset as usize..];
             let moments = if ap.optimizer == OPT_ADAM { &region[3 * pn..5 * pn] } else { &[][..] };
             // Not degenerate: every network trained, and its weights moved.
@@ -216,10 +224,48 @@ fn golden_lines() -> Vec<String> {
     out
 }
 
+/// A batch on the CPU: the fast path or the mirror.
+enum Runner {
+    Fast(DqnBatch),
+    Mirror(DqnTrain),
+}
+
+impl Runner {
+    fn run(&mut self, k: u32) {
+        match self {
+            Runner::Fast(b) => b.run(k).unwrap(),
+            Runner::Mirror(b) => b.run(k).unwrap(),
+        }
+    }
+
+    fn states(&self) -> Vec<DqnAgentState> {
+        match self {
+            Runner::Fast(b) => b.states().unwrap(),
+            Runner::Mirror(b) => b.states().unwrap(),
+        }
+    }
+
+    fn nets(&self) -> Vec<f32> {
+        match self {
+            Runner::Fast(b) => b.nets().unwrap(),
+            Runner::Mirror(b) => b.nets().unwrap(),
+        }
+    }
+}
+
 #[test]
 fn golden_weights_keep_their_bits() {
-    let got = golden_lines();
-    if std::env::var("MAZERL_BLESS").is_ok_and(|v| v == "1") {
+    check(golden_lines(false), "fast path");
+}
+
+#[test]
+fn the_plain_mirror_gives_the_golden_weights() {
+    check(golden_lines(true), "mirror");
+}
+
+/// `got` against the recorded lines (or, with `MAZERL_BLESS=1`, the fast path's lines recorded).
+fn check(got: Vec<String>, path: &str) {
+    if path == "fast path" && std::env::var("MAZERL_BLESS").is_ok_and(|v| v == "1") {
         let text = got.iter().map(|l| format!("{l}\n")).collect::<String>();
         std::fs::write(GOLDEN, text).unwrap();
         eprintln!("wrote {GOLDEN}");
@@ -236,7 +282,7 @@ fn golden_weights_keep_their_bits() {
         .collect();
     assert!(
         changed.is_empty(),
-        "{} of {} golden DQN runs changed (name updates online target moments):\n{}",
+        "{path}: {} of {} golden DQN runs changed (name updates online target moments):\n{}",
         changed.len(),
         got.len(),
         changed.join("\n")

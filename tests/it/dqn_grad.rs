@@ -6,7 +6,7 @@ use crate::common;
 
 use mazerl::env::{ENTRY_CELL, ENTRY_GOAL};
 use mazerl::kernels::cpu::dqn_train::{
-    forward, minibatch_grad, Acts, DqnCtx, Input, NetLayout, Scratch, REPLAY_WORDS,
+    forward, minibatch_grad, mirror, Acts, DqnCtx, Input, NetLayout, Scratch, REPLAY_WORDS,
 };
 use mazerl::kernels::dqn_train::DqnTrainData;
 use mazerl::rng::Stream;
@@ -199,6 +199,67 @@ fn forward_pass_equals_the_serial_loops_at_every_width() {
             assert_eq!(bits(&acts.a1[..hu]), bits(&a1), "{what}: layer 1");
             assert_eq!(bits(&acts.a2[..hu]), bits(&a2), "{what}: layer 2");
             assert_eq!(bits(&acts.q), bits(&q), "{what}: Q-values");
+        }
+    }
+}
+
+/// The fast path's minibatch gradient (blocked products, distinct inputs, the target cache)
+/// against the plain mirror's, bit for bit, at every width from 1 to 64 for each encoding, both
+/// losses and both kinds of target: the gradient region, the summed loss, and the networks
+/// untouched.
+#[test]
+fn fast_gradient_equals_the_mirrors_at_every_width() {
+    let cases = [
+        ("onehot", Loss::Huber(0.2), true, 3),
+        ("coords", Loss::Mse, false, 1),
+        ("sensors", Loss::Huber(0.5), true, 2),
+    ];
+    for (enc, loss, double_q, n_step) in cases {
+        for h in 1..=64u32 {
+            let cfg = DqnSettings {
+                hidden: h,
+                batch_size: [13, 64, 1, 8][h as usize % 4],
+                buffer: 64,
+                holdout: 0,
+                encoding: enc.into(),
+                mse: matches!(loss, Loss::Mse),
+                huber: if let Loss::Huber(d) = loss { d } else { 1.0 },
+                no_double: !double_q,
+                n_step,
+                gamma: 0.9,
+                ..DqnSettings::default()
+            };
+            let (mut data, replay, samples) = setup(&cfg, h);
+            let (ap, p) = (data.agents[0], data.params);
+            let l = NetLayout::new(p.in_dim, ap.hidden);
+            let mut rng = Stream::new(h, 9);
+            for w in &mut data.net[..2 * l.len] {
+                *w = rng.unit_f32() - 0.45;
+            }
+            let (set, feat) = (data.set.clone(), data.feat.clone());
+            let cx = DqnCtx { p: &p, ap: &ap, set: set.tables(), feat: &feat, l };
+            let mut sc = Scratch::default();
+            sc.cells = samples.clone();
+            let mut fast = data.net.clone();
+            let fast_loss = minibatch_grad(&mut fast, &replay, &cx, &mut sc);
+            let mut wg = mirror::Workgroup::with_samples(&replay, &samples);
+            let mut plain = data.net.clone();
+            let plain_loss = mirror::minibatch_grad(&mut wg, &mut plain, &replay, &cx);
+            let what = format!("{enc} h = {h} batch {}", cfg.batch_size);
+            assert_eq!(
+                fast_loss.to_bits(),
+                plain_loss.to_bits(),
+                "{what}: loss {fast_loss} against {plain_loss}"
+            );
+            if let Some(i) = (0..fast.len()).find(|&i| fast[i].to_bits() != plain[i].to_bits()) {
+                panic!(
+                    "{what}: word {i} (parameter {} of {}) fast {} mirror {}",
+                    i % l.len,
+                    l.len,
+                    fast[i],
+                    plain[i]
+                );
+            }
         }
     }
 }

@@ -1,5 +1,7 @@
-//! CPU mirror vs `shaders/dqn_train.wgsl`: one test body per case, run on every device against
-//! the CPU's run with other dispatch lengths.
+//! The plain CPU mirror of `shaders/dqn_train.wgsl` (`DqnTrain::reference`) against every device:
+//! one test body per case, run on the CPU device (the fast path) and on the GPU, each with other
+//! dispatch lengths than the reference's. The fast path must give the mirror's bits with either
+//! optimiser.
 //!
 //! With SGD every operation of the kernel is exactly rounded and done in the mirror's order
 //! (products never fused, see `src/kernels/cpu/dqn_train.rs`), so states, replay memories, curves and
@@ -11,7 +13,7 @@
 use crate::common::{self, test_device};
 
 use mazerl::dqn::DqnBatch;
-use mazerl::kernels::dqn_train::DqnTrainData;
+use mazerl::kernels::dqn_train::{DqnTrain, DqnTrainData};
 use mazerl::kernels::Device;
 use mazerl::maze::Maze;
 use mazerl::settings::dqn::{batch_data, DqnRun};
@@ -102,11 +104,12 @@ fn data(
     batch_data(mazes, &runs).unwrap()
 }
 
-fn run(batch: &mut DqnBatch, steps: u32, per_dispatch: u32) {
+/// `steps` steps of a batch, `per_dispatch` at a time.
+fn run(mut batch: impl FnMut(u32) -> mazerl::Result<()>, steps: u32, per_dispatch: u32) {
     let mut done = 0;
     while done < steps {
         let k = per_dispatch.min(steps - done);
-        batch.run(k).unwrap();
+        batch(k).unwrap();
         done += k;
     }
 }
@@ -117,7 +120,7 @@ fn first_diff<T: PartialEq>(a: &[T], b: &[T]) -> Option<usize> {
 
 /// One parity case: `n` networks with `encoding`, random or fixed starts, SGD or Adam, on
 /// `maze_count` mazes, in GPU chunks of `chunk`, for `steps` steps: the device's run (dispatches of
-/// 11 steps) against the CPU's (dispatches of 37).
+/// 11 steps) against the mirror's (dispatches of 37).
 struct Case {
     n: usize,
     encoding: &'static str,
@@ -140,10 +143,10 @@ fn parity(device: &Device, c: Case) {
         },
         3,
     );
-    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut cpu = DqnTrain::reference(d.clone()).unwrap();
     let mut gpu = DqnBatch::with_chunk_limit(device, d, c.chunk).unwrap();
-    run(&mut cpu, c.steps, 37);
-    run(&mut gpu, c.steps, 11);
+    run(|k| cpu.run(k), c.steps, 37);
+    run(|k| gpu.run(k), c.steps, 11);
     let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
     for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
         assert_eq!(c, g, "agent {i} state ({enc:?}, sgd={sgd})");
@@ -163,16 +166,24 @@ fn parity(device: &Device, c: Case) {
     assert_eq!(first_diff(&cr, &gr), None, "replay memories differ");
     let (cc, gc) = (cpu.curves().unwrap(), gpu.curves().unwrap());
     assert_eq!(first_diff(&cc, &gc), None, "learning curves differ");
-    let (cn, gn) = (cpu.nets().unwrap(), gpu.nets().unwrap());
+    assert_nets(device, sgd, &cpu.nets().unwrap(), &gpu.nets().unwrap());
+}
+
+/// The device's network words `gn` against the mirror's `cn`: bit for bit with SGD or on the CPU
+/// (the fast path), within Adam's GPU tolerance otherwise (see the module docs).
+fn assert_nets(device: &Device, sgd: bool, cn: &[f32], gn: &[f32]) {
     assert_eq!(cn.len(), gn.len());
-    if sgd {
+    if sgd || device.gpu_context().is_none() {
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        if let Some(i) = first_diff(&bits(&cn), &bits(&gn)) {
-            panic!("network word {i}: cpu {} gpu {}", cn[i], gn[i]);
+        if let Some(i) = first_diff(&bits(cn), &bits(gn)) {
+            panic!("network word {i}: mirror {} {} {}", cn[i], device.kind(), gn[i]);
         }
     } else {
-        for (i, (c, g)) in cn.iter().zip(&gn).enumerate() {
-            assert!((c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7, "network word {i}: cpu {c} gpu {g}");
+        for (i, (c, g)) in cn.iter().zip(gn).enumerate() {
+            assert!(
+                (c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7,
+                "network word {i}: mirror {c} gpu {g}"
+            );
         }
     }
 }
@@ -235,10 +246,10 @@ test_device!(adam_onehot_chunked, adam_chunked);
 
 fn alternate_starts(device: &Device) {
     let d = data(&mazes()[..1], &settings(4, true), |s| s.alternate_starts = true, 3);
-    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut cpu = DqnTrain::reference(d.clone()).unwrap();
     let mut gpu = DqnBatch::new(device, d).unwrap();
-    run(&mut cpu, 300, 50);
-    run(&mut gpu, 300, 13);
+    run(|k| cpu.run(k), 300, 50);
+    run(|k| gpu.run(k), 300, 13);
     let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
     assert_eq!(cs, gs);
     assert!(cs.iter().any(|s| s.episodes > 3), "episodes must end to alternate");
@@ -266,10 +277,10 @@ fn stop_at_converged(device: &Device) {
         ..DqnSettings::default()
     };
     let d = data(std::slice::from_ref(&maze), &vec![s; 8], |_| {}, 11);
-    let mut cpu = DqnBatch::new(&Device::Cpu, d.clone()).unwrap();
+    let mut cpu = DqnTrain::reference(d.clone()).unwrap();
     let mut gpu = DqnBatch::new(device, d).unwrap();
-    run(&mut cpu, 6000, 500);
-    run(&mut gpu, 6000, 300);
+    run(|k| cpu.run(k), 6000, 500);
+    run(|k| gpu.run(k), 6000, 300);
     let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
     for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
         assert_eq!(c, g, "agent {i} state");
@@ -285,9 +296,6 @@ fn stop_at_converged(device: &Device) {
         assert_eq!(s.conv_episode, s.episodes, "{s:?}");
         assert_eq!(s.greedy_len, 6, "{s:?}");
     }
-    let (cn, gn) = (cpu.nets().unwrap(), gpu.nets().unwrap());
-    for (i, (c, g)) in cn.iter().zip(&gn).enumerate() {
-        assert!((c - g).abs() <= 1e-5 * c.abs().max(g.abs()) + 1e-7, "network word {i}: cpu {c} gpu {g}");
-    }
+    assert_nets(device, false, &cpu.nets().unwrap(), &gpu.nets().unwrap());
 }
 test_device!(stop_at_converged_ends_training_at_the_check_on_every_device, stop_at_converged);

@@ -1,7 +1,10 @@
 //! The rayon reference path: one file per kernel and per shared WGSL file, named as in `shaders/`
 //! (`env_step.rs` mirrors `shaders/env_step.wgsl`, `common/env.rs` mirrors
 //! `shaders/common/env.wgsl`), written to be compared line by line with the WGSL. It is also a
-//! real, fast fallback when no GPU is present.
+//! real, fast fallback when no GPU is present. The DQN kernel is the one whose CPU side needs more
+//! than the mirror to be fast: `dqn_train/mirror.rs` reads line by line against the WGSL (the
+//! parity tests' reference), and a fast path beside it computes the same bits (`dqn_train.rs`
+//! says how, and which tests hold it to the mirror).
 //!
 //! Every kernel's mirror has a `run` entry point that takes the same buffers the GPU binds, in
 //! the kernel table's binding order ([`CpuArgs`]), so one executor drives both devices.
