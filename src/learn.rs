@@ -1,6 +1,14 @@
 //! What the learners share: epsilon schedules and their device form, the dispatch loop that
-//! trains a batch until every agent's budget is spent (or the caller stops it), the layout of the
-//! learning curves the kernels record. The fit measures (Pearson R, R^2) are in [`crate::stats`].
+//! trains a batch to a boundary (or until the caller stops it), what one agent did ([`Outcome`],
+//! with [`METRICS`], the table of its fields) and a trained batch's rows ([`TrainResult`]), an
+//! agent's saved state ([`Saved`]), and the layout of the learning curves the kernels record. The
+//! fit measures (Pearson R, R^2) are in [`crate::stats`].
+
+pub mod outcome;
+mod result;
+
+pub use outcome::{metric, Algorithm, Direction, Learners, Metric, Outcome, Place, METRICS};
+pub use result::{AgentRow, CurvePoint, DqnTotals, Shown, TrainResult};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -108,6 +116,41 @@ pub struct Snapshot {
     pub steps: u64,
     /// Seconds since training began.
     pub seconds: f64,
+}
+
+/// How an advance to a boundary went.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advanced {
+    /// True when `stop` ended it before every agent reached the boundary.
+    pub interrupted: bool,
+    /// Seconds from its first dispatch to its end.
+    pub wall_seconds: f64,
+}
+
+/// One agent's whole training state as words, in its learner's layout (Q-learning: state,
+/// Q-table, curve; DQN: state, networks and optimiser moments, replay memory, curve): what a
+/// batch saves at a boundary and restores into another batch of the same settings.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Saved {
+    /// The words.
+    pub words: Vec<u32>,
+}
+
+/// Where each agent of a batch stood when its last advance began: `(episodes, clock)`. An
+/// outcome's window (its `mean_steps`, `mean_return`) runs from there.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Window(Vec<(u32, u32)>);
+
+impl Window {
+    /// The window starting at each agent's `(episodes, clock)`.
+    pub fn of(starts: impl Iterator<Item = (u32, u32)>) -> Self {
+        Self(starts.collect())
+    }
+
+    /// Agent `i`'s `(episodes, clock)` at the start (`(0, 0)` past the end).
+    pub fn start(&self, i: usize) -> (u32, u32) {
+        self.0.get(i).copied().unwrap_or((0, 0))
+    }
 }
 
 /// How a dispatch loop went: the last states, `(clock, seconds)` at the end of each dispatch, and

@@ -32,9 +32,7 @@ pub mod metrics;
 mod train;
 pub mod weights;
 
-pub use train::{DqnAgentResult, DqnCurvePoint, DqnTrainResult};
-
-use std::sync::atomic::AtomicBool;
+pub use train::restore;
 
 use crate::env::encoding::{feature_table, Encoding};
 use crate::error::{Error, Result};
@@ -47,7 +45,7 @@ use crate::kernels::layout::{
 };
 use crate::kernels::mem::{check_host_memory, too_large_host};
 use crate::kernels::{Device, MazeSet};
-use crate::learn::{CurveLayout, Snapshot};
+use crate::learn::{CurveLayout, Window};
 use crate::maze::{Maze, Rewards};
 use crate::rng;
 
@@ -226,8 +224,14 @@ pub fn batch_data(
 #[derive(Debug)]
 pub struct DqnBatch {
     kernel: DqnTrain,
-    /// The batch's mazes, parameters, features and agents (offsets filled in), as uploaded.
+    /// The batch's mazes, parameters, features and agents (offsets filled in, whole budgets).
     layout: BatchShape,
+    /// The parameters on the device: the agents with the budgets of the current boundary.
+    running: Vec<DqnAgentParams>,
+    /// Where each network stood when the last advance began.
+    window: Window,
+    /// `(steps per network, seconds)` at the end of each dispatch of the last advance.
+    marks: Vec<(u64, f64)>,
 }
 
 /// What a [`DqnBatch`] keeps on the host of the data it was built from: enough to read its buffers.
@@ -258,7 +262,14 @@ impl DqnBatch {
             feat: data.feat.clone(),
             agents: data.agents.clone(),
         };
-        Ok(Self { kernel: DqnTrain::new(device, data, max_chunk)?, layout })
+        let window = Window::of(data.state.iter().map(|s| (s.episodes, s.clock)));
+        Ok(Self {
+            kernel: DqnTrain::new(device, data, max_chunk)?,
+            running: layout.agents.clone(),
+            layout,
+            window,
+            marks: Vec::new(),
+        })
     }
 
     /// The device.
@@ -314,20 +325,5 @@ impl DqnBatch {
             out.extend(metrics::q_values(th, &l, &d.params, &d.feat, maze, cells));
         }
         Ok(out)
-    }
-
-    /// Trains to the end of every agent's budget, then measures every network ([`metrics`]);
-    /// `mazes` are the batch's mazes, `eval` mazes the networks never saw (may be empty).
-    /// `steps_per_dispatch` 0 chooses dispatches of about 0.2 s. `stop` ends training early, after
-    /// the dispatch in flight; `progress` sees every dispatch.
-    pub fn train(
-        &mut self,
-        mazes: &[Maze],
-        eval: &[Maze],
-        steps_per_dispatch: u32,
-        stop: &AtomicBool,
-        progress: impl FnMut(&Snapshot),
-    ) -> Result<DqnTrainResult> {
-        train::train(self, mazes, eval, steps_per_dispatch, stop, progress)
     }
 }

@@ -203,6 +203,17 @@ impl DqnTrain {
         self.exec.read_as(STATE)
     }
 
+    /// Replaces every agent's parameters (`net_offset` and `replay_offset` as the batch laid
+    /// them out; a GPU chunk rebases them as at construction).
+    pub fn write_agents(&mut self, agents: &[DqnAgentParams]) -> Result<()> {
+        self.exec.write(AGENTS, bytemuck::cast_slice(agents))
+    }
+
+    /// Replaces every agent's state (to wake agents paused at a boundary, or restore them).
+    pub fn write_states(&mut self, states: &[DqnAgentState]) -> Result<()> {
+        self.exec.write(STATE, bytemuck::cast_slice(states))
+    }
+
     /// The whole network buffer (regions at each agent's `net_offset`).
     pub fn nets(&self) -> Result<Vec<f32>> {
         self.exec.read_as(NET)

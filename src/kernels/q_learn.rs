@@ -20,6 +20,7 @@ use crate::error::Result;
 /// 4096-step dispatch is still 2.7e8 agent-steps, so the split costs nothing measurable.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
 
+const AGENTS: usize = 4;
 const STATE: usize = 6;
 const Q: usize = 7;
 const CURVE: usize = 8;
@@ -119,6 +120,16 @@ impl QLearn {
     /// Agent states (a readback on a GPU).
     pub fn states(&self) -> Result<Vec<AgentState>> {
         self.exec.read_as(STATE)
+    }
+
+    /// Replaces every agent's parameters (a new budget or new settings between dispatches).
+    pub fn write_agents(&mut self, agents: &[AgentParams]) -> Result<()> {
+        self.exec.write(AGENTS, bytemuck::cast_slice(agents))
+    }
+
+    /// Replaces every agent's state (to wake agents paused at a boundary, or restore them).
+    pub fn write_states(&mut self, states: &[AgentState]) -> Result<()> {
+        self.exec.write(STATE, bytemuck::cast_slice(states))
     }
 
     /// All Q-tables, `[agents][cells][4]`.

@@ -9,7 +9,7 @@ use crate::error::Result;
 use crate::fit::FitResult;
 use crate::maze::Metrics as MazeMetrics;
 use crate::stats::{stats, Stats};
-use crate::sweep::store::{self, Metrics, RunRecord};
+use crate::sweep::store::{self, RunRecord};
 pub use crate::sweep::summary::mean_curve;
 use crate::sweep::Spec;
 
@@ -126,20 +126,16 @@ fn q_rows(records: &[RunRecord]) -> Vec<QRow> {
     let mut rows = Vec::new();
     for rs in group(records).values() {
         let Some(s) = rs[0].settings.as_q() else { continue };
-        let q = |r: &RunRecord| match &r.metrics {
-            Metrics::Q(m) => Some(m.clone()),
-            Metrics::Dqn(_) => None,
-        };
         rows.push(QRow {
             case: rs[0].case.unwrap_or(0),
             epsilon_greedy: !s.no_epsilon,
             adaptive: s.adaptive_alpha.is_some() || s.adaptive_gamma.is_some(),
             runs: rs.len(),
-            converged_rate: rate(rs, |r| r.metrics.converged()),
-            success_rate: rate(rs, |r| r.metrics.final_path_len().is_some()),
-            episodes: stat_of(rs, |r| q(r)?.converged_episode.map(f64::from)),
-            steps: stat_of(rs, |r| q(r)?.converged_steps.map(f64::from)),
-            seconds: stat_of(rs, |r| r.timing.converged_seconds),
+            converged_rate: rate(rs, |r| r.outcome.converged),
+            success_rate: rate(rs, |r| r.outcome.final_path_len.is_some()),
+            episodes: stat_of(rs, |r| r.outcome.converged_episode.map(f64::from)),
+            steps: stat_of(rs, |r| r.outcome.converged_steps.map(f64::from)),
+            seconds: stat_of(rs, |r| r.outcome.converged_seconds),
             curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
             curve_every: rs[0].curve.every,
         });
@@ -151,25 +147,20 @@ fn dqn_rows(records: &[RunRecord]) -> Vec<DqnRow> {
     let mut rows = Vec::new();
     for rs in group(records).values() {
         let Some(s) = rs[0].settings.as_dqn() else { continue };
-        let d = |r: &RunRecord| match &r.metrics {
-            Metrics::Dqn(m) => Some(m.clone()),
-            Metrics::Q(_) => None,
-        };
         rows.push(DqnRow {
             case: rs[0].case.unwrap_or(0),
             hidden: s.hidden,
             runs: rs.len(),
-            converged_rate: rate(rs, |r| r.metrics.converged()),
-            success_rate: rate(rs, |r| r.metrics.final_path_len().is_some()),
+            converged_rate: rate(rs, |r| r.outcome.converged),
+            success_rate: rate(rs, |r| r.outcome.final_path_len.is_some()),
             optimal_rate: rate(rs, |r| {
-                r.metrics.final_path_len().is_some()
-                    && r.metrics.final_path_len() == r.metrics.shortest_path()
+                r.outcome.final_path_len.is_some() && r.outcome.final_path_len == r.outcome.shortest_path
             }),
-            seconds: stat_of(rs, |r| r.timing.agent_seconds),
-            r2_targets: stat_of(rs, |r| d(r)?.r2_targets),
-            r_targets: stat_of(rs, |r| d(r)?.r_targets),
-            r2_vstar: stat_of(rs, |r| d(r)?.r2_vstar),
-            iterations: stat_of(rs, |r| d(r)?.converged_episode.map(f64::from)),
+            seconds: stat_of(rs, |r| r.outcome.agent_seconds),
+            r2_targets: stat_of(rs, |r| r.outcome.r2_targets),
+            r_targets: stat_of(rs, |r| r.outcome.r_targets),
+            r2_vstar: stat_of(rs, |r| r.outcome.r2_vstar),
+            iterations: stat_of(rs, |r| r.outcome.converged_episode.map(f64::from)),
             curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
             loss: mean_curve(rs.iter().map(|r| r.curve.loss.as_deref().unwrap_or(&[]))),
             curve_every: rs[0].curve.every,
@@ -206,13 +197,7 @@ impl Tables {
                 }
             }
         }
-        let updates: Vec<f64> = runs[1]
-            .iter()
-            .filter_map(|r| match &r.metrics {
-                Metrics::Dqn(m) => Some(m.updates as f64),
-                Metrics::Q(_) => None,
-            })
-            .collect();
+        let updates: Vec<f64> = runs[1].iter().filter_map(|r| r.outcome.updates.map(f64::from)).collect();
         Ok(Self {
             dqn_updates_mean: (!updates.is_empty())
                 .then(|| updates.iter().sum::<f64>() / updates.len() as f64),

@@ -9,9 +9,7 @@
 
 mod train;
 
-pub use train::{AgentResult, CurvePoint, TrainResult};
-
-use std::sync::atomic::AtomicBool;
+pub use train::restore;
 
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::episode_start;
@@ -19,7 +17,7 @@ use crate::kernels::layout::{AgentParams, AgentState, QParams, NEVER, PARAM_RAND
 use crate::kernels::mem::{check_host_memory, par_collect};
 use crate::kernels::q_learn::{QLearn, QLearnData};
 use crate::kernels::{Device, MazeSet};
-use crate::learn::{CurveLayout, Snapshot};
+use crate::learn::{CurveLayout, Window};
 use crate::maze::Rewards;
 
 /// Largest per-episode step cap with adaptive alpha (its reciprocal table has one entry a step).
@@ -130,8 +128,15 @@ pub fn batch_data(
 pub struct QBatch {
     kernel: QLearn,
     set: MazeSet,
+    /// Every agent's parameters with its whole episode budget.
     agents: Vec<AgentParams>,
+    /// The parameters on the device: `agents` with the budgets of the current boundary.
+    running: Vec<AgentParams>,
     params: QParams,
+    /// Where each agent stood when the last advance began.
+    window: Window,
+    /// `(steps per agent, seconds)` at the end of each dispatch of the last advance.
+    marks: Vec<(u64, f64)>,
 }
 
 impl QBatch {
@@ -144,7 +149,16 @@ impl QBatch {
     /// boundaries with this; normally the binding limit decides).
     pub fn with_chunk_limit(device: &Device, data: QLearnData, max_chunk: usize) -> Result<Self> {
         let (set, agents, params) = (data.set.clone(), data.agents.clone(), data.params);
-        Ok(Self { kernel: QLearn::new(device, data, max_chunk)?, set, agents, params })
+        let window = Window::of(data.state.iter().map(|s| (s.episodes, s.clock)));
+        Ok(Self {
+            kernel: QLearn::new(device, data, max_chunk)?,
+            set,
+            running: agents.clone(),
+            agents,
+            params,
+            window,
+            marks: Vec::new(),
+        })
     }
 
     /// The device.
@@ -181,17 +195,5 @@ impl QBatch {
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits]`.
     pub fn curves(&self) -> Result<Vec<[u32; 2]>> {
         self.kernel.curves()
-    }
-
-    /// Trains to the end of every agent's budget. Each dispatch runs `steps_per_dispatch` steps
-    /// (0: chosen to take about 0.2 s). `stop` ends training early, after the dispatch in flight;
-    /// `progress` sees every dispatch.
-    pub fn train(
-        &mut self,
-        steps_per_dispatch: u32,
-        stop: &AtomicBool,
-        progress: impl FnMut(&Snapshot),
-    ) -> Result<TrainResult> {
-        train::train(self, steps_per_dispatch, stop, progress)
     }
 }

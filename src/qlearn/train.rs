@@ -1,224 +1,254 @@
-//! The training loop: dispatch steps until every agent has spent its episode budget (or the
-//! caller asks to stop), then gather per-agent results.
+//! Training a [`QBatch`] in steps: advance every agent to a boundary (an episode count, or the end
+//! of its budget), read each agent's [`Outcome`], save every agent's whole state and restore it
+//! into another batch, and continue. [`QBatch::train`] is one advance to the end of the budget.
 
 use std::sync::atomic::AtomicBool;
 
-use serde::Serialize;
-
 use super::QBatch;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::kernels::cpu::common::qlearn::greedy_len;
-use crate::kernels::layout::{AgentState, NEVER};
-use crate::learn::{dispatch_loop, opt, seconds_at, CurveLayout, Snapshot};
+use crate::kernels::layout::{AgentParams, AgentState, NEVER};
+use crate::kernels::q_learn::QLearnData;
+use crate::learn::{
+    dispatch_loop, opt, seconds_at, Advanced, AgentRow, Algorithm, CurveLayout, CurvePoint, Outcome, Saved,
+    Shown, Snapshot, TrainResult, Window,
+};
 
-/// One point of a learning curve.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct CurvePoint {
-    /// 0-based episode number.
-    pub episode: u32,
-    /// Steps the episode took.
-    pub steps: u32,
-    /// The episode's return (undiscounted sum of rewards); `return` in `curves.csv`.
-    #[serde(rename = "return")]
-    pub ret: f32,
+/// Words of one agent's [`Saved`] state: its state, Q-table and learning curve.
+fn saved_words(cells: u32, curve_len: u32) -> usize {
+    16 + cells as usize * 4 + curve_len as usize * 2
 }
 
-/// What one agent did.
-#[derive(Clone, Debug, Serialize)]
-pub struct AgentResult {
-    /// Index of the agent in its batch (row order of `agents.csv`).
-    pub agent: usize,
-    /// RNG seed the agent trained with.
-    pub seed: u32,
-    /// RNG stream (the agent's id in its run or sweep).
-    pub stream: u32,
-    /// Initial learning rate.
-    pub alpha: f32,
-    /// Initial discount.
-    pub gamma: f32,
-    /// Initial exploration rate.
-    pub epsilon: f32,
-    /// Episodes completed (the budget, unless training was interrupted).
-    pub episodes: u32,
-    /// Episodes that reached a goal.
-    pub goals: u32,
-    /// Steps taken in all.
-    pub steps: u32,
-    /// Step (1-based) at which the agent first reached a goal.
-    pub steps_to_first_goal: Option<u32>,
-    /// The greedy path from the start equalled the BFS shortest path at a check.
-    pub converged: bool,
-    /// Episodes completed at the check where the greedy path first was a shortest path.
-    pub converged_episode: Option<u32>,
-    /// Steps taken at that check.
-    pub converged_steps: Option<u32>,
-    /// Wall time from the start of training to the end of the dispatch in which it converged.
-    pub converged_seconds: Option<f64>,
-    /// Greedy path length from the start after training (`None`: it does not reach a goal).
-    pub final_path_len: Option<u32>,
-    /// Learning rate at the end of training (differs from `alpha` only with adaptive alpha).
-    pub final_alpha: f32,
-    /// Discount at the end of training (differs from `gamma` only with adaptive gamma).
-    pub final_gamma: f32,
-    /// Exploration rate at the end of training.
-    pub final_epsilon: f32,
-    /// The recorded episodes of the learning curve (all up to the curve's `full` count, then every
-    /// `stride`-th); written to `curves.csv`, not to `agents.csv`.
-    #[serde(skip)]
-    pub curve: Vec<CurvePoint>,
-}
-
-/// The outcome of [`QBatch::train`].
-#[derive(Clone, Debug, Serialize)]
-pub struct TrainResult {
-    /// Agents trained.
-    pub agents: usize,
-    /// Where it ran: `cpu` or `gpu`.
-    pub backend: String,
-    /// The GPU adapter's name, or the CPU path's (`cpu (N threads)`).
-    pub adapter: String,
-    /// True when the adapter is a software one (llvmpipe/lavapipe): its timings are not a GPU's.
-    pub software_adapter: bool,
-    /// Steps over all agents.
-    pub total_steps: u64,
-    /// Seconds from the first dispatch to the end of training.
-    pub wall_seconds: f64,
-    /// Steps over all agents per wall second.
-    pub agent_steps_per_second: f64,
-    /// Fraction of agents that converged ([`AgentResult::converged`]).
-    pub converged_fraction: f64,
-    /// Mean over agents whose greedy path reaches a goal.
-    pub mean_final_path_len: Option<f64>,
-    /// True when training was stopped before every budget was spent.
-    pub interrupted: bool,
-    /// One row per agent, in batch order.
-    pub rows: Vec<AgentResult>,
-}
-
-/// Trains `batch` to the end of every agent's budget (see [`QBatch::train`]).
-pub(super) fn train(
-    batch: &mut QBatch,
-    steps_per_dispatch: u32,
-    stop: &AtomicBool,
-    mut progress: impl FnMut(&Snapshot),
-) -> Result<TrainResult> {
-    let n = batch.agents.len();
-    let params = batch.params;
-    let episodes_total: u64 = batch.agents.iter().map(|c| c.episodes as u64).sum();
-    let d = dispatch_loop(
-        |k| {
-            batch.run(k)?;
-            batch.states()
-        },
-        |st: &[AgentState]| {
-            (
-                st.iter().map(|s| s.episodes as u64).sum(),
-                st.iter().filter(|s| s.done != 0).count(),
-                st.iter().map(|s| s.clock as u64).sum(),
-            )
-        },
-        episodes_total,
-        steps_per_dispatch,
-        (256, 64),
-        stop,
-        &mut progress,
-    )?;
-    let (mut states, marks, interrupted, wall_seconds) = (d.states, d.marks, d.interrupted, d.wall_seconds);
-    let (set, agents) = (&batch.set, &batch.agents);
-    if interrupted {
-        // Agents stopped mid-budget carry the last periodic check, a walk capped at the shortest
-        // path; walk their current greedy path in full instead.
-        let q = batch.q_tables()?;
-        let cells = params.cells as usize;
-        for (i, s) in states.iter_mut().enumerate() {
-            if s.done == 0 {
-                let desc = &set.descs[agents[i].maze as usize];
-                s.greedy_len =
-                    greedy_len(&q[i * cells..(i + 1) * cells], desc, &set.trans, agents[i].max_steps);
+impl QBatch {
+    /// Trains every agent until it has completed `until` episodes (its own budget at most), or
+    /// until `stop` is set (after the dispatch in flight). Each dispatch runs `steps_per_dispatch`
+    /// steps (0: chosen to take about 0.2 s); `progress` sees every dispatch. The agents' draws
+    /// depend only on their own state, so advancing in several steps gives the same bits as one.
+    ///
+    /// A boundary below the budget must be a multiple of `check_every` (the settings' check
+    /// interval): an agent that stops at a boundary takes the end-of-budget check there, which is
+    /// the periodic check of that episode only when the boundary is one.
+    pub fn advance(
+        &mut self,
+        until: u32,
+        steps_per_dispatch: u32,
+        stop: &AtomicBool,
+        mut progress: impl FnMut(&Snapshot),
+    ) -> Result<Advanced> {
+        let mut states = self.kernel.states()?;
+        self.window = Window::of(states.iter().map(|s| (s.episodes, s.clock)));
+        let check = self.params.check_every;
+        if self.agents.iter().any(|a| until < a.episodes) && (check == 0 || until % check != 0) {
+            return Err(Error::invalid(
+                "boundary",
+                format!("{until} episodes is not a multiple of check_every {check}: a batch pauses only at checks"),
+            ));
+        }
+        // The kernel stops an agent at its `episodes`: a pause is a lower budget, lifted again for
+        // the next boundary (an agent is `done` once it reaches the budget it was given).
+        let paused: Vec<AgentParams> =
+            self.agents.iter().map(|a| AgentParams { episodes: a.episodes.min(until), ..*a }).collect();
+        if paused != self.running {
+            self.kernel.write_agents(&paused)?;
+            self.running = paused;
+        }
+        let mut woken = false;
+        for (s, a) in states.iter_mut().zip(&self.running) {
+            if s.done != 0 && s.episodes < a.episodes {
+                s.done = 0;
+                woken = true;
             }
         }
+        if woken {
+            self.kernel.write_states(&states)?;
+        }
+        let episodes_total: u64 = self.running.iter().map(|a| a.episodes as u64).sum();
+        let d = dispatch_loop(
+            |k| {
+                self.kernel.run(k)?;
+                self.kernel.states()
+            },
+            |st: &[AgentState]| {
+                (
+                    st.iter().map(|s| s.episodes as u64).sum(),
+                    st.iter().filter(|s| s.done != 0).count(),
+                    st.iter().map(|s| s.clock as u64).sum(),
+                )
+            },
+            episodes_total,
+            steps_per_dispatch,
+            (256, 64),
+            stop,
+            &mut progress,
+        )?;
+        self.marks = d.marks;
+        Ok(Advanced { interrupted: d.interrupted, wall_seconds: d.wall_seconds })
     }
-    let curves = batch.curves()?;
-    let layout = CurveLayout { len: params.curve_len, full: params.curve_full, stride: params.curve_stride };
-    let curve_len = params.curve_len as usize;
-    let rows: Vec<AgentResult> = (0..n)
-        .map(|i| {
-            let (s, c) = (&states[i], &agents[i]);
-            let converged_steps = opt(s.conv_step);
-            let converged_seconds = converged_steps.and_then(|cs| seconds_at(&marks, cs));
-            let curve = layout
-                .slots(s.episodes)
-                .map(|(slot, episode)| {
-                    let [steps, ret] = curves[i * curve_len + slot];
-                    CurvePoint { episode, steps, ret: f32::from_bits(ret) }
-                })
-                .collect();
-            AgentResult {
-                agent: i,
-                seed: c.seed,
-                stream: c.stream,
-                alpha: c.alpha,
-                gamma: c.gamma,
-                epsilon: c.epsilon,
-                episodes: s.episodes,
-                goals: s.goals,
-                steps: s.clock,
-                steps_to_first_goal: opt(s.first_goal_step),
-                converged: s.conv_episode != NEVER,
-                converged_episode: opt(s.conv_episode),
-                converged_steps,
-                converged_seconds,
-                final_path_len: opt(s.greedy_len),
-                final_alpha: s.alpha,
-                final_gamma: s.gamma,
-                final_epsilon: s.epsilon,
-                curve,
-            }
-        })
-        .collect();
-    let total_steps: u64 = states.iter().map(|s| s.clock as u64).sum();
-    let lens: Vec<f64> = rows.iter().filter_map(|r| r.final_path_len.map(|l| l as f64)).collect();
-    let device = batch.device();
-    Ok(TrainResult {
-        agents: n,
-        backend: device.kind().to_string(),
-        adapter: device.name(),
-        software_adapter: device.is_software(),
-        total_steps,
-        wall_seconds,
-        agent_steps_per_second: total_steps as f64 / wall_seconds.max(1e-9),
-        converged_fraction: rows.iter().filter(|r| r.converged).count() as f64 / n as f64,
-        mean_final_path_len: (!lens.is_empty()).then(|| lens.iter().sum::<f64>() / lens.len() as f64),
-        interrupted,
-        rows,
-    })
-}
 
-/// One row of `curves.csv`.
-#[derive(Serialize)]
-struct CurveRow {
-    agent: usize,
-    episode: u32,
-    steps: u32,
-    #[serde(rename = "return")]
-    ret: f32,
-}
-
-impl TrainResult {
-    /// Writes `agents.csv` (one row per agent), `curves.csv` (agent, episode, steps, return) and
-    /// `summary.json` (this result with its rows) into `dir`, making it if needed.
-    pub fn write_outputs(&self, dir: &std::path::Path) -> Result<()> {
-        crate::io::make_dir(dir)?;
-        crate::io::write_csv(&dir.join("agents.csv"), &self.rows)?;
-        let curves = self.rows.iter().flat_map(|r| {
-            r.curve.iter().map(|p| CurveRow {
-                agent: r.agent,
-                episode: p.episode,
-                steps: p.steps,
-                ret: p.ret,
+    /// Each agent's outcome now (its window: since the start of the last [`Self::advance`]). An
+    /// agent stopped between boundaries (by `stop`) reports its whole current greedy path.
+    pub fn outcomes(&self) -> Result<Vec<Outcome>> {
+        let states = self.kernel.states()?;
+        let curves = self.kernel.curves()?;
+        let q = self.kernel.q_tables()?;
+        let p = &self.params;
+        let layout = CurveLayout { len: p.curve_len, full: p.curve_full, stride: p.curve_stride };
+        let cells = p.cells as usize;
+        Ok(states
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let (ap, desc) = (&self.agents[i], &self.set.descs[self.agents[i].maze as usize]);
+                // An agent at a boundary carries the full walk of its last episode's end; one
+                // stopped mid-way carries the last periodic check, a walk capped at the shortest path.
+                let path = if s.done != 0 {
+                    s.greedy_len
+                } else {
+                    greedy_len(&q[i * cells..(i + 1) * cells], desc, &self.set.trans, ap.max_steps)
+                };
+                let curve = &curves[i * p.curve_len as usize..][..p.curve_len as usize];
+                let (from_episode, from_clock) = self.window.start(i);
+                let returns: Vec<f64> = layout
+                    .slots(s.episodes)
+                    .filter(|&(_, e)| e >= from_episode)
+                    .map(|(slot, _)| f32::from_bits(curve[slot][1]) as f64)
+                    .collect();
+                let converged_steps = opt(s.conv_step);
+                Outcome {
+                    episodes: s.episodes,
+                    goals: s.goals,
+                    steps: s.clock,
+                    steps_to_first_goal: opt(s.first_goal_step),
+                    converged: s.conv_episode != NEVER,
+                    converged_episode: opt(s.conv_episode),
+                    converged_steps,
+                    converged_seconds: converged_steps
+                        .filter(|&c| c > from_clock)
+                        .and_then(|c| seconds_at(&self.marks, c - from_clock)),
+                    final_path_len: opt(path),
+                    shortest_path: opt(desc.shortest),
+                    final_alpha: Some(s.alpha),
+                    final_gamma: Some(s.gamma),
+                    final_epsilon: s.epsilon,
+                    mean_steps: (s.episodes > from_episode)
+                        .then(|| (s.clock - from_clock) as f64 / (s.episodes - from_episode) as f64),
+                    mean_return: crate::stats::mean(returns.into_iter()),
+                    ..Outcome::default()
+                }
             })
-        });
-        crate::io::write_csv(&dir.join("curves.csv"), curves)?;
-        crate::io::write_json(&dir.join("summary.json"), self)
+            .collect())
     }
+
+    /// The recorded points of every agent's learning curve.
+    pub fn curve_points(&self) -> Result<Vec<Vec<CurvePoint>>> {
+        let states = self.kernel.states()?;
+        let curves = self.kernel.curves()?;
+        let p = &self.params;
+        let layout = CurveLayout { len: p.curve_len, full: p.curve_full, stride: p.curve_stride };
+        Ok(states
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                layout
+                    .slots(s.episodes)
+                    .map(|(slot, episode)| {
+                        let [steps, ret] = curves[i * p.curve_len as usize + slot];
+                        CurvePoint { episode, steps, ret: f32::from_bits(ret), loss: None }
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+
+    /// Every agent's whole state (agent state, Q-table, learning curve), to continue it later in
+    /// another batch of the same settings ([`restore`]).
+    pub fn save(&self) -> Result<Vec<Saved>> {
+        let states = self.kernel.states()?;
+        let q = self.kernel.q_tables()?;
+        let curves = self.kernel.curves()?;
+        let (cells, len) = (self.params.cells as usize, self.params.curve_len as usize);
+        Ok((0..states.len())
+            .map(|i| {
+                let mut words = Vec::with_capacity(saved_words(self.params.cells, self.params.curve_len));
+                words.extend_from_slice(bytemuck::cast_slice(&states[i..i + 1]));
+                words.extend_from_slice(bytemuck::cast_slice(&q[i * cells..(i + 1) * cells]));
+                words.extend_from_slice(bytemuck::cast_slice(&curves[i * len..(i + 1) * len]));
+                Saved { words }
+            })
+            .collect())
+    }
+
+    /// The result of training so far: every agent's row and the batch's totals; `wall_seconds`
+    /// and `interrupted` as the last advance reported them.
+    pub fn result(&self, advanced: &Advanced) -> Result<TrainResult> {
+        let outcomes = self.outcomes()?;
+        let curves = self.curve_points()?;
+        let rows = outcomes
+            .into_iter()
+            .zip(curves)
+            .enumerate()
+            .map(|(i, (outcome, curve))| {
+                let a = &self.agents[i];
+                AgentRow {
+                    learner: Algorithm::Q,
+                    agent: i,
+                    seed: a.seed,
+                    stream: a.stream,
+                    shown: vec![
+                        ("alpha", Shown::F32(a.alpha)),
+                        ("gamma", Shown::F32(a.gamma)),
+                        ("epsilon", Shown::F32(a.epsilon)),
+                    ],
+                    outcome,
+                    curve,
+                }
+            })
+            .collect();
+        Ok(TrainResult::new(
+            Algorithm::Q,
+            self.device(),
+            rows,
+            advanced.wall_seconds,
+            advanced.interrupted,
+            None,
+        ))
+    }
+
+    /// Trains to the end of every agent's budget ([`Self::advance`] past it) and reports the
+    /// result. `stop` ends training early, after the dispatch in flight.
+    pub fn train(
+        &mut self,
+        steps_per_dispatch: u32,
+        stop: &AtomicBool,
+        progress: impl FnMut(&Snapshot),
+    ) -> Result<TrainResult> {
+        let advanced = self.advance(u32::MAX, steps_per_dispatch, stop, progress)?;
+        self.result(&advanced)
+    }
+}
+
+/// `data` with agent `i`'s state, Q-table and curve replaced by `saved[i]` where it is `Some`
+/// (states [`QBatch::save`] wrote from a batch of the same settings and maze).
+pub fn restore(mut data: QLearnData, saved: &[Option<&Saved>]) -> Result<QLearnData> {
+    let (cells, len) = (data.params.cells as usize, data.params.curve_len as usize);
+    let want = saved_words(data.params.cells, data.params.curve_len);
+    for (i, s) in saved.iter().enumerate() {
+        let Some(s) = s else { continue };
+        if s.words.len() != want || i >= data.state.len() {
+            return Err(Error::invalid(
+                "saved state",
+                format!(
+                    "agent {i}'s saved state has {} words, a Q-learning agent of this batch has {want}: it was \
+                     saved from other settings or another maze",
+                    s.words.len()
+                ),
+            ));
+        }
+        let (state, rest) = s.words.split_at(16);
+        let (q, curve) = rest.split_at(cells * 4);
+        data.state[i] = bytemuck::pod_read_unaligned::<AgentState>(bytemuck::cast_slice(state));
+        data.q[i * cells..(i + 1) * cells].copy_from_slice(bytemuck::cast_slice(q));
+        data.curve[i * len..(i + 1) * len].copy_from_slice(bytemuck::cast_slice(curve));
+    }
+    Ok(data)
 }

@@ -228,15 +228,7 @@ impl Default for DqnSettings {
 }
 
 /// One network of a batch: its settings, seed and RNG stream.
-#[derive(Clone, Copy, Debug)]
-pub struct DqnRun<'a> {
-    /// The run's settings.
-    pub settings: &'a DqnSettings,
-    /// Its seed.
-    pub seed: u32,
-    /// Its RNG stream (its id in its sweep, or its index in its batch).
-    pub stream: u32,
-}
+pub type DqnRun<'a> = super::Run<'a, DqnSettings>;
 
 fn positive(v: f32) -> bool {
     v.is_finite() && v > 0.0

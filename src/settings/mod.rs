@@ -9,9 +9,11 @@
 //! streams: the one path from settings to training that `train`, `sweep` and Python share.
 
 pub mod dqn;
+pub mod learner;
 pub mod q;
 
 pub use dqn::DqnSettings;
+pub use learner::{Learner, LearnerSettings, Mazes, Run, Settings};
 pub use q::QSettings;
 
 use std::path::Path;

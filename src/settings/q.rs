@@ -127,15 +127,7 @@ impl Default for QSettings {
 }
 
 /// One run of a batch: its settings, seed and RNG stream.
-#[derive(Clone, Copy, Debug)]
-pub struct QRun<'a> {
-    /// The run's settings.
-    pub settings: &'a QSettings,
-    /// Its seed.
-    pub seed: u32,
-    /// Its RNG stream (its id in its sweep, or its index in its batch).
-    pub stream: u32,
-}
+pub type QRun<'a> = super::Run<'a, QSettings>;
 
 impl QSettings {
     /// The rewards.

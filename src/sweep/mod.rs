@@ -9,14 +9,14 @@
 pub mod merge;
 pub mod plots;
 pub mod runner;
-pub mod settings;
 pub mod shard;
 pub mod spec;
 pub mod store;
 pub mod summary;
 
+pub use crate::learn::Algorithm;
+pub use crate::settings::Settings;
 pub use runner::{run_sweep, RunOptions, RunReport};
-pub use settings::{Algorithm, Settings};
 pub use shard::Shard;
 pub use spec::{run_seed, Config, Run, Spec};
 pub use store::RunRecord;

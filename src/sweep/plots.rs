@@ -104,7 +104,7 @@ fn distinct(values: impl Iterator<Item = String>) -> Vec<String> {
 }
 
 fn metric(s: &Summary, name: &str) -> Option<usize> {
-    metrics(s.algorithm).0.iter().position(|(n, _)| *n == name)
+    metrics(s.algorithm).iter().position(|m| m.key == name)
 }
 
 /// Draws the plots that fit `s` into `dir`; returns the stems written.

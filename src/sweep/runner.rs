@@ -12,19 +12,19 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use super::settings::{Algorithm, Settings};
 use super::shard::Shard;
 use super::spec::{run_seed, Spec};
-use super::store::{self, Curve, DqnMetrics, Manifest, Metrics, QMetrics, RunRecord, RunsWriter, Timing};
-use crate::dqn::{self, DqnBatch};
+use super::store::{self, Curve, Manifest, RunRecord, RunsWriter, Timing};
+use crate::dqn::DqnBatch;
 use crate::error::{Error, Result};
 use crate::io::lock::FolderLock;
 use crate::kernels::{self, Device, DeviceRequest};
-use crate::learn::CurveLayout;
+use crate::learn::Algorithm;
+use crate::learn::Outcome;
 use crate::progress::{rate, Bar};
-use crate::qlearn::{self, QBatch};
-use crate::settings::dqn::DqnRun;
-use crate::settings::q::QRun;
+use crate::qlearn::QBatch;
+use crate::settings::learner::typed;
+use crate::settings::{Learner, LearnerSettings, Mazes, Run};
 
 /// Runs per batch when `--batch` is not given, on the CPU path (rayon spreads them over the cores;
 /// a smaller batch loses less to a crash and waits less for its slowest run).
@@ -294,22 +294,8 @@ pub fn run_sweep(
         (Algorithm::Dqn, false) => DEFAULT_BATCH_DQN_CPU,
         (Algorithm::Dqn, true) => DEFAULT_BATCH_DQN_GPU,
     });
-    let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1);
-    let per_run = match spec.algorithm {
-        Algorithm::Q => qlearn::bytes_per_agent(cells, CurveLayout::DEFAULT_LEN) + 256,
-        Algorithm::Dqn => {
-            (0..spec.configs.len())
-                .filter_map(|c| spec.configs[c].settings.as_dqn())
-                .filter_map(|s| {
-                    let enc = s.encoding().ok()?;
-                    let ap = s.agent_params(0, 0, 0, 1);
-                    Some(dqn::bytes_per_agent(enc.in_dim(cells as u32), &ap, CurveLayout::DEFAULT_LEN))
-                })
-                .max()
-                .unwrap_or(1)
-                + 512
-        }
-    };
+    let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1) as u32;
+    let per_run = spec.configs.iter().map(|c| c.settings.bytes_per_agent(cells)).max().unwrap_or(1);
     // Half the available memory at most, so the host keeps room for everything else.
     let fit = kernels::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
     let batches = Batches::new(spec, &manifest, &done, cap.min(fit));
@@ -354,33 +340,60 @@ fn train_batch(
     progress: &mut dyn FnMut(f64),
 ) -> Result<Option<Vec<RunRecord>>> {
     match spec.algorithm {
-        Algorithm::Q => train_q_batch(spec, device, ids, stop, progress),
-        Algorithm::Dqn => train_dqn_batch(spec, device, ids, stop, progress),
+        Algorithm::Q => train_runs::<QBatch>(spec, device, ids, stop, progress),
+        Algorithm::Dqn => train_runs::<DqnBatch>(spec, device, ids, stop, progress),
     }
 }
 
-/// A run's [`Timing`]: its batch's device `(backend, adapter, software)`, size and wall time, and
-/// its own times.
-fn batch_timing(
-    (backend, adapter, software_adapter): (&str, &str, bool),
-    runs: usize,
-    seconds: f64,
-    converged_seconds: Option<f64>,
-    agent_seconds: Option<f64>,
-) -> Timing {
-    Timing {
-        backend: backend.into(),
-        adapter: adapter.into(),
-        software_adapter,
-        batch_runs: runs as u32,
-        batch_seconds: seconds,
-        converged_seconds,
-        agent_seconds,
+/// Trains runs `ids` (one batch of learner `L`) to the end of their budget, returning their records.
+fn train_runs<L: Learner>(
+    spec: &Spec,
+    device: &Device,
+    ids: &[u32],
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Option<Vec<RunRecord>>> {
+    let settings = typed::<L>(ids.iter().map(|&id| spec.settings(id)))?;
+    let maze = &spec.mazes[settings[0].maze()];
+    let runs: Vec<Run<'_, L::Settings>> = ids
+        .iter()
+        .zip(&settings)
+        .map(|(&id, s)| Run { settings: *s, seed: run_seed(spec.seed, id), stream: id })
+        .collect();
+    let mazes = Mazes { train: std::slice::from_ref(&maze.maze), set: &maze.set, eval: &[] };
+    let mut batch = L::build(device, &mazes, &runs, &[])?;
+    let advanced = batch.advance(u32::MAX, stop, &mut |p| {
+        progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
+    })?;
+    if advanced.interrupted {
+        return Ok(None);
     }
+    let outcomes = batch.outcomes(&mazes)?;
+    let curves = batch.curve_points()?;
+    let d = batch.device();
+    let timing = Timing {
+        backend: d.kind().into(),
+        adapter: d.name(),
+        software_adapter: d.is_software(),
+        batch_runs: ids.len() as u32,
+        batch_seconds: advanced.wall_seconds,
+    };
+    let with_loss = L::ALGORITHM == Algorithm::Dqn;
+    Ok(Some(
+        ids.iter()
+            .zip(outcomes)
+            .zip(curves)
+            .map(|((&id, outcome), curve)| {
+                let points = curve.iter().map(|p| (p.episode, p.steps, p.loss));
+                let curve = Curve::thin(outcome.episodes, points, with_loss);
+                record(spec, id, outcome, curve, timing.clone())
+            })
+            .collect(),
+    ))
 }
 
-/// Run `id`'s record: the fields that come from the spec alone, with what it measured.
-fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) -> RunRecord {
+/// Run `id`'s record: the fields that come from the spec alone, with what it did.
+fn record(spec: &Spec, id: u32, outcome: Outcome, curve: Curve, timing: Timing) -> RunRecord {
     let run = spec.run(id);
     RunRecord {
         id,
@@ -389,119 +402,8 @@ fn record(spec: &Spec, id: u32, metrics: Metrics, curve: Curve, timing: Timing) 
         repeat: run.repeat,
         seed: run.seed,
         settings: spec.settings(id).clone(),
-        metrics,
+        outcome,
         curve,
         timing,
     }
-}
-
-fn train_q_batch(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Vec<RunRecord>>> {
-    let q = |id: u32| match spec.settings(id) {
-        Settings::Q(s) => Ok(s),
-        Settings::Dqn(_) => Err(Error::invalid("algorithm", "a DQN run in a Q-learning sweep")),
-    };
-    let first = q(ids[0])?;
-    let maze = &spec.mazes[&first.maze];
-    let runs: Vec<QRun<'_>> = ids
-        .iter()
-        .map(|&id| Ok(QRun { settings: q(id)?, seed: run_seed(spec.seed, id), stream: id }))
-        .collect::<Result<_>>()?;
-    let data = crate::settings::q::batch_data(maze.set.clone(), &runs)?;
-    let mut batch = QBatch::new(device, data)?;
-    let result =
-        batch.train(0, stop, |p| progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64))?;
-    if result.interrupted {
-        return Ok(None);
-    }
-    let shortest = maze.maze.metrics().shortest_path;
-    let records = ids
-        .iter()
-        .zip(&result.rows)
-        .map(|(&id, row)| {
-            let curve =
-                Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, None)), false);
-            let metrics = Metrics::Q(QMetrics {
-                episodes: row.episodes,
-                goals: row.goals,
-                steps: row.steps,
-                steps_to_first_goal: row.steps_to_first_goal,
-                converged: row.converged,
-                converged_episode: row.converged_episode,
-                converged_steps: row.converged_steps,
-                final_path_len: row.final_path_len,
-                shortest_path: shortest,
-                final_alpha: row.final_alpha,
-                final_gamma: row.final_gamma,
-                final_epsilon: row.final_epsilon,
-            });
-            let batch = (result.backend.as_str(), result.adapter.as_str(), result.software_adapter);
-            let timing = batch_timing(batch, ids.len(), result.wall_seconds, row.converged_seconds, None);
-            record(spec, id, metrics, curve, timing)
-        })
-        .collect();
-    Ok(Some(records))
-}
-
-fn train_dqn_batch(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Vec<RunRecord>>> {
-    let d = |id: u32| match spec.settings(id) {
-        Settings::Dqn(s) => Ok(s),
-        Settings::Q(_) => Err(Error::invalid("algorithm", "a Q-learning run in a DQN sweep")),
-    };
-    let first = d(ids[0])?;
-    let maze = &spec.mazes[&first.maze];
-    let runs: Vec<DqnRun<'_>> = ids
-        .iter()
-        .map(|&id| Ok(DqnRun { settings: d(id)?, seed: run_seed(spec.seed, id), stream: id }))
-        .collect::<Result<_>>()?;
-    let mazes = std::slice::from_ref(&maze.maze);
-    let data = crate::settings::dqn::batch_data(mazes, &runs)?;
-    let mut batch = DqnBatch::new(device, data)?;
-    let result = batch
-        .train(mazes, &[], 0, stop, |p| progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64))?;
-    if result.interrupted {
-        return Ok(None);
-    }
-    let shortest = maze.maze.metrics().shortest_path;
-    let records = ids
-        .iter()
-        .zip(&result.rows)
-        .map(|(&id, row)| {
-            let curve =
-                Curve::thin(row.episodes, row.curve.iter().map(|p| (p.episode, p.steps, p.loss)), true);
-            let metrics = Metrics::Dqn(DqnMetrics {
-                episodes: row.episodes,
-                goals: row.goals,
-                steps: row.steps,
-                updates: row.updates,
-                steps_to_first_goal: row.steps_to_first_goal,
-                converged: row.converged,
-                converged_episode: row.converged_episode,
-                converged_steps: row.converged_steps,
-                final_path_len: row.final_path_len,
-                shortest_path: shortest,
-                final_epsilon: row.final_epsilon,
-                final_loss: row.final_loss,
-                r2_targets: row.r2_targets,
-                r_targets: row.r_targets,
-                r2_vstar: row.r2_vstar,
-            });
-            let batch = (result.backend.as_str(), result.adapter.as_str(), result.software_adapter);
-            let timing =
-                batch_timing(batch, ids.len(), result.wall_seconds, row.converged_seconds, row.agent_seconds);
-            record(spec, id, metrics, curve, timing)
-        })
-        .collect();
-    Ok(Some(records))
 }

@@ -12,10 +12,11 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use super::settings::{Algorithm, Settings};
 use crate::error::{printable, Error, Result};
 use crate::kernels::MazeSet;
+use crate::learn::Algorithm;
 use crate::maze::{Maze, ParseOptions};
+use crate::settings::Settings;
 use crate::settings::{load_maze, show};
 
 /// The `draw` slot of run seeds: no kernel draws with it, so seeds share no bits with any other draw.

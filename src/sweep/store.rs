@@ -12,10 +12,13 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::settings::Settings;
+use serde::ser::SerializeMap;
+
 use super::shard::Shard;
 use super::spec::Spec;
 use crate::error::{Error, Result};
+use crate::learn::{Algorithm, Metric, Outcome, Place};
+use crate::settings::Settings;
 
 /// The copy of the spec a folder was started with, byte for byte as given.
 pub const SPEC_FILE: &str = "spec.toml";
@@ -150,110 +153,6 @@ impl Manifest {
     }
 }
 
-/// What a Q-learning run measured (from [`crate::qlearn::AgentResult`]); deterministic.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct QMetrics {
-    /// Episodes completed (the `episodes` budget).
-    pub episodes: u32,
-    /// Episodes that reached a goal.
-    pub goals: u32,
-    /// Environment steps taken in all.
-    pub steps: u32,
-    /// Step (1-based) at which the agent first reached a goal; `None` when it never did.
-    pub steps_to_first_goal: Option<u32>,
-    /// True when the greedy path from the start equalled the BFS shortest path at a check.
-    pub converged: bool,
-    /// Episodes completed at the first check where it did; `None` when it never converged.
-    pub converged_episode: Option<u32>,
-    /// Steps taken at that check; `None` when it never converged.
-    pub converged_steps: Option<u32>,
-    /// Greedy path length from the start after training; `None` when it does not reach a goal.
-    pub final_path_len: Option<u32>,
-    /// The maze's BFS shortest path, what convergence is measured against.
-    pub shortest_path: Option<u32>,
-    /// Learning rate at the end of training (differs from the setting only with adaptive alpha).
-    pub final_alpha: f32,
-    /// Discount at the end of training (differs from the setting only with adaptive gamma).
-    pub final_gamma: f32,
-    /// Exploration rate at the end of training.
-    pub final_epsilon: f32,
-}
-
-/// What a DQN run measured (from [`crate::dqn::DqnAgentResult`]); deterministic.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DqnMetrics {
-    /// Iterations (training episodes).
-    pub episodes: u32,
-    /// Iterations that reached a goal.
-    pub goals: u32,
-    /// Environment steps taken in all.
-    pub steps: u32,
-    /// Gradient steps.
-    pub updates: u32,
-    /// Environment steps taken when the first goal was reached; `None` when it never was.
-    pub steps_to_first_goal: Option<u32>,
-    /// True when the greedy path from the start equalled the BFS shortest path at a check.
-    pub converged: bool,
-    /// Iterations completed at the first check where it did; `None` when it never converged.
-    pub converged_episode: Option<u32>,
-    /// Environment steps taken at that check; `None` when it never converged.
-    pub converged_steps: Option<u32>,
-    /// Greedy path length from the start after training; `None` when it does not reach a goal.
-    pub final_path_len: Option<u32>,
-    /// The maze's BFS shortest path, what convergence is measured against.
-    pub shortest_path: Option<u32>,
-    /// Exploration rate at the end of training.
-    pub final_epsilon: f32,
-    /// Mean loss over the last recorded iteration with gradient steps; `None` when none had any.
-    pub final_loss: Option<f32>,
-    /// R^2 of Q(s, a) against held-out TD targets (the paper's "regression").
-    pub r2_targets: Option<f64>,
-    /// Pearson's R of the same pairs (the paper's "regression"; absent from records written
-    /// before it was measured).
-    #[serde(default)]
-    pub r_targets: Option<f64>,
-    /// R^2 of max_a Q against value iteration's V*.
-    pub r2_vstar: Option<f64>,
-}
-
-/// A run's metrics, for either learner (untagged in JSON, like [`Settings`]).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum Metrics {
-    /// A Q-learning run's.
-    Q(QMetrics),
-    /// A DQN run's.
-    Dqn(DqnMetrics),
-}
-
-impl Metrics {
-    /// True when the run converged (its greedy path was a shortest path at a check).
-    pub fn converged(&self) -> bool {
-        match self {
-            Metrics::Q(m) => m.converged,
-            Metrics::Dqn(m) => m.converged,
-        }
-    }
-
-    /// Greedy path length after training; `None` when it does not reach a goal.
-    pub fn final_path_len(&self) -> Option<u32> {
-        match self {
-            Metrics::Q(m) => m.final_path_len,
-            Metrics::Dqn(m) => m.final_path_len,
-        }
-    }
-
-    /// The maze's BFS shortest path length.
-    pub fn shortest_path(&self) -> Option<u32> {
-        match self {
-            Metrics::Q(m) => m.shortest_path,
-            Metrics::Dqn(m) => m.shortest_path,
-        }
-    }
-}
-
 /// A learning curve, thinned for runs.jsonl: the mean over windows of `every` episodes (window i
 /// covers episodes `i * every .. (i + 1) * every`) of the recorded steps per episode and, for
 /// DQN, the mean minibatch loss. Deterministic.
@@ -301,7 +200,9 @@ impl Curve {
     }
 }
 
-/// Machine-dependent facts of a run: they differ between two runs of the same spec.
+/// Machine-dependent facts of a run: they differ between two runs of the same spec. A record's
+/// `timing` object also holds the outcome's machine-dependent fields ([`Place::Timing`]:
+/// `converged_seconds`, DQN's `agent_seconds`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
     /// Where the batch ran: `cpu` or `gpu`.
@@ -314,15 +215,12 @@ pub struct Timing {
     pub batch_runs: u32,
     /// Wall seconds of the batch's training, from its first dispatch to its end.
     pub batch_seconds: f64,
-    /// Wall time from the start of the batch to the end of the dispatch in which the run converged.
-    pub converged_seconds: Option<f64>,
-    /// DQN on the CPU: the time this network's own computation took.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub agent_seconds: Option<f64>,
 }
 
-/// One line of runs.jsonl.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// One line of runs.jsonl: `id`, `config`, `case`, `repeat`, `seed`, `settings`, `metrics` (the
+/// outcome's [`Place::Metrics`] fields of its learner), `curve` and `timing` ([`Timing`] and the
+/// outcome's [`Place::Timing`] fields).
+#[derive(Clone, Debug, PartialEq)]
 pub struct RunRecord {
     /// JSON key `id`: the run's id in the sweep, `config * repeats + repeat`; also its RNG stream.
     pub id: u32,
@@ -336,13 +234,112 @@ pub struct RunRecord {
     pub seed: u32,
     /// JSON key `settings`: every setting of the run, by its spec key.
     pub settings: Settings,
-    /// JSON key `metrics`: what the run measured.
-    pub metrics: Metrics,
+    /// What the run did (JSON keys `metrics` and, for its machine-dependent fields, `timing`).
+    pub outcome: Outcome,
     /// JSON key `curve`: the thinned learning curve (`every` 0 and no windows when a line has none).
-    #[serde(default)]
     pub curve: Curve,
     /// JSON key `timing`: the machine-dependent times and device; leave it out when comparing.
     pub timing: Timing,
+}
+
+impl RunRecord {
+    /// The learner of the run.
+    pub fn algorithm(&self) -> Algorithm {
+        self.settings.algorithm()
+    }
+
+    /// True when the two records hold the same result: equal but for machine-dependent fields.
+    pub fn same_result(&self, other: &RunRecord) -> bool {
+        let deterministic = |r: &RunRecord| {
+            let mut outcome = Outcome::default();
+            outcome.take(&r.outcome, |m| m.record == Place::Metrics);
+            RunRecord { outcome, timing: other.timing.clone(), ..r.clone() }
+        };
+        deterministic(self) == deterministic(other)
+    }
+}
+
+/// A record's `timing` object.
+struct TimingView<'a>(&'a RunRecord);
+
+impl Serialize for TimingView<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let (r, t) = (self.0, &self.0.timing);
+        let mut map = s.serialize_map(None)?;
+        map.serialize_entry("backend", &t.backend)?;
+        map.serialize_entry("adapter", &t.adapter)?;
+        map.serialize_entry("software_adapter", &t.software_adapter)?;
+        map.serialize_entry("batch_runs", &t.batch_runs)?;
+        map.serialize_entry("batch_seconds", &t.batch_seconds)?;
+        let a = r.algorithm();
+        let keep = |m: &Metric| m.recorded(a, Place::Timing);
+        r.outcome.write_entries(&mut map, keep)?;
+        map.end()
+    }
+}
+
+impl Serialize for RunRecord {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let a = self.algorithm();
+        let keep = |m: &Metric| m.recorded(a, Place::Metrics);
+        let mut map = s.serialize_map(None)?;
+        map.serialize_entry("id", &self.id)?;
+        map.serialize_entry("config", &self.config)?;
+        map.serialize_entry("case", &self.case)?;
+        map.serialize_entry("repeat", &self.repeat)?;
+        map.serialize_entry("seed", &self.seed)?;
+        map.serialize_entry("settings", &self.settings)?;
+        map.serialize_entry("metrics", &self.outcome.fields(&keep))?;
+        map.serialize_entry("curve", &self.curve)?;
+        map.serialize_entry("timing", &TimingView(self))?;
+        map.end()
+    }
+}
+
+/// A record as read: its outcome in two parts.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRecord {
+    id: u32,
+    config: u32,
+    case: Option<u32>,
+    repeat: u32,
+    seed: u32,
+    settings: Settings,
+    metrics: Outcome,
+    #[serde(default)]
+    curve: Curve,
+    timing: RawTiming,
+}
+
+#[derive(Deserialize)]
+struct RawTiming {
+    #[serde(flatten)]
+    timing: Timing,
+    #[serde(flatten)]
+    outcome: serde_json::Map<String, serde_json::Value>,
+}
+
+impl<'de> Deserialize<'de> for RunRecord {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let raw = RawRecord::deserialize(d)?;
+        let timed: Outcome = serde_json::from_value(serde_json::Value::Object(raw.timing.outcome))
+            .map_err(serde::de::Error::custom)?;
+        let mut outcome = Outcome::default();
+        outcome.take(&raw.metrics, |m| m.record == Place::Metrics);
+        outcome.take(&timed, |m| m.record == Place::Timing);
+        Ok(RunRecord {
+            id: raw.id,
+            config: raw.config,
+            case: raw.case,
+            repeat: raw.repeat,
+            seed: raw.seed,
+            settings: raw.settings,
+            outcome,
+            curve: raw.curve,
+            timing: raw.timing.timing,
+        })
+    }
 }
 
 fn json_err(path: &Path, what: &str) -> impl Fn(serde_json::Error) -> Error {
@@ -525,14 +522,11 @@ pub fn check_record(spec: &Spec, r: &RunRecord, file: &Path) -> Result<()> {
         ));
     }
     let run = spec.run(r.id);
-    let algo = |a: super::Algorithm| a.name().to_string();
+    let algo = |a: Algorithm| a.name().to_string();
     if r.settings.algorithm() != spec.algorithm {
         return Err(mismatch("algorithm", algo(r.settings.algorithm()), algo(spec.algorithm)));
     }
-    let metrics_algorithm = match r.metrics {
-        Metrics::Q(_) => super::Algorithm::Q,
-        Metrics::Dqn(_) => super::Algorithm::Dqn,
-    };
+    let metrics_algorithm = r.outcome.algorithm();
     if metrics_algorithm != spec.algorithm {
         return Err(mismatch("metrics", algo(metrics_algorithm), algo(spec.algorithm)));
     }

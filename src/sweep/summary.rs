@@ -10,83 +10,15 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::settings::Algorithm;
-use super::store::{self, Metrics, RunRecord};
+use super::store::{self, RunRecord};
 use crate::error::{Error, Result};
+use crate::learn::{Algorithm, Metric, METRICS};
 use crate::stats::{pct, stats, Stats};
 
-/// The metrics summarised per configuration: name and how to read it from a run.
-type Metric = (&'static str, fn(&RunRecord) -> Option<f64>);
-
-fn q(r: &RunRecord) -> Option<&store::QMetrics> {
-    match &r.metrics {
-        Metrics::Q(m) => Some(m),
-        Metrics::Dqn(_) => None,
-    }
-}
-
-fn d(r: &RunRecord) -> Option<&store::DqnMetrics> {
-    match &r.metrics {
-        Metrics::Dqn(m) => Some(m),
-        Metrics::Q(_) => None,
-    }
-}
-
-const Q_METRICS: &[Metric] = &[
-    ("converged_episode", |r| q(r)?.converged_episode.map(f64::from)),
-    ("converged_steps", |r| q(r)?.converged_steps.map(f64::from)),
-    ("steps_to_first_goal", |r| q(r)?.steps_to_first_goal.map(f64::from)),
-    ("final_path_len", |r| q(r)?.final_path_len.map(f64::from)),
-    ("converged_seconds", |r| r.timing.converged_seconds),
-];
-
-const DQN_METRICS: &[Metric] = &[
-    ("converged_episode", |r| d(r)?.converged_episode.map(f64::from)),
-    ("converged_steps", |r| d(r)?.converged_steps.map(f64::from)),
-    ("final_path_len", |r| d(r)?.final_path_len.map(f64::from)),
-    ("r2_targets", |r| d(r)?.r2_targets),
-    ("r_targets", |r| d(r)?.r_targets),
-    ("r2_vstar", |r| d(r)?.r2_vstar),
-    ("final_loss", |r| d(r)?.final_loss.map(f64::from)),
-    ("agent_seconds", |r| r.timing.agent_seconds),
-];
-
-/// The metrics summarised for runs of `algorithm`, with their Markdown headers.
-pub fn metrics(algorithm: Algorithm) -> (&'static [Metric], &'static [&'static str]) {
-    match algorithm {
-        Algorithm::Q => (
-            Q_METRICS,
-            &[
-                "episodes to converge",
-                "steps to converge",
-                "steps to first goal",
-                "final path",
-                "seconds to converge",
-            ],
-        ),
-        Algorithm::Dqn => (
-            DQN_METRICS,
-            &[
-                "iterations to converge",
-                "steps to converge",
-                "final path",
-                "R² vs TD targets",
-                "R vs TD targets",
-                "R² vs V*",
-                "final loss",
-                "seconds per network",
-            ],
-        ),
-    }
-}
-
-/// Decimal places a metric is shown with in Markdown.
-fn digits(metric: &str) -> usize {
-    match metric {
-        "converged_seconds" | "agent_seconds" | "r2_targets" | "r_targets" | "r2_vstar" => 3,
-        "final_loss" => 6,
-        _ => 1,
-    }
+/// The metrics `sweep summary` summarises for runs of `algorithm`, in table order
+/// ([`crate::learn::METRICS`] says which, with their headers and digits).
+pub fn metrics(algorithm: Algorithm) -> Vec<&'static Metric> {
+    METRICS.iter().filter(|m| m.summary.has(algorithm)).collect()
 }
 
 /// One configuration's row.
@@ -156,7 +88,7 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
             None => {
                 by_id.insert(r.id, r);
             }
-            Some(kept) if *kept == RunRecord { timing: kept.timing.clone(), ..r.clone() } => {}
+            Some(kept) if kept.same_result(&r) => {}
             Some(_) => {
                 return Err(Error::invalid(
                     file.display().to_string(),
@@ -179,7 +111,7 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
     };
     let values: Vec<serde_json::Value> = by_config.values().map(|rs| settings_of(rs[0])).collect();
     let algorithm = if manifest.algorithm == "dqn" { Algorithm::Dqn } else { Algorithm::Q };
-    let (defs, _) = metrics(algorithm);
+    let defs = metrics(algorithm);
     let varying: Vec<String> = algorithm
         .keys()
         .iter()
@@ -197,11 +129,11 @@ pub fn summarize(dir: &Path) -> Result<Summary> {
                 case: rs[0].case,
                 settings: varying.iter().map(|k| v.get(k).map_or(String::new(), |x| x.to_string())).collect(),
                 runs: n,
-                converged_rate: rate(|r| r.metrics.converged()),
-                success_rate: rate(|r| r.metrics.final_path_len().is_some()),
+                converged_rate: rate(|r| r.outcome.converged),
+                success_rate: rate(|r| r.outcome.final_path_len.is_some()),
                 metrics: defs
                     .iter()
-                    .map(|(_, get)| stats(&rs.iter().filter_map(|r| get(r)).collect::<Vec<_>>()))
+                    .map(|m| stats(&rs.iter().filter_map(|r| (m.value)(&r.outcome)).collect::<Vec<_>>()))
                     .collect(),
                 curve: mean_curve(rs.iter().map(|r| r.curve.steps.as_slice())),
                 curve_every: rs[0].curve.every,
@@ -262,9 +194,9 @@ impl Summary {
         }
         header.extend(self.varying.iter().cloned());
         header.extend(["runs", "converged_rate", "success_rate"].map(String::from));
-        for (m, _) in metrics(self.algorithm).0 {
+        for m in metrics(self.algorithm) {
             for s in ["n", "mean", "std", "median", "ci95_low", "ci95_high"] {
-                header.push(format!("{m}_{s}"));
+                header.push(format!("{}_{s}", m.key));
             }
         }
         let mut lines = vec![header];
@@ -322,9 +254,9 @@ impl Summary {
             head.push("case".into());
         }
         head.extend(self.varying.iter().cloned());
-        let (defs, names) = metrics(self.algorithm);
+        let defs = metrics(self.algorithm);
         head.extend(["runs", "converged", "success"].map(String::from));
-        head.extend(names.iter().map(|n| n.to_string()));
+        head.extend(defs.iter().map(|m| m.header(self.algorithm).to_string()));
         md.push_str(&format!("| {} |\n", head.join(" | ")));
         md.push_str(&format!("|{}\n", "---:|".repeat(head.len())));
         for r in &self.rows {
@@ -335,7 +267,7 @@ impl Summary {
             f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
             f.extend([r.runs.to_string(), pct(r.converged_rate), pct(r.success_rate)]);
             for (i, s) in r.metrics.iter().enumerate() {
-                f.push(s.map_or("–".into(), |s| md_stat(&s, digits(defs[i].0))));
+                f.push(s.map_or("–".into(), |s| md_stat(&s, defs[i].digits)));
             }
             md.push_str(&format!("| {} |\n", f.join(" | ")));
         }

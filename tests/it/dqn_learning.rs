@@ -4,10 +4,11 @@
 
 use std::sync::atomic::AtomicBool;
 
-use mazerl::dqn::{self, metrics, BatchShape, DqnBatch, DqnTrainResult};
+use mazerl::dqn::{self, metrics, BatchShape, DqnBatch};
 use mazerl::kernels::cpu::common::policy::max4;
 use mazerl::kernels::cpu::dqn_train::{forward, input, Acts, NetLayout};
 use mazerl::kernels::Device;
+use mazerl::learn::{Shown, TrainResult};
 use mazerl::maze::{GenOptions, Maze, SolveOptions};
 use mazerl::settings::dqn::{batch_data, DqnRun};
 use mazerl::settings::DqnSettings;
@@ -24,7 +25,7 @@ fn batch(mazes: &[Maze], settings: &[DqnSettings]) -> DqnBatch {
     DqnBatch::new(&Device::Cpu, batch_data(mazes, &runs).unwrap()).unwrap()
 }
 
-fn train(mazes: &[Maze], settings: &[DqnSettings], eval: &[Maze]) -> (DqnTrainResult, BatchShape, Vec<f32>) {
+fn train(mazes: &[Maze], settings: &[DqnSettings], eval: &[Maze]) -> (TrainResult, BatchShape, Vec<f32>) {
     let mut b = batch(mazes, settings);
     let r = b.train(mazes, eval, 0, &AtomicBool::new(false), |_| {}).unwrap();
     let nets = b.nets().unwrap();
@@ -67,19 +68,24 @@ fn learns_a_small_maze_in_seconds() {
     let cfgs = vec![small; 4];
     let (r, data, nets) = train(std::slice::from_ref(&maze), &cfgs, &[]);
     assert_eq!(r.rows.len(), 4);
-    assert!(r.optimal_fraction >= 0.75, "{:?}", r.rows.iter().map(|r| r.final_path_len).collect::<Vec<_>>());
-    assert!(r.r2_vstar_mean.unwrap() > 0.7, "R^2 vs V* {:?}", r.r2_vstar_mean);
-    assert!(r.r2_targets_mean.unwrap() > 0.9, "R^2 vs targets {:?}", r.r2_targets_mean);
+    let totals = r.dqn.as_ref().expect("DQN totals");
+    let paths: Vec<_> = r.rows.iter().map(|r| r.outcome.final_path_len).collect();
+    assert!(totals.optimal_fraction >= 0.75, "{paths:?}");
+    assert!(totals.r2_vstar_mean.unwrap() > 0.7, "R^2 vs V* {:?}", totals.r2_vstar_mean);
+    assert!(totals.r2_targets_mean.unwrap() > 0.9, "R^2 vs targets {:?}", totals.r2_targets_mean);
     for row in &r.rows {
-        assert_eq!(row.episodes, 300);
-        assert_eq!(row.success, row.final_path_len.is_some());
-        assert_eq!(row.optimal, row.final_path_len == Some(26));
-        if row.converged {
-            assert!(row.converged_episode.unwrap() <= 300 && row.converged_episode.unwrap() % 10 == 0);
+        assert_eq!(row.outcome.episodes, 300);
+        assert_eq!(row.outcome.success, row.outcome.final_path_len.is_some());
+        assert_eq!(row.outcome.optimal, row.outcome.final_path_len == Some(26));
+        if row.outcome.converged {
+            assert!(
+                row.outcome.converged_episode.unwrap() <= 300
+                    && row.outcome.converged_episode.unwrap() % 10 == 0
+            );
         }
-        assert!(row.updates > 0 && row.updates <= row.steps);
+        assert!(row.outcome.updates.unwrap() > 0 && row.outcome.updates.unwrap() <= row.outcome.steps);
         assert!(row.curve.len() > 100 && row.curve.iter().skip(50).all(|p| p.loss.is_some()));
-        assert!(row.agent_seconds.unwrap() > 0.0);
+        assert!(row.outcome.agent_seconds.unwrap() > 0.0);
     }
     // R^2 against V* recomputed here from the read-back weights, by its definition.
     let sol =
@@ -97,7 +103,11 @@ fn learns_a_small_maze_in_seconds() {
         }
     }
     let mine = mazerl::stats::r_squared(&pred, &want).unwrap();
-    assert!((mine - r.rows[0].r2_vstar.unwrap()).abs() < 1e-9, "{mine} vs {:?}", r.rows[0].r2_vstar);
+    assert!(
+        (mine - r.rows[0].outcome.r2_vstar.unwrap()).abs() < 1e-9,
+        "{mine} vs {:?}",
+        r.rows[0].outcome.r2_vstar
+    );
 }
 
 #[test]
@@ -113,13 +123,16 @@ fn widths_sweep_in_one_batch_and_results_do_not_depend_on_the_batch() {
     let runs = [DqnRun { settings: &cfgs[1], seed: 0, stream: 1 }];
     let mut b = DqnBatch::new(&Device::Cpu, batch_data(mazes, &runs).unwrap()).unwrap();
     let alone = b.train(mazes, &[], 0, &AtomicBool::new(false), |_| {}).unwrap();
-    assert_eq!(all.rows.iter().map(|r| r.hidden).collect::<Vec<_>>(), [5, 30, 12]);
+    assert_eq!(
+        all.rows.iter().map(|r| r.shown[0]).collect::<Vec<_>>(),
+        [5, 30, 12].map(|h| ("hidden", Shown::U32(h)))
+    );
     let (a, b) = (&all.rows[1], &alone.rows[0]);
     assert_eq!(
-        (a.steps, a.updates, a.goals, a.final_path_len),
-        (b.steps, b.updates, b.goals, b.final_path_len)
+        (a.outcome.steps, a.outcome.updates, a.outcome.goals, a.outcome.final_path_len),
+        (b.outcome.steps, b.outcome.updates, b.outcome.goals, b.outcome.final_path_len)
     );
-    assert_eq!(a.r2_vstar, b.r2_vstar);
+    assert_eq!(a.outcome.r2_vstar, b.outcome.r2_vstar);
 }
 
 #[test]
@@ -129,11 +142,11 @@ fn unseen_mazes_are_scored_and_training_mazes_score_as_themselves() {
         DqnSettings { hidden: 24, iterations: 80, encoding: "sensors".into(), ..DqnSettings::default() };
     let unseen: Vec<Maze> = (20..26).map(small_maze).collect();
     let (r, _, _) = train(&train_set, std::slice::from_ref(&cfg), &unseen);
-    let e = r.rows[0].eval_success.expect("evaluated");
+    let e = r.rows[0].outcome.eval_success.expect("evaluated");
     assert!((0.0..=1.0).contains(&e) && (e * 6.0).fract() == 0.0, "a share of 6 mazes: {e}");
     // Scored on the first training maze alone, the evaluation equals the training-maze result.
     let (r1, _, _) = train(&train_set[..1], &[cfg], &train_set[..1]);
-    assert_eq!(r1.rows[0].eval_success, Some(if r1.rows[0].success { 1.0 } else { 0.0 }));
+    assert_eq!(r1.rows[0].outcome.eval_success, Some(if r1.rows[0].outcome.success { 1.0 } else { 0.0 }));
 }
 
 #[test]
@@ -162,10 +175,13 @@ fn epsilon_schedules_end_where_documented() {
         DqnSettings { epsilon: 1.0, epsilon_linear: Some(10), epsilon_min: 0.2, ..base.clone() },
     ];
     let (r, _, _) = train(std::slice::from_ref(&maze), &cfgs, &[]);
-    assert_eq!(r.rows[0].final_epsilon, 0.4);
-    assert_eq!(r.rows[1].final_epsilon, 0.05);
-    assert!((r.rows[2].final_epsilon - 0.2).abs() < 1e-6);
-    assert!(r.rows.iter().all(|row| row.updates == 0), "learn_start above the run: no gradient step");
+    assert_eq!(r.rows[0].outcome.final_epsilon, 0.4);
+    assert_eq!(r.rows[1].outcome.final_epsilon, 0.05);
+    assert!((r.rows[2].outcome.final_epsilon - 0.2).abs() < 1e-6);
+    assert!(
+        r.rows.iter().all(|row| row.outcome.updates == Some(0)),
+        "learn_start above the run: no gradient step"
+    );
 }
 
 #[test]
@@ -316,16 +332,16 @@ fn stop_at_converged_keeps_the_network_of_the_converged_check() {
         (0..4).map(|i| DqnSettings { stop_at_converged: i % 2 == 0, ..base.clone() }).collect();
     let (r, _, _) = train(std::slice::from_ref(&maze), &cfgs, &[]);
     let stopped: Vec<_> =
-        r.rows.iter().filter(|row| cfgs[row.agent].stop_at_converged && row.converged).collect();
+        r.rows.iter().filter(|row| cfgs[row.agent].stop_at_converged && row.outcome.converged).collect();
     assert!(!stopped.is_empty(), "no early-stopping network converged: {:?}", r.rows);
     for row in &stopped {
         // Training ended at the check that found the path, and that network is what was kept.
-        assert_eq!(Some(row.episodes), row.converged_episode, "{row:?}");
-        assert_eq!(row.final_path_len, Some(26), "{row:?}");
-        assert!(row.episodes < 300);
+        assert_eq!(Some(row.outcome.episodes), row.outcome.converged_episode, "{row:?}");
+        assert_eq!(row.outcome.final_path_len, Some(26), "{row:?}");
+        assert!(row.outcome.episodes < 300);
     }
     // The same streams without the flag train on to the budget, unchanged up to the check.
     for row in r.rows.iter().filter(|row| !cfgs[row.agent].stop_at_converged) {
-        assert_eq!(row.episodes, 300, "{row:?}");
+        assert_eq!(row.outcome.episodes, 300, "{row:?}");
     }
 }

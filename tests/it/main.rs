@@ -13,6 +13,7 @@ mod env_parity;
 mod env_rules;
 mod hostile;
 mod kernel_table;
+mod learner;
 mod maze_formats;
 mod maze_fuzz;
 mod maze_metrics;

@@ -9,8 +9,9 @@ use crate::common::paper_maze;
 use mazerl::env::{MazeSet, Rewards};
 use mazerl::kernels::Device;
 use mazerl::learn::CurveLayout;
+use mazerl::learn::TrainResult;
 use mazerl::maze::{Maze, SolveOptions};
-use mazerl::qlearn::{QBatch, TrainResult};
+use mazerl::qlearn::QBatch;
 use mazerl::settings::q::{batch_data, QRun};
 use mazerl::settings::QSettings;
 
@@ -83,14 +84,10 @@ fn paper_best_cases_find_the_93_step_path() {
     let streams: Vec<u32> = (0..16).map(|i| i % 8).collect();
     let r = batch(&maze, &settings, &streams).train(0, &AtomicBool::new(false), |_| {}).unwrap();
     for row in &r.rows {
-        assert!(
-            row.converged,
-            "agent {} (alpha {}, gamma {}) did not converge",
-            row.agent, row.alpha, row.gamma
-        );
-        assert_eq!(row.final_path_len, Some(93), "agent {}", row.agent);
-        assert!(row.converged_episode.unwrap() <= row.episodes);
-        assert!(row.steps_to_first_goal.unwrap() <= row.converged_steps.unwrap());
+        assert!(row.outcome.converged, "agent {} ({:?}) did not converge", row.agent, row.shown);
+        assert_eq!(row.outcome.final_path_len, Some(93), "agent {}", row.agent);
+        assert!(row.outcome.converged_episode.unwrap() <= row.outcome.episodes);
+        assert!(row.outcome.steps_to_first_goal.unwrap() <= row.outcome.converged_steps.unwrap());
     }
     assert_eq!(r.converged_fraction, 1.0);
     assert_eq!(r.mean_final_path_len, Some(93.0));
@@ -110,19 +107,21 @@ fn schedules_and_adaptive_rules_behave_as_documented() {
     ];
     let (r, _) = run(&maze, &settings);
     let rows = &r.rows;
-    assert_eq!(rows[0].final_epsilon, 0.05, "multiplicative decay ends on its floor");
-    assert_eq!(rows[1].final_epsilon, 0.02, "linear decay ends on its floor");
-    assert!((0.1..=0.5).contains(&rows[2].final_epsilon), "adaptive epsilon {}", rows[2].final_epsilon);
+    assert_eq!(rows[0].outcome.final_epsilon, 0.05, "multiplicative decay ends on its floor");
+    assert_eq!(rows[1].outcome.final_epsilon, 0.02, "linear decay ends on its floor");
     assert!(
-        rows[3].final_alpha < 0.7 && rows[3].final_alpha >= 0.05,
-        "adaptive alpha {}",
-        rows[3].final_alpha
+        (0.1..=0.5).contains(&rows[2].outcome.final_epsilon),
+        "adaptive epsilon {}",
+        rows[2].outcome.final_epsilon
     );
-    assert!((0.6..=0.95).contains(&rows[4].final_gamma), "adaptive gamma {}", rows[4].final_gamma);
-    assert_eq!(rows[5].final_epsilon, base.epsilon, "greedy mode leaves epsilon alone");
+    let alpha = rows[3].outcome.final_alpha.unwrap();
+    assert!(alpha < 0.7 && alpha >= 0.05, "adaptive alpha {alpha}");
+    let gamma = rows[4].outcome.final_gamma.unwrap();
+    assert!((0.6..=0.95).contains(&gamma), "adaptive gamma {gamma}");
+    assert_eq!(rows[5].outcome.final_epsilon, base.epsilon, "greedy mode leaves epsilon alone");
     for row in rows {
-        assert_eq!(row.episodes, 300);
-        assert_eq!(row.final_path_len, Some(6), "agent {}: the shortest path is 6", row.agent);
+        assert_eq!(row.outcome.episodes, 300);
+        assert_eq!(row.outcome.final_path_len, Some(6), "agent {}: the shortest path is 6", row.agent);
     }
     // Curves: the first episodes one by one.
     assert_eq!(rows[0].curve[0].episode, 0);
@@ -188,8 +187,8 @@ fn the_last_episode_counts_and_interrupted_agents_get_a_full_greedy_walk() {
     let settings =
         [QSettings { q_init: Some(1.0), episodes: 1000, check_every: 5000, ..QSettings::default() }];
     let (r, _) = run(&maze, &settings);
-    assert_eq!(r.rows[0].final_path_len, Some(93));
-    assert!(r.rows[0].converged && r.rows[0].converged_episode == Some(1000));
+    assert_eq!(r.rows[0].outcome.final_path_len, Some(93));
+    assert!(r.rows[0].outcome.converged && r.rows[0].outcome.converged_episode == Some(1000));
 
     // Train to convergence, then stop a second batch with the same agent mid-budget: its final
     // path comes from a full walk, not the last (capped) check.
@@ -199,7 +198,7 @@ fn the_last_episode_counts_and_interrupted_agents_get_a_full_greedy_walk() {
     b.run(3_000_000).unwrap();
     let r = b.train(1000, &AtomicBool::new(true), |_| {}).unwrap();
     assert!(r.interrupted);
-    assert_eq!(r.rows[0].final_path_len, Some(93));
+    assert_eq!(r.rows[0].outcome.final_path_len, Some(93));
 }
 
 /// A batch whose Q-tables cannot fit the host is refused before anything is allocated, in one

@@ -209,12 +209,12 @@ fn dqn_sweeps_learn_do_not_depend_on_batching_and_shard_cleanly() {
     let records = mazerl::sweep::store::read_runs(&whole, false).unwrap().0;
     let dqn: Vec<_> = records
         .iter()
-        .map(|r| match &r.metrics {
-            mazerl::sweep::store::Metrics::Dqn(m) => m,
-            other => panic!("run {} has Q-learning metrics {other:?}", r.id),
+        .map(|r| {
+            assert_eq!(r.outcome.algorithm(), mazerl::sweep::Algorithm::Dqn, "run {}", r.id);
+            &r.outcome
         })
         .collect();
-    assert!(dqn.iter().all(|m| m.updates > 0 && m.r2_targets.is_some()), "{dqn:?}");
+    assert!(dqn.iter().all(|m| m.updates.unwrap() > 0 && m.r2_targets.is_some()), "{dqn:?}");
     // The 5x5 maze is learnt by most of these networks; a broken learner reaches the goal by luck only.
     let converged = dqn.iter().filter(|m| m.converged).count();
     assert!(converged >= 6, "only {converged} of 8 networks converged: {dqn:?}");

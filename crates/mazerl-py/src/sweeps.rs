@@ -81,7 +81,7 @@ pub fn sweep_summary(py: Python<'_>, out: PathBuf) -> PyResult<Bound<'_, PyAny>>
 
 /// The summary as JSON: the columns of `summary.csv`, with each metric as an object.
 fn summary_json(s: &Summary) -> Value {
-    let names = metrics(s.algorithm).0;
+    let names = metrics(s.algorithm);
     let rows: Vec<Value> = s
         .rows
         .iter()
@@ -97,14 +97,14 @@ fn summary_json(s: &Summary) -> Value {
             let stats: serde_json::Map<String, Value> = names
                 .iter()
                 .zip(&r.metrics)
-                .map(|((name, _), m)| {
+                .map(|(metric, m)| {
                     let v = m.map_or(Value::Null, |m| {
                         json!({
                             "n": m.n, "mean": m.mean, "std": m.std, "median": m.median,
                             "ci95": m.ci95.map(|(lo, hi)| [lo, hi]),
                         })
                     });
-                    (name.to_string(), v)
+                    (metric.key.to_string(), v)
                 })
                 .collect();
             json!({

@@ -280,6 +280,9 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     }
     let shortest = mazes[0].metrics().shortest_path.map_or("none".into(), |d| d.to_string());
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
+    let Some(totals) = &result.dqn else {
+        return Err(Error::invalid("train dqn", "a DQN batch reported no DQN totals"));
+    };
     let mut text = format!(
         "DQN: {} networks on {} ({}{}){}, encoding {}\n  {} env steps, {} gradient steps in {:.2} s ({:.2} ms per \
          iteration): {:.3e} sample-gradients/s\n  greedy path = BFS shortest {shortest}: {:.0}% of networks (converged \
@@ -289,30 +292,33 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         result.adapter,
         if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
         if result.interrupted { " [interrupted]" } else { "" },
-        result.encoding,
+        totals.encoding,
         result.total_steps,
-        result.total_updates,
+        totals.total_updates,
         result.wall_seconds,
-        1e3 * result.seconds_per_iteration,
-        result.sample_gradients_per_second,
-        100.0 * result.optimal_fraction,
+        1e3 * totals.seconds_per_iteration,
+        totals.sample_gradients_per_second,
+        100.0 * totals.optimal_fraction,
         100.0 * result.converged_fraction,
-        100.0 * result.success_fraction,
-        f(result.r2_targets_mean),
-        f(result.r2_vstar_mean),
+        100.0 * totals.success_fraction,
+        f(totals.r2_targets_mean),
+        f(totals.r2_vstar_mean),
     );
-    if let Some(e) = result.eval_success_mean {
+    if let Some(e) = totals.eval_success_mean {
         text.push_str(&format!("  success on {} unseen mazes: {:.1}%\n", eval.len(), 100.0 * e));
     }
     text.push_str("  hidden  path  R2_targets  R2_vstar  converged_at\n");
     for r in &result.rows {
         text.push_str(&format!(
             "  {:>6}  {:>4}  {:>10}  {:>8}  {:>12}\n",
-            r.hidden,
-            r.final_path_len.map_or("-".into(), |l| l.to_string()),
-            f(r.r2_targets),
-            f(r.r2_vstar),
-            r.converged_episode.map_or("-".into(), |e| e.to_string())
+            r.shown.iter().find(|(k, _)| *k == "hidden").map_or(0, |(_, v)| match v {
+                mazerl::learn::Shown::U32(h) => *h,
+                mazerl::learn::Shown::F32(_) => 0,
+            }),
+            r.outcome.final_path_len.map_or("-".into(), |l| l.to_string()),
+            f(r.outcome.r2_targets),
+            f(r.outcome.r2_vstar),
+            r.outcome.converged_episode.map_or("-".into(), |e| e.to_string())
         ));
     }
     emit(&text)

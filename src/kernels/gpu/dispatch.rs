@@ -70,6 +70,8 @@ pub struct Chunked {
     parts: Vec<Part>,
     /// Per binding: the shared buffer (`None` for per-chunk ones).
     shared: Vec<Option<wgpu::Buffer>>,
+    /// Offsets into other bindings, rebased to each chunk's start on upload and on write.
+    rebase: Vec<Rebase>,
     chunks: Vec<Chunk>,
     n: usize,
 }
@@ -152,11 +154,12 @@ impl Chunked {
             });
         }
         let plan = plan(&parts, n, ctx.max_binding() / 4, max_chunk)?;
-        let mut this = Self { ctx, kernel, pipeline, parts, shared, chunks: Vec::new(), n };
+        let mut this =
+            Self { ctx, kernel, pipeline, parts, shared, rebase: rebase.to_vec(), chunks: Vec::new(), n };
         for (first, len) in plan {
             let mut own = Vec::with_capacity(this.parts.len());
             for b in 0..this.parts.len() {
-                own.push(match this.chunk_words(host, b, first, len, rebase) {
+                own.push(match this.chunk_words(&host[b], b, first, len) {
                     Some(words) => {
                         let buf =
                             this.ctx.storage_buffer(&label(b), bytemuck::cast_slice(&words), readable(b))?;
@@ -182,20 +185,13 @@ impl Chunked {
     }
 
     /// The words of binding `b` for items `first..first + len` (`None`: shared or the uniform).
-    fn chunk_words(
-        &self,
-        host: &[Vec<u32>],
-        b: usize,
-        first: usize,
-        len: usize,
-        rebase: &[Rebase],
-    ) -> Option<Vec<u32>> {
+    fn chunk_words(&self, host: &[u32], b: usize, first: usize, len: usize) -> Option<Vec<u32>> {
         match &self.parts[b] {
             Part::Shared => None,
             Part::Items(off) => {
                 let (from, to) = (off[first] as usize, off[first + len] as usize);
-                let mut words = host[b][from..to].to_vec();
-                for r in rebase.iter().filter(|r| r.binding == b) {
+                let mut words = host[from..to].to_vec();
+                for r in self.rebase.iter().filter(|r| r.binding == b) {
                     let Part::Items(target) = &self.parts[r.of] else { continue };
                     let delta = (target[first] / r.unit) as u32;
                     for i in first..first + len {
@@ -205,7 +201,7 @@ impl Chunked {
                 }
                 Some(words)
             }
-            Part::Fields(f) => Some(fields_of(&host[b], *f as usize, self.n, first, len)),
+            Part::Fields(f) => Some(fields_of(host, *f as usize, self.n, first, len)),
         }
     }
 
@@ -294,9 +290,10 @@ impl Chunked {
         for c in 0..self.chunks.len() {
             let (first, len) = (self.chunks[c].first, self.chunks[c].n);
             let words = match &self.parts[b] {
+                // A field-major binding may change its number of fields.
                 Part::Fields(_) => fields_of(host, host.len() / self.n.max(1), self.n, first, len),
-                Part::Items(off) => host[off[first] as usize..off[first + len] as usize].to_vec(),
-                Part::Shared => unreachable!("shared bindings return above"),
+                // Item offsets into other bindings are rebased to the chunk, as at construction.
+                _ => self.chunk_words(host, b, first, len).expect("an item binding"),
             };
             let room = self.chunks[c].own[b].as_ref().map_or(0, |(_, w)| *w);
             if (words.len() as u64) > room {
