@@ -149,7 +149,7 @@ impl DqnBatch {
                     agent_seconds: agent_seconds.as_ref().map(|t| t[i]),
                     mean_steps: (s.episodes > from_episode)
                         .then(|| (s.clock - from_clock) as f64 / (s.episodes - from_episode) as f64),
-                    mean_return: mean(returns.into_iter()),
+                    mean_return: mean(returns),
                     ..Outcome::default()
                 }
             })

@@ -132,7 +132,7 @@ impl QBatch {
                     final_epsilon: s.epsilon,
                     mean_steps: (s.episodes > from_episode)
                         .then(|| (s.clock - from_clock) as f64 / (s.episodes - from_episode) as f64),
-                    mean_return: crate::stats::mean(returns.into_iter()),
+                    mean_return: crate::stats::mean(returns),
                     ..Outcome::default()
                 }
             })

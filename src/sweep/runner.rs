@@ -1,7 +1,7 @@
 //! `sweep run`: the runs a folder still lacks, packed into `qlearn` or `dqn` batches, trained, and
 //! appended to runs.jsonl batch by batch.
 //!
-//! Runs that share a [batch key](Settings::batch_key) (maze, rewards, start mode, check interval,
+//! Runs that share a [batch key](crate::settings::Settings::batch_key) (maze, rewards, start mode, check interval,
 //! episode budget; for DQN also the encoding) can train side by side; a batch holds at most
 //! `--batch` of them, fewer when host memory is short.
 //! Results never depend on how runs are packed: every agent's draws are keyed by its own seed and

@@ -115,7 +115,7 @@ fn schedules_and_adaptive_rules_behave_as_documented() {
         rows[2].outcome.final_epsilon
     );
     let alpha = rows[3].outcome.final_alpha.unwrap();
-    assert!(alpha < 0.7 && alpha >= 0.05, "adaptive alpha {alpha}");
+    assert!((0.05..0.7).contains(&alpha), "adaptive alpha {alpha}");
     let gamma = rows[4].outcome.final_gamma.unwrap();
     assert!((0.6..=0.95).contains(&gamma), "adaptive gamma {gamma}");
     assert_eq!(rows[5].outcome.final_epsilon, base.epsilon, "greedy mode leaves epsilon alone");
