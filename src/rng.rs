@@ -30,6 +30,10 @@ pub mod draw {
     pub const TIE: u32 = 5;
     /// DQN weight initialisation (counter = the parameter's index).
     pub const INIT: u32 = 6;
+    /// The maze of an episode drawn from a pool (counter = the episode).
+    pub const MAZE: u32 = 7;
+    /// Host: the generator seed of each maze of a generated pool (stream = the maze's index).
+    pub const POOL: u32 = 8;
     /// DQN minibatch sampling: `SAMPLE + i` for the `i`-th transition of a minibatch (counter = the
     /// gradient step); `i < 64`.
     pub const SAMPLE: u32 = 64;

@@ -10,6 +10,7 @@ See docs/python.md for the API and the semantics.
 
 from mazerl._core import Maze, MazeError, __version__
 from mazerl.env import MazeEnv
+from mazerl.pool import MazePool
 from mazerl.vector import VectorEnv
 from mazerl.learners import DqnResult, QResult, train_dqn, train_q
 from mazerl.sweeps import sweep_run, sweep_summary
@@ -18,6 +19,7 @@ __all__ = [
     "Maze",
     "MazeError",
     "MazeEnv",
+    "MazePool",
     "VectorEnv",
     "train_q",
     "train_dqn",

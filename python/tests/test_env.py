@@ -18,7 +18,7 @@ def cell(obs, maze):
     return int(round(obs[0] * (h - 1))), int(round(obs[1] * (w - 1)))
 
 
-@pytest.mark.parametrize("obs", ["coords", "onehot", "sensors", "grid"])
+@pytest.mark.parametrize("obs", ["coords", "onehot", "sensors", "grid", "view"])
 def test_check_env_passes_for_every_observation(obs):
     env = mazerl.MazeEnv(obs=obs)
     check_env(env, skip_render_check=True)
@@ -312,7 +312,7 @@ def test_bad_inputs_are_clear_errors():
     with pytest.raises(ValueError, match="invalid backend"):
         mazerl.VectorEnv(None, num_envs=2, backend="tpu")
     with pytest.raises(ValueError, match="invalid autoreset_mode"):
-        mazerl.VectorEnv(None, num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+        mazerl.VectorEnv(None, num_envs=2, autoreset_mode="sometimes")
     with pytest.raises(FileNotFoundError, match="no-such-maze.txt"):
         mazerl.VectorEnv("no-such-maze.txt", num_envs=2)
     with pytest.raises(ValueError, match="one per environment"):

@@ -1,7 +1,8 @@
-// Environment rules, the mirror of src/kernels/cpu/common/env.rs (step_one, episode_start,
-// random_action).
+// Environment rules, the mirror of src/kernels/cpu/common/env.rs (step_one, begin_episode,
+// pool_maze, episode_start, random_action).
 // Needs layout.wgsl and rng.wgsl, and the including kernel must declare the storage
-// bindings `open_cells: array<u32>` and `trans: array<u32>` (the MazeSet tables).
+// bindings `descs: array<MazeDesc>`, `open_cells: array<u32>` and `trans: array<u32>` (the
+// MazeSet tables).
 // SYNC: src/kernels/cpu/common/env.rs
 
 
@@ -17,6 +18,11 @@ struct EnvLocal {
     ret: f32,
     last_ret: f32,
     reward: f32,
+    maze: u32,
+}
+
+fn pool_maze(pool: u32, seed: u32, stream: u32, episode: u32) -> u32 {
+    return rng_below(rng_hash(seed, stream, episode, DRAW_MAZE), pool);
 }
 
 fn episode_start(desc: MazeDesc, random: bool, seed: u32, stream: u32, episode: u32) -> u32 {
@@ -38,17 +44,25 @@ fn refresh_action_word(word: u32, first: bool, seed: u32, stream: u32, clock: u3
     return word;
 }
 
-fn env_step_one(s: ptr<function, EnvLocal>, action: u32, p: EnvParams, desc: MazeDesc, stream: u32) {
-    (*s).clock = (*s).clock + 1u;
+fn begin_episode(s: ptr<function, EnvLocal>, p: EnvParams, stream: u32) {
+    if ((p.mode & PARAM_POOL) != 0u) {
+        (*s).maze = pool_maze(p.pool, p.seed, stream, (*s).episodes);
+    }
     let random_start = (p.mode & PARAM_RANDOM_START) != 0u;
+    (*s).pos = episode_start(descs[(*s).maze], random_start, p.seed, stream, (*s).episodes);
+}
+
+fn env_step_one(s: ptr<function, EnvLocal>, action: u32, p: EnvParams, stream: u32) {
+    (*s).clock = (*s).clock + 1u;
     if (((*s).flags & FLAG_NEEDS_RESET) != 0u) {
-        (*s).pos = episode_start(desc, random_start, p.seed, stream, (*s).episodes);
+        begin_episode(s, p, stream);
         (*s).t = 0u;
         (*s).ret = 0.0;
         (*s).reward = 0.0;
         (*s).flags = 0u;
         return;
     }
+    let desc = descs[(*s).maze];
     let entry = trans[desc.trans_offset + (*s).pos * 4u + (action & 3u)];
     let goal = (entry & ENTRY_GOAL) != 0u;
     let bump = (entry & ENTRY_BUMP) != 0u;
@@ -65,7 +79,7 @@ fn env_step_one(s: ptr<function, EnvLocal>, action: u32, p: EnvParams, desc: Maz
         (*s).goals = (*s).goals + select(0u, 1u, goal);
         (*s).last_ret = (*s).ret;
         if ((p.mode & PARAM_SAME_STEP) != 0u) {
-            (*s).pos = episode_start(desc, random_start, p.seed, stream, (*s).episodes);
+            begin_episode(s, p, stream);
             (*s).t = 0u;
             (*s).ret = 0.0;
         } else {

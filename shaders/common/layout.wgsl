@@ -21,6 +21,7 @@ const PARAM_SAME_STEP: u32 = 2u;
 const PARAM_SUPPLIED_ACTIONS: u32 = 4u;
 const PARAM_ALTERNATE_START: u32 = 8u;
 const PARAM_ENV_SEEDS: u32 = 16u;      // env_step: env i draws with env_seed[i] on stream 0
+const PARAM_POOL: u32 = 32u;           // env_step: each episode's maze drawn from the first params.pool
 
 // Env state is structure-of-arrays in one u32 buffer: field f of env i at f * n_envs + i.
 const FIELD_POS: u32 = 0u;
@@ -32,7 +33,8 @@ const FIELD_FLAGS: u32 = 5u;
 const FIELD_RET: u32 = 6u;       // f32 bits
 const FIELD_LAST_RET: u32 = 7u;  // f32 bits
 const FIELD_REWARD: u32 = 8u;    // f32 bits
-const N_FIELDS: u32 = 9u;
+const FIELD_MAZE: u32 = 9u;      // the current episode's maze
+const N_FIELDS: u32 = 10u;
 
 // Epsilon schedules.
 const EPS_FIXED: u32 = 0u;
@@ -63,6 +65,7 @@ const DRAW_EXPLORE: u32 = 3u;
 const DRAW_TIE: u32 = 5u;
 const DRAW_INIT: u32 = 6u;
 const DRAW_SAMPLE: u32 = 64u;
+const DRAW_MAZE: u32 = 7u;
 
 struct MazeDesc {
     trans_offset: u32,
@@ -86,7 +89,7 @@ struct EnvParams {
     mode: u32,
     stream_offset: u32,
     row_width: u32,
-    _pad0: u32,
+    pool: u32,
     _pad1: u32,
 }
 

@@ -2,7 +2,8 @@
 //! and on a GPU.
 //!
 //! Each environment points at one maze of a [`MazeSet`] (`env_maze[i]`), so a batch runs on one
-//! maze replicated or on thousands of different (even differently sized) mazes.
+//! maze replicated or on thousands of different (even differently sized) mazes; or, on a pool
+//! ([`super::EnvConfig::pool`]), each episode runs on a maze drawn from the set.
 
 use super::{EnvConfig, EnvState, MazeSet, StartMode, StateView};
 use crate::error::{Error, Result};
@@ -52,6 +53,12 @@ fn check_batch(set: &MazeSet, env_maze: &[u32], config: &EnvConfig) -> Result<()
         return Err(Error::setting(
             "envs",
             format!("{} is more than the {MAX_ENVS} one batch can hold", env_maze.len()),
+        ));
+    }
+    if config.pool as usize > set.len() {
+        return Err(Error::setting(
+            "pool",
+            format!("a pool of {} mazes needs as many in the set, which has {}", config.pool, set.len()),
         ));
     }
     if let Some((i, &m)) = env_maze.iter().enumerate().find(|(_, &m)| m as usize >= set.len()) {
@@ -130,7 +137,7 @@ impl EnvBatch {
         check_batch(&set, &env_maze, &config)?;
         let state = EnvState::initial(&set, &env_maze, &config, 0).to_words();
         let params = config.params(env_maze.len() as u32, 0, false);
-        let kernel = EnvStep::new(device, &set, &env_maze, state, params, max_chunk)?;
+        let kernel = EnvStep::new(device, &set, env_maze.len(), state, params, max_chunk)?;
         Ok(Self { set, env_maze, config, kernel, seeds: None })
     }
 
@@ -179,6 +186,66 @@ impl EnvBatch {
         self.kernel.reset(&state, self.config.params(n as u32, 0, false))
     }
 
+    /// Like [`Self::reset_each`] for the environments where `mask` is true: each of them gets the
+    /// seed `seeds[i]` and starts episode `episodes[i]`; the others keep their state and seed. The
+    /// batch must have per-environment seeds already (a [`Self::reset_each`] first).
+    pub fn reset_masked(&mut self, mask: &[bool], seeds: &[u32], episodes: &[u32]) -> Result<()> {
+        let n = self.len();
+        for (what, len) in [("reset_mask", mask.len()), ("seeds", seeds.len()), ("episodes", episodes.len())]
+        {
+            if len != n {
+                return Err(Error::invalid(
+                    what,
+                    format!("expected {n} values (one per environment), got {len}"),
+                ));
+            }
+        }
+        let Some(old) = self.seeds.clone() else {
+            return Err(Error::invalid(
+                "reset_mask",
+                "a masked reset needs a first reset of every environment",
+            ));
+        };
+        let merged: Vec<u32> = (0..n).map(|i| if mask[i] { seeds[i] } else { old[i] }).collect();
+        let fresh = EnvState::start_each(&self.set, &self.env_maze, &self.config, &merged, episodes);
+        let mut state = self.state()?;
+        for i in (0..n).filter(|&i| mask[i]) {
+            state.copy_env(i, &fresh, i);
+        }
+        self.kernel.set_seeds(Some(&merged))?;
+        self.seeds = Some(merged);
+        self.kernel.reset(&state.to_words(), self.config.params(n as u32, 0, false))
+    }
+
+    /// Puts the batch in `state` with per-environment `seeds` (`None`: the batch's seed), as
+    /// [`Self::state`] and [`Self::seeds`] gave them: a saved batch continues exactly as it would have.
+    /// Every environment's maze and cell must exist in the set.
+    pub fn restore(&mut self, state: &EnvState, seeds: Option<&[u32]>) -> Result<()> {
+        let n = self.len();
+        if state.len() != n || seeds.is_some_and(|s| s.len() != n) {
+            return Err(Error::invalid("state", format!("expected the state of {n} environments")));
+        }
+        let bad = (0..n).find(|&i| {
+            let m = state.maze[i] as usize;
+            m >= self.set.len()
+                || state.pos[i] >= self.set.descs[m].cells
+                || (self.config.pool == 0 && state.maze[i] != self.env_maze[i])
+                || (self.config.pool > 0 && state.maze[i] >= self.config.pool)
+        });
+        if let Some(i) = bad {
+            return Err(Error::invalid(
+                "state",
+                format!(
+                    "environment {i} is on maze {} cell {}, which this batch does not have",
+                    state.maze[i], state.pos[i]
+                ),
+            ));
+        }
+        self.kernel.set_seeds(seeds)?;
+        self.seeds = seeds.map(<[u32]>::to_vec);
+        self.kernel.reset(&state.to_words(), self.config.params(n as u32, 0, false))
+    }
+
     /// The per-environment seeds of the last [`Self::reset_each`] (`None`: the batch's seed).
     pub fn seeds(&self) -> Option<&[u32]> {
         self.seeds.as_deref()
@@ -194,7 +261,8 @@ impl EnvBatch {
         &self.set
     }
 
-    /// The maze of every environment (an index into [`Self::maze_set`]).
+    /// The maze each environment was given (an index into [`Self::maze_set`]); on a pool the
+    /// current episode's maze is the state's `maze` field instead.
     pub fn env_maze(&self) -> &[u32] {
         &self.env_maze
     }

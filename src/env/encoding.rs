@@ -113,3 +113,89 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
     }
     feat
 }
+
+/// Largest view side (`obs="view"`, `--view-size`).
+pub const MAX_VIEW: u32 = 63;
+
+/// Checks a view side: odd, 3 to [`MAX_VIEW`].
+pub fn check_view_size(k: u32) -> crate::error::Result<u32> {
+    if k < 3 || k % 2 == 0 || k > MAX_VIEW {
+        return Err(crate::error::Error::setting(
+            "view_size",
+            format!("{k} must be odd and between 3 and {MAX_VIEW} (the agent sits in the middle cell)"),
+        ));
+    }
+    Ok(k)
+}
+
+/// The agent-centred `k x k` view of every cell of a set of mazes: for an agent at `(row, col)`,
+/// element `(dr, dc, ch)` (row-major, 2 channels) describes the cell `(row + dr - k/2, col + dc -
+/// k/2)`: channel 0 is 1 for a wall (cells outside the maze read as walls), channel 1 is 1 for a goal.
+/// Each maze is kept padded by `k/2` wall cells on every side, so a view is `k` copies of `2k`
+/// bytes.
+#[derive(Clone, Debug)]
+pub struct ViewTable {
+    k: usize,
+    /// Per maze: the offset of its padded grid in `grid` and its padded width.
+    mazes: Vec<(usize, usize)>,
+    /// Per maze its unpadded width (a cell's column is `cell % width`).
+    widths: Vec<usize>,
+    /// Every maze's padded grid, `(H + k - 1) x (W + k - 1) x 2` bytes.
+    grid: Vec<u8>,
+}
+
+impl ViewTable {
+    /// The view table of `mazes` for views of side `k` (odd, checked by [`check_view_size`]).
+    pub fn new(mazes: &[Maze], k: u32) -> crate::error::Result<Self> {
+        let k = check_view_size(k)? as usize;
+        let r = k / 2;
+        let mut t = Self { k, mazes: Vec::with_capacity(mazes.len()), widths: Vec::new(), grid: Vec::new() };
+        for maze in mazes {
+            let (h, w) = (maze.height(), maze.width());
+            let pw = w + 2 * r;
+            let off = t.grid.len();
+            t.grid.resize(off + (h + 2 * r) * pw * 2, 0);
+            let g = &mut t.grid[off..];
+            for pr in 0..h + 2 * r {
+                for pc in 0..pw {
+                    let inside = (r..r + h).contains(&pr) && (r..r + w).contains(&pc);
+                    let cell =
+                        if inside { maze.cells()[(pr - r) * w + pc - r] } else { crate::maze::Cell::Wall };
+                    g[(pr * pw + pc) * 2] = (cell == crate::maze::Cell::Wall) as u8;
+                    g[(pr * pw + pc) * 2 + 1] = (cell == crate::maze::Cell::Goal) as u8;
+                }
+            }
+            t.mazes.push((off, pw));
+            t.widths.push(w);
+        }
+        Ok(t)
+    }
+
+    /// The side `k`.
+    pub fn size(&self) -> usize {
+        self.k
+    }
+
+    /// Bytes of one view (`k * k * 2`).
+    pub fn len(&self) -> usize {
+        self.k * self.k * 2
+    }
+
+    /// True for a view without elements (never).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Writes the view of an agent on cell `cell` of maze `m` into `out` (`k * k * 2` bytes).
+    #[inline]
+    pub fn write(&self, m: usize, cell: u32, out: &mut [u8]) {
+        let (off, pw) = self.mazes[m];
+        let w = self.widths[m];
+        let (row, col) = (cell as usize / w, cell as usize % w);
+        let row_bytes = self.k * 2;
+        for (dr, dst) in out.chunks_exact_mut(row_bytes).enumerate() {
+            let start = off + ((row + dr) * pw + col) * 2;
+            dst.copy_from_slice(&self.grid[start..start + row_bytes]);
+        }
+    }
+}

@@ -8,6 +8,11 @@
 //! - Reaching a goal *terminates* the episode; reaching `max_steps` steps without a goal
 //!   *truncates* it. The two are distinct flags ([`FLAG_TERMINATED`], [`FLAG_TRUNCATED`]); a step
 //!   that reaches the goal exactly at the cap is terminated, not truncated.
+//! - Mazes: each environment runs on one maze of the batch's [`MazeSet`], or on a *pool*
+//!   ([`EnvConfig::pool`]): each episode's maze is drawn from the set's first `pool` mazes with
+//!   `rng::hash(seed, stream, episode, DRAW_MAZE)` (seed and stream as for starts, below), so an
+//!   environment's sequence of mazes depends on its seed alone. The state's `maze` field names the
+//!   current episode's maze.
 //! - Starts ([`StartMode`]): the maze's start cell, or a uniformly random passable non-goal cell
 //!   drawn with `rng::hash(seed, stream, episode, DRAW_START)`: the batch's seed on stream `i` for
 //!   environment `i`, or, after [`EnvBatch::reset_each`], the environment's own seed on stream 0,
@@ -37,10 +42,11 @@ pub use encoding::{feature_table, Encoding};
 pub use obs::{ObsKind, Observer};
 
 use crate::error::{Error, Result};
-use crate::kernels::cpu::common::env::episode_start;
+use crate::kernels::cpu::common::env::{episode_start, pool_maze};
 use crate::kernels::layout::{
-    EnvParams, FIELD_CLOCK, FIELD_EPISODES, FIELD_FLAGS, FIELD_GOALS, FIELD_LAST_RET, FIELD_POS, FIELD_RET,
-    FIELD_REWARD, FIELD_T, PARAM_RANDOM_START, PARAM_SAME_STEP, PARAM_SUPPLIED_ACTIONS,
+    EnvParams, FIELD_CLOCK, FIELD_EPISODES, FIELD_FLAGS, FIELD_GOALS, FIELD_LAST_RET, FIELD_MAZE, FIELD_POS,
+    FIELD_RET, FIELD_REWARD, FIELD_T, PARAM_POOL, PARAM_RANDOM_START, PARAM_SAME_STEP,
+    PARAM_SUPPLIED_ACTIONS,
 };
 
 /// Where episodes start.
@@ -74,8 +80,11 @@ pub struct EnvConfig {
     pub autoreset: AutoReset,
     /// Per-episode step cap; an episode that reaches it without a goal is truncated.
     pub max_steps: u32,
-    /// Seed of every random draw (starts, random actions).
+    /// Seed of every random draw (starts, random actions, pool mazes).
     pub seed: u32,
+    /// 0: each environment keeps the maze it was given. `k > 0`: a pool, each episode's maze drawn
+    /// from the set's first `k` mazes (see the module docs).
+    pub pool: u32,
 }
 
 impl Default for EnvConfig {
@@ -86,6 +95,7 @@ impl Default for EnvConfig {
             autoreset: AutoReset::NextStep,
             max_steps: 10_000,
             seed: 0,
+            pool: 0,
         }
     }
 }
@@ -112,6 +122,9 @@ impl EnvConfig {
         if supplied_actions {
             mode |= PARAM_SUPPLIED_ACTIONS;
         }
+        if self.pool > 0 {
+            mode |= PARAM_POOL;
+        }
         EnvParams {
             n_envs,
             k_steps,
@@ -121,6 +134,7 @@ impl EnvConfig {
             reward_step: self.rewards.step,
             reward_wall: self.rewards.wall,
             mode,
+            pool: self.pool,
             ..EnvParams::default()
         }
     }
@@ -141,6 +155,8 @@ pub struct StateView<'a> {
     pub ret: &'a [f32],
     /// Reward of the last step.
     pub reward: &'a [f32],
+    /// The current episode's maze.
+    pub maze: &'a [u32],
 }
 
 impl<'a> StateView<'a> {
@@ -155,6 +171,7 @@ impl<'a> StateView<'a> {
             flags: field(FIELD_FLAGS),
             ret: bytemuck::cast_slice(field(FIELD_RET)),
             reward: bytemuck::cast_slice(field(FIELD_REWARD)),
+            maze: field(FIELD_MAZE),
         }
     }
 }
@@ -181,6 +198,8 @@ pub struct EnvState {
     pub last_ret: Vec<f32>,
     /// Reward of the last step.
     pub reward: Vec<f32>,
+    /// The current episode's maze (an index into the batch's set).
+    pub maze: Vec<u32>,
 }
 
 impl EnvState {
@@ -194,11 +213,20 @@ impl EnvState {
         self.pos.is_empty()
     }
 
-    /// The state right after reset: each env on the start of its episode 0.
+    /// The state right after reset: each env on the start of its episode 0 (on a pool, of the maze
+    /// drawn for it; else of maze `env_maze[i]`).
     pub fn initial(set: &MazeSet, env_maze: &[u32], config: &EnvConfig, stream_offset: u32) -> Self {
         let n = env_maze.len();
         let random = config.start == StartMode::RandomOpen;
-        let pos = env_maze
+        let maze: Vec<u32> = env_maze
+            .iter()
+            .enumerate()
+            .map(|(i, &m)| match config.pool {
+                0 => m,
+                k => pool_maze(k, config.seed, stream_offset.wrapping_add(i as u32), 0),
+            })
+            .collect();
+        let pos = maze
             .iter()
             .enumerate()
             .map(|(i, &m)| {
@@ -207,6 +235,7 @@ impl EnvState {
             })
             .collect();
         Self {
+            maze,
             pos,
             t: vec![0; n],
             clock: vec![0; n],
@@ -231,6 +260,7 @@ impl EnvState {
         words.extend(self.ret.iter().map(|x| x.to_bits()));
         words.extend(self.last_ret.iter().map(|x| x.to_bits()));
         words.extend(self.reward.iter().map(|x| x.to_bits()));
+        words.extend_from_slice(&self.maze);
         words
     }
 
@@ -249,6 +279,7 @@ impl EnvState {
             ret: floats(FIELD_RET as usize),
             last_ret: floats(FIELD_LAST_RET as usize),
             reward: floats(FIELD_REWARD as usize),
+            maze: field(FIELD_MAZE as usize).to_vec(),
         }
     }
 
@@ -264,13 +295,31 @@ impl EnvState {
     ) -> Self {
         let random = config.start == StartMode::RandomOpen;
         let n = env_maze.len();
-        let mut s = Self::initial(set, env_maze, &EnvConfig { start: StartMode::Fixed, ..*config }, 0);
+        let mut s =
+            Self::initial(set, env_maze, &EnvConfig { start: StartMode::Fixed, pool: 0, ..*config }, 0);
         for i in 0..n {
-            let desc = &set.descs[env_maze[i] as usize];
+            if config.pool > 0 {
+                s.maze[i] = pool_maze(config.pool, seeds[i], 0, episodes[i]);
+            }
+            let desc = &set.descs[s.maze[i] as usize];
             s.pos[i] = episode_start(&set.open, desc, random, seeds[i], 0, episodes[i]);
         }
         s.episodes.copy_from_slice(episodes);
         s
+    }
+
+    /// Puts environment `from`'s state of `other` in place of environment `i`'s.
+    pub fn copy_env(&mut self, i: usize, other: &Self, from: usize) {
+        self.pos[i] = other.pos[from];
+        self.t[i] = other.t[from];
+        self.clock[i] = other.clock[from];
+        self.episodes[i] = other.episodes[from];
+        self.goals[i] = other.goals[from];
+        self.flags[i] = other.flags[from];
+        self.ret[i] = other.ret[from];
+        self.last_ret[i] = other.last_ret[from];
+        self.reward[i] = other.reward[from];
+        self.maze[i] = other.maze[from];
     }
 
     /// First environment whose state differs from `other` bit for bit, with the field name.
@@ -282,7 +331,7 @@ impl EnvState {
         }
         let n = self.len();
         const NAMES: [&str; N_FIELDS as usize] =
-            ["pos", "t", "clock", "episodes", "goals", "flags", "ret", "last_ret", "reward"];
+            ["pos", "t", "clock", "episodes", "goals", "flags", "ret", "last_ret", "reward", "maze"];
         a.iter().zip(&b).position(|(x, y)| x != y).map(|k| (k % n, NAMES[k / n]))
     }
 }

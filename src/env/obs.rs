@@ -1,5 +1,5 @@
-//! Observations of a batch's environments, computed on the host from their cells: what a Python
-//! agent (or any front end) sees of an environment. Four kinds ([`ObsKind`]):
+//! Observations of a batch's environments, computed on the host from their mazes and cells: what a
+//! Python agent (or any front end) sees of an environment. Five kinds ([`ObsKind`]):
 //!
 //! - `coords`: normalised (row, column), `[r / (H - 1), c / (W - 1)]`, float32 — the DQN's
 //!   `coords` encoding;
@@ -10,13 +10,17 @@
 //! - `grid`: `H x W x 3` uint8 for the largest maze's `H x W`, channels walls, agent, goal (1 =
 //!   present), as MiniGrid's fully observable view and jumanji's `walls` field; cells outside a
 //!   smaller maze read as walls.
+//! - `view`: the `k x k` cells around the agent (`k` odd), `k x k x 2` uint8, channels walls and
+//!   goal, cells outside the maze read as walls ([`ViewTable`]): MiniGrid's partial view without a
+//!   facing direction. It does not depend on the maze's size, so one network sees every maze of a
+//!   pool the same way.
 //!
 //! `coords` and `sensors` are rows of [`super::encoding::feature_table`] (the one definition the DQN's
 //! kernels read too), so an agent brought from Python sees exactly what mazerl's DQN sees.
 
 use rayon::prelude::*;
 
-use super::encoding::{feature_table, Encoding};
+use super::encoding::{check_view_size, feature_table, Encoding, ViewTable};
 use crate::error::{Error, Result};
 use crate::maze::{Cell, Maze};
 
@@ -32,19 +36,36 @@ pub enum ObsKind {
     Sensors,
     /// `H x W x 3` walls, agent, goal.
     Grid,
+    /// `k x k x 2` walls and goal around the agent (`k` odd).
+    View(u32),
 }
 
 impl ObsKind {
-    /// The kind a name gives: `coords`, `onehot` (or `one-hot`), `sensors`, `grid`.
+    /// The kind a name gives: `coords`, `onehot` (or `one-hot`), `sensors`, `grid`, `view` (of
+    /// side 7; [`Self::with_view_size`] sets another).
     pub fn from_name(name: &str) -> Result<Self> {
         match name {
             "coords" => Ok(Self::Coords),
             "onehot" | "one-hot" => Ok(Self::OneHot),
             "sensors" => Ok(Self::Sensors),
             "grid" => Ok(Self::Grid),
-            other => {
-                Err(Error::setting("obs", format!("'{other}' is not one of coords, onehot, sensors, grid")))
-            }
+            "view" => Ok(Self::View(7)),
+            other => Err(Error::setting(
+                "obs",
+                format!("'{other}' is not one of coords, onehot, sensors, grid, view"),
+            )),
+        }
+    }
+
+    /// A `view` of side `k` (odd, 3 to 63); for any other kind, an error unless `k` is `None`.
+    pub fn with_view_size(self, k: Option<u32>) -> Result<Self> {
+        match (self, k) {
+            (Self::View(_), Some(k)) => Ok(Self::View(check_view_size(k)?)),
+            (_, None) => Ok(self),
+            (other, Some(_)) => Err(Error::setting(
+                "view_size",
+                format!("applies to obs=\"view\" only, not to \"{}\"", other.name()),
+            )),
         }
     }
 
@@ -55,17 +76,18 @@ impl ObsKind {
             Self::OneHot => "onehot",
             Self::Sensors => "sensors",
             Self::Grid => "grid",
+            Self::View(_) => "view",
         }
     }
 }
 
-/// A buffer of observations, `n * Observer::len()` elements: float32 for every kind but `grid`,
-/// which is uint8.
+/// A buffer of observations, `n * Observer::len()` elements: float32 for every kind but `grid` and
+/// `view`, which are uint8.
 #[derive(Debug)]
 pub enum ObsBuf<'a> {
     /// `coords`, `onehot`, `sensors`.
     F32(&'a mut [f32]),
-    /// `grid`.
+    /// `grid`, `view`.
     U8(&'a mut [u8]),
 }
 
@@ -106,6 +128,8 @@ pub struct Observer {
     feat: Vec<f32>,
     /// `grid`: per maze its walls and goal channels (agent channel zero), `h * w * 3` bytes.
     grid: Vec<u8>,
+    /// `view`: the padded mazes the views are cut from.
+    view: Option<ViewTable>,
 }
 
 impl Observer {
@@ -118,7 +142,12 @@ impl Observer {
         let cells = mazes.iter().map(Maze::len).max().unwrap_or(1);
         let h = mazes.iter().map(Maze::height).max().unwrap_or(1);
         let w = mazes.iter().map(Maze::width).max().unwrap_or(1);
+        let view = match kind {
+            ObsKind::View(k) => Some(ViewTable::new(mazes, k)?),
+            _ => None,
+        };
         let (len, feat, grid) = match kind {
+            ObsKind::View(k) => (k as usize * k as usize * 2, Vec::new(), Vec::new()),
             ObsKind::Coords => (2, feature_table(mazes, Encoding::Coords, cells as u32), Vec::new()),
             ObsKind::Sensors => (8, feature_table(mazes, Encoding::Sensors, cells as u32), Vec::new()),
             ObsKind::OneHot => (cells, Vec::new(), Vec::new()),
@@ -141,7 +170,8 @@ impl Observer {
                 (h * w * 3, Vec::new(), grid)
             }
         };
-        Ok(Self { kind, len, cells, hw: (h, w), widths: mazes.iter().map(Maze::width).collect(), feat, grid })
+        let widths = mazes.iter().map(Maze::width).collect();
+        Ok(Self { kind, len, cells, hw: (h, w), widths, feat, grid, view })
     }
 
     /// The kind.
@@ -159,10 +189,12 @@ impl Observer {
         self.len == 0
     }
 
-    /// The shape of one environment's observation: `[2]`, `[cells]`, `[8]` or `[H, W, 3]`.
+    /// The shape of one environment's observation: `[2]`, `[cells]`, `[8]`, `[H, W, 3]` or
+    /// `[k, k, 2]`.
     pub fn shape(&self) -> Vec<usize> {
         match self.kind {
             ObsKind::Grid => vec![self.hw.0, self.hw.1, 3],
+            ObsKind::View(k) => vec![k as usize, k as usize, 2],
             _ => vec![self.len],
         }
     }
@@ -176,9 +208,15 @@ impl Observer {
         }
     }
 
-    /// True when observations are uint8 (`grid`), false for float32.
+    /// True when observations are uint8 (`grid`, `view`), false for float32.
     pub fn is_u8(&self) -> bool {
-        self.kind == ObsKind::Grid
+        matches!(self.kind, ObsKind::Grid | ObsKind::View(_))
+    }
+
+    /// True when [`Self::update`] writes only what changed (`onehot`, `grid`): the buffer must then
+    /// hold exactly what the last call wrote.
+    pub fn incremental(&self) -> bool {
+        matches!(self.kind, ObsKind::OneHot | ObsKind::Grid)
     }
 
     /// Index of the agent channel of `cell` of maze `m` in one `grid` observation.
@@ -194,19 +232,33 @@ impl Observer {
         self.fill(env_maze, None, pos, out)
     }
 
-    /// Like [`Self::write`] for a buffer that holds the observations of cells `prev`: writes only
-    /// what differs (for `onehot` and `grid`, two elements an environment instead of all of them).
-    pub fn update(&self, env_maze: &[u32], prev: &[u32], pos: &[u32], out: ObsBuf<'_>) -> Result<()> {
-        self.fill(env_maze, Some(prev), pos, out)
+    /// Like [`Self::write`] for a buffer that holds the observations of cells `prev` on mazes
+    /// `prev_maze`: writes only what differs (for `onehot` and `grid`, two elements an environment
+    /// instead of all of them, unless its maze changed).
+    pub fn update(
+        &self,
+        env_maze: &[u32],
+        prev_maze: &[u32],
+        prev: &[u32],
+        pos: &[u32],
+        out: ObsBuf<'_>,
+    ) -> Result<()> {
+        self.fill(env_maze, Some((prev_maze, prev)), pos, out)
     }
 
-    fn fill(&self, env_maze: &[u32], prev: Option<&[u32]>, pos: &[u32], out: ObsBuf<'_>) -> Result<()> {
+    fn fill(
+        &self,
+        env_maze: &[u32],
+        prev: Option<(&[u32], &[u32])>,
+        pos: &[u32],
+        out: ObsBuf<'_>,
+    ) -> Result<()> {
         let n = env_maze.len();
         let got = match &out {
             ObsBuf::F32(o) => o.len(),
             ObsBuf::U8(o) => o.len(),
         };
-        if pos.len() != n || prev.is_some_and(|p| p.len() != n) || got != n * self.len {
+        if pos.len() != n || prev.is_some_and(|(m, p)| p.len() != n || m.len() != n) || got != n * self.len {
             return Err(Error::invalid(
                 "out",
                 format!("expected {} elements for {n} environments, got {got}", n * self.len),
@@ -237,7 +289,7 @@ impl Observer {
                 let one = |(c, o): (usize, &mut [f32])| {
                     for (k, x) in o.chunks_exact_mut(len).enumerate() {
                         let i = c * per + k;
-                        onehot(prev.map(|p| p[i]), pos[i], x);
+                        onehot(prev.map(|(_, p)| p[i]), pos[i], x);
                     }
                 };
                 if bytes < PARALLEL_BYTES {
@@ -250,7 +302,14 @@ impl Observer {
                 let one = |(c, o): (usize, &mut [u8])| {
                     for (k, x) in o.chunks_exact_mut(len).enumerate() {
                         let i = c * per + k;
-                        self.env_u8(env_maze[i] as usize, prev.map(|p| p[i]), pos[i], x);
+                        let m = env_maze[i];
+                        match &self.view {
+                            Some(v) => v.write(m as usize, pos[i], x),
+                            None => {
+                                let prev = prev.and_then(|(pm, p)| (pm[i] == m).then_some(p[i]));
+                                self.env_u8(m as usize, prev, pos[i], x)
+                            }
+                        }
                     }
                 };
                 if bytes < PARALLEL_BYTES {
@@ -305,7 +364,7 @@ mod tests {
         let mut o = vec![9.0; 12];
         onehot.write(&[0, 0], &[1, 3], ObsBuf::F32(&mut o)).unwrap();
         assert_eq!(&o[..6], &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-        onehot.update(&[0, 0], &[1, 3], &[4, 3], ObsBuf::F32(&mut o)).unwrap();
+        onehot.update(&[0, 0], &[0, 0], &[1, 3], &[4, 3], ObsBuf::F32(&mut o)).unwrap();
         assert_eq!(&o[..6], &[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
         assert_eq!(&o[6..], &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
 
@@ -323,6 +382,40 @@ mod tests {
         assert_eq!(channel(0), [0, 0, 1, 0, 0, 0]);
         assert_eq!(channel(1), [0, 0, 0, 0, 1, 0]);
         assert_eq!(channel(2), [0, 0, 0, 0, 0, 1]);
+    }
+
+    #[test]
+    fn views_are_centred_pad_with_walls_and_refuse_bad_sizes() {
+        let m = maze("S.#\n..G\n");
+        let kind = ObsKind::from_name("view").unwrap().with_view_size(Some(3)).unwrap();
+        let view = Observer::new(std::slice::from_ref(&m), kind).unwrap();
+        assert_eq!(view.shape(), [3, 3, 2]);
+        let mut o = vec![9u8; 18 * 2];
+        // Cell (0, 1) and cell (1, 2), the goal.
+        view.write(&[0, 0], &[1, 5], ObsBuf::U8(&mut o)).unwrap();
+        let channel =
+            |e: usize, c: usize| o[e * 18..][..18].iter().skip(c).step_by(2).copied().collect::<Vec<_>>();
+        assert_eq!(channel(0, 0), [1, 1, 1, 0, 0, 1, 0, 0, 0]);
+        assert_eq!(channel(0, 1), [0, 0, 0, 0, 0, 0, 0, 0, 1]);
+        assert_eq!(channel(1, 0), [0, 1, 1, 0, 0, 1, 1, 1, 1]);
+        assert_eq!(channel(1, 1), [0, 0, 0, 0, 1, 0, 0, 0, 0]);
+        for bad in [2, 1, 0, 65] {
+            assert_eq!(kind.with_view_size(Some(bad)).unwrap_err().setting_key(), Some("view_size"));
+        }
+        assert_eq!(ObsKind::Coords.with_view_size(Some(5)).unwrap_err().setting_key(), Some("view_size"));
+    }
+
+    #[test]
+    fn grid_updates_rewrite_an_env_whose_maze_changed() {
+        let a = maze("S.\n.G\n");
+        let b = maze("S#\n.G\n");
+        let grid = Observer::new(&[a, b], ObsKind::Grid).unwrap();
+        let mut o = vec![0u8; 12];
+        grid.write(&[0], &[0], ObsBuf::U8(&mut o)).unwrap();
+        grid.update(&[1], &[0], &[0], &[2], ObsBuf::U8(&mut o)).unwrap();
+        let mut fresh = vec![0u8; 12];
+        grid.write(&[1], &[2], ObsBuf::U8(&mut fresh)).unwrap();
+        assert_eq!(o, fresh);
     }
 
     #[test]

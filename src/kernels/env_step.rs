@@ -19,9 +19,9 @@ use crate::error::Result;
 /// staying large enough that launch costs vanish.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 1024;
 
-const ACTIONS: usize = 5;
-const STATE: usize = 6;
-const ENV_SEED: usize = 7;
+const ACTIONS: usize = 4;
+const STATE: usize = 5;
+const ENV_SEED: usize = 6;
 
 /// The env_step kernel's buffers on a device.
 #[derive(Debug)]
@@ -33,23 +33,21 @@ pub struct EnvStep {
 }
 
 impl EnvStep {
-    /// `state` is the initial state of all `env_maze.len()` environments, field-major
-    /// (`N_FIELDS * n` words); environment `i` runs on maze `env_maze[i]` of `set`.
+    /// `state` is the initial state of all `n` environments, field-major (`N_FIELDS * n` words);
+    /// environment `i` runs on the maze of `set` that its `FIELD_MAZE` names.
     pub fn new(
         device: &Device,
         set: &MazeSet,
-        env_maze: &[u32],
+        n: usize,
         state: Vec<u32>,
         params: EnvParams,
         max_chunk: usize,
     ) -> Result<Self> {
-        let n = env_maze.len();
         let host = vec![
             params_block::<EnvParams>(),
             bytemuck::cast_slice(&set.descs).to_vec(),
             set.trans.clone(),
             set.open.clone(),
-            env_maze.to_vec(),
             Vec::new(),
             state,
             vec![0; n],
@@ -59,7 +57,6 @@ impl EnvStep {
             Part::Shared,
             Part::Shared,
             Part::Shared,
-            Part::stride(1, n),
             Part::Fields(0),
             Part::Fields(N_FIELDS),
             Part::Fields(1),

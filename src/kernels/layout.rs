@@ -53,6 +53,9 @@ device_consts! {
     /// env_step: every environment draws with its own seed (`env_seed[i]`) on stream 0, as a batch
     /// of one would, instead of the shared seed on stream `stream_offset + i`.
     PARAM_ENV_SEEDS = 16;
+    /// env_step: the environments run on a pool of mazes, each episode's maze drawn from the
+    /// first `EnvParams::pool` mazes of the set (`below(hash(seed, stream, episode, DRAW_MAZE), pool)`).
+    PARAM_POOL = 32;
 
     // -- Env state, structure of arrays in one u32 buffer: field `f` of env `i` at `f * n + i`.
     /// Current cell.
@@ -73,8 +76,10 @@ device_consts! {
     FIELD_LAST_RET = 7;
     /// Reward of the last step (f32 bits).
     FIELD_REWARD = 8;
+    /// The maze of the current episode (an index into the batch's maze set).
+    FIELD_MAZE = 9;
     /// Fields of the env state.
-    N_FIELDS = 9;
+    N_FIELDS = 10;
 
     // -- Epsilon schedules (`eps_mode` of the agent parameters).
     /// Constant epsilon.
@@ -132,6 +137,8 @@ device_consts! {
     DRAW_INIT = crate::rng::draw::INIT;
     /// DQN minibatch sampling (`DRAW_SAMPLE + i` for the `i`-th sample).
     DRAW_SAMPLE = crate::rng::draw::SAMPLE;
+    /// The maze of an episode drawn from a pool.
+    DRAW_MAZE = crate::rng::draw::MAZE;
 }
 
 /// Largest minibatch (one sample per thread of a workgroup on the GPU).
@@ -180,16 +187,17 @@ pub struct EnvParams {
     pub reward_step: f32,
     /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
     pub reward_wall: f32,
-    /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`] | [`PARAM_ENV_SEEDS`].
+    /// [`PARAM_RANDOM_START`] | [`PARAM_SAME_STEP`] | [`PARAM_SUPPLIED_ACTIONS`] | [`PARAM_ENV_SEEDS`]
+    /// | [`PARAM_POOL`].
     pub mode: u32,
     /// Added to the environment index to form its RNG stream (so a batch split in chunks draws
     /// the same numbers as the whole).
     pub stream_offset: u32,
     /// Invocations per row of a 2-D dispatch (`workgroups_x * 64`).
     pub row_width: u32,
+    /// Under [`PARAM_POOL`]: each episode's maze is one of the set's first `pool` mazes.
+    pub pool: u32,
     /// Padding to a 16-byte multiple (uniform layout); always 0.
-    pub _pad0: u32,
-    /// Padding; always 0.
     pub _pad1: u32,
 }
 const _: () = assert!(std::mem::size_of::<EnvParams>() == 48);

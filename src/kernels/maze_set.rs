@@ -79,6 +79,12 @@ impl MazeSet {
         Tables { descs: &self.descs, trans: &self.trans, open: &self.open }
     }
 
+    /// Bytes of device (and host) memory the tables take: once per batch, however many
+    /// environments use them.
+    pub fn bytes(&self) -> u64 {
+        (self.descs.len() * std::mem::size_of::<MazeDesc>() + (self.trans.len() + self.open.len()) * 4) as u64
+    }
+
     /// The number of mazes.
     pub fn len(&self) -> usize {
         self.descs.len()

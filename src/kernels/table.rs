@@ -138,7 +138,6 @@ pub const ENV_STEP: Kernel = Kernel {
         read("descs"),
         read("trans"),
         read("open_cells"),
-        read("env_maze"),
         read("actions"),
         read_write("state"),
         read("env_seed"),

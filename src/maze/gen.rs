@@ -21,9 +21,15 @@
 //! Every random draw is an integer from [`Stream`] keyed by `(seed, 0)`; float options become
 //! integer counts once (`round(density * cells)` walls, `round(branching * passable / 2)` pairs), so
 //! a seed gives the same maze on every platform.
+//!
+//! A **pool** ([`Maze::generate_pool`]) is `count` mazes of one size and one set of targets; maze `j`
+//! of the pool with seed `s` is generated with the seed [`pool_seed`]`(s, j)` (a hash, so the pools
+//! of seeds `s` and `s + 1` share no seeds: another pool seed gives held-out mazes).
+
+use rayon::prelude::*;
 
 use super::{Action, Cell, Maze, MazeError, MazeErrorKind, MAX_CELLS, MAX_SIDE};
-use crate::rng::Stream;
+use crate::rng::{self, Stream};
 
 /// The generator's RNG stream id (the seed is the user's).
 const GEN_STREAM: u32 = 0;
@@ -391,9 +397,55 @@ impl Maze {
     }
 }
 
+/// The generator seed of maze `j` of the pool with seed `seed`.
+pub fn pool_seed(seed: u32, j: u32) -> u32 {
+    rng::hash(seed, j, 0, rng::draw::POOL)
+}
+
+/// Most mazes in one pool (maze indices are u32 on the device).
+pub const MAX_POOL: usize = 1 << 24;
+
+impl Maze {
+    /// `count` mazes of `opts` (its `seed` is the pool's: maze `j` is generated with
+    /// [`pool_seed`]`(opts.seed, j)`), generated in parallel. Options no maze can meet are the error
+    /// of the first maze that fails, naming it.
+    pub fn generate_pool(opts: &GenOptions, count: usize) -> Result<Vec<Maze>, MazeError> {
+        if count == 0 || count > MAX_POOL {
+            return Err(MazeError::option("pool", format!("{count} mazes: a pool holds 1 to {MAX_POOL}")));
+        }
+        opts.validate()?;
+        (0..count as u32)
+            .into_par_iter()
+            .map(|j| {
+                let o = GenOptions { seed: pool_seed(opts.seed, j), ..opts.clone() };
+                Maze::generate(&o).map_err(|e| match e.kind {
+                    MazeErrorKind::InvalidOption { name, message } => MazeError::option(
+                        name,
+                        format!("{message} (maze {j} of the pool, generator seed {})", o.seed),
+                    ),
+                    _ => e,
+                })
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pools_are_deterministic_distinct_and_refuse_bad_counts() {
+        let o = GenOptions::new(9, 7, 4);
+        let a = Maze::generate_pool(&o, 20).unwrap();
+        assert_eq!(a, Maze::generate_pool(&o, 20).unwrap());
+        assert_eq!(a[3], Maze::generate(&GenOptions { seed: pool_seed(4, 3), ..o.clone() }).unwrap());
+        let other = Maze::generate_pool(&GenOptions { seed: 5, ..o.clone() }, 20).unwrap();
+        assert!(a.iter().zip(&other).any(|(x, y)| x != y));
+        assert!(Maze::generate_pool(&o, 0).is_err());
+        let tight = GenOptions { wall_density: Some(0.0), ..o };
+        assert!(Maze::generate_pool(&tight, 3).unwrap_err().to_string().contains("of the pool"));
+    }
 
     #[test]
     fn perfect_maze_keeps_border_and_pillars() {

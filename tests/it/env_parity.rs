@@ -1,9 +1,11 @@
 //! Batched environments give bit-identical state on every device, whatever the dispatch lengths
-//! and chunks, and the CPU result does not depend on the number of threads.
+//! and chunks, on one maze, many mazes or a pool, and the CPU result does not depend on the number
+//! of threads. Observations (views included) are computed on the host from that state.
 
 use crate::common::{self, test_device};
 
-use mazerl::env::{Actions, AutoReset, EnvBatch, EnvConfig, MazeSet, StartMode};
+use mazerl::env::obs::ObsBuf;
+use mazerl::env::{Actions, AutoReset, EnvBatch, EnvConfig, MazeSet, ObsKind, Observer, StartMode};
 use mazerl::kernels::Device;
 use mazerl::maze::Maze;
 use mazerl::rng::{hash, Stream};
@@ -42,7 +44,7 @@ fn assert_same(what: &str, cpu: &EnvBatch, gpu: &EnvBatch) {
 
 fn pick(s: &mazerl::env::EnvState, i: usize) -> String {
     format!(
-        "pos {} t {} clock {} episodes {} goals {} flags {} ret {} last_ret {} reward {}",
+        "pos {} t {} clock {} episodes {} goals {} flags {} ret {} last_ret {} reward {} maze {}",
         s.pos[i],
         s.t[i],
         s.clock[i],
@@ -51,7 +53,8 @@ fn pick(s: &mazerl::env::EnvState, i: usize) -> String {
         s.flags[i],
         s.ret[i],
         s.last_ret[i],
-        s.reward[i]
+        s.reward[i],
+        s.maze[i]
     )
 }
 
@@ -252,3 +255,100 @@ fn own_seeds(device: &Device) {
     assert!(e.contains("expected 3 values"), "{e}");
 }
 test_device!(own_seeds_match_on_every_device_and_batch_size, own_seeds);
+
+fn pools(device: &Device) {
+    // A pool of 30 mazes of several sizes: each episode draws its maze. Every autoreset and start
+    // mode, the batch's seed and per-env seeds, chunks of 50 on the GPU, random and supplied
+    // actions: the same state on every device, and env i of a batch replays a batch of one.
+    let mazes: Vec<Maze> =
+        (0..30).map(|m| common::random_maze(5 + (m % 5) * 4, 3 + (m % 4) * 4, 0.3, 40 + m as u32)).collect();
+    let set = MazeSet::new(&mazes).unwrap();
+    for (cname, config) in configs() {
+        let config = EnvConfig { pool: 30, max_steps: 12, ..config };
+        let n = 129;
+        let what = format!("pool, {cname}");
+        let mut cpu = cpu(&set, vec![0; n], config);
+        let mut gpu = EnvBatch::with_chunk_limit(device, set.clone(), vec![0; n], config, 50).unwrap();
+        assert_same(&format!("{what}, after reset"), &cpu, &gpu);
+        cpu.run(Actions::Random, 100).unwrap();
+        cpu.run(Actions::Random, 33).unwrap();
+        gpu.run(Actions::Random, 133).unwrap();
+        assert_same(&format!("{what}, random actions"), &cpu, &gpu);
+        let seeds: Vec<u32> = (0..n as u32).map(|i| hash(9, i, 0, 0)).collect();
+        let episodes: Vec<u32> = (0..n as u32).map(|i| i % 3).collect();
+        cpu.reset_each(&seeds, &episodes).unwrap();
+        gpu.reset_each(&seeds, &episodes).unwrap();
+        let actions: Vec<u32> = (0..60 * n).map(|j| hash(10, j as u32, 0, 0) & 3).collect();
+        for k in 0..60 {
+            cpu.step(&actions[k * n..(k + 1) * n]).unwrap();
+        }
+        gpu.run(Actions::Supplied(&actions), 60).unwrap();
+        assert_same(&format!("{what}, own seeds, supplied actions"), &cpu, &gpu);
+        let all = cpu.state().unwrap();
+        let mut seen: Vec<u32> = all.maze.clone();
+        seen.sort_unstable();
+        seen.dedup();
+        assert!(seen.len() > 20, "{what}: only {} mazes of 30 in use; test too weak", seen.len());
+        assert!(
+            all.episodes.iter().zip(&episodes).all(|(a, b)| a > b),
+            "{what}: an env never ended an episode"
+        );
+        for i in [0, 64, 128] {
+            let mut one = EnvBatch::new(device, set.clone(), vec![0], config).unwrap();
+            one.reset_each(&seeds[i..=i], &episodes[i..=i]).unwrap();
+            let mine: Vec<u32> = (0..60).map(|k| actions[k * n + i]).collect();
+            one.run(Actions::Supplied(&mine), 60).unwrap();
+            assert_eq!(pick(&one.state().unwrap(), 0), pick(&all, i), "{what}: env {i} alone differs");
+        }
+        // Views of the two states are the same bytes.
+        let view = Observer::new(&mazes, ObsKind::View(5)).unwrap();
+        let obs = |b: &EnvBatch| {
+            let mut o = vec![0u8; n * view.len()];
+            b.with_state(|v| view.write(v.maze, v.pos, ObsBuf::U8(&mut o))).unwrap().unwrap();
+            o
+        };
+        assert_eq!(obs(&cpu), obs(&gpu), "{what}: views differ");
+    }
+}
+test_device!(pools_match_on_every_device_and_replay_alone, pools);
+
+#[test]
+fn masked_resets_and_restores_continue_exactly() {
+    let mazes: Vec<Maze> = (0..8).map(|m| common::random_maze(9, 7, 0.3, m)).collect();
+    let set = MazeSet::new(&mazes).unwrap();
+    let config = EnvConfig { pool: 8, start: StartMode::RandomOpen, max_steps: 9, ..EnvConfig::default() };
+    let n = 20;
+    let seeds: Vec<u32> = (0..n as u32).collect();
+    let mut a = cpu(&set, vec![0; n], config);
+    a.reset_each(&seeds, &vec![0; n]).unwrap();
+    a.run(Actions::Random, 25).unwrap();
+    // A masked reset restarts only the masked envs, as a full reset of them would.
+    let before = a.state().unwrap();
+    let mask: Vec<bool> = (0..n).map(|i| i % 3 == 0).collect();
+    let new_seeds: Vec<u32> = (0..n as u32).map(|i| 100 + i).collect();
+    a.reset_masked(&mask, &new_seeds, &vec![2; n]).unwrap();
+    let after = a.state().unwrap();
+    let mut fresh = cpu(&set, vec![0; n], config);
+    fresh.reset_each(&new_seeds, &vec![2; n]).unwrap();
+    let fresh = fresh.state().unwrap();
+    for i in 0..n {
+        let want = if mask[i] { pick(&fresh, i) } else { pick(&before, i) };
+        assert_eq!(pick(&after, i), want, "env {i} after a masked reset");
+    }
+    // A restored copy continues bit for bit.
+    let mut b = cpu(&set, vec![0; n], config);
+    b.restore(&after, a.seeds()).unwrap();
+    a.run(Actions::Random, 40).unwrap();
+    b.run(Actions::Random, 40).unwrap();
+    assert_eq!(a.state().unwrap().first_difference(&b.state().unwrap()), None);
+    // A state naming a maze or cell the batch does not have is refused.
+    let mut bad = after.clone();
+    bad.maze[3] = 8;
+    assert!(b.restore(&bad, a.seeds()).unwrap_err().to_string().contains("environment 3"));
+    let mut bad = after.clone();
+    bad.pos[4] = 63;
+    assert!(b.restore(&bad, a.seeds()).is_err());
+    // A pool larger than the set is a setting error.
+    let e = EnvBatch::new(&Device::Cpu, set, vec![0; 2], EnvConfig { pool: 9, ..config }).unwrap_err();
+    assert_eq!(e.setting_key(), Some("pool"));
+}

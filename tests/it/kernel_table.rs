@@ -68,7 +68,7 @@ fn wgsl_structs_match_rust_layout() {
         ("mode", offset_of!(EnvParams, mode)),
         ("stream_offset", offset_of!(EnvParams, stream_offset)),
         ("row_width", offset_of!(EnvParams, row_width)),
-        ("_pad0", offset_of!(EnvParams, _pad0)),
+        ("pool", offset_of!(EnvParams, pool)),
         ("_pad1", offset_of!(EnvParams, _pad1)),
     ];
     assert_eq!(span as usize, std::mem::size_of::<EnvParams>(), "EnvParams size");

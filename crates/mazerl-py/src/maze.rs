@@ -120,20 +120,7 @@ impl PyMaze {
         path_length: Option<u32>,
         braid: Option<f64>,
     ) -> PyResult<Self> {
-        for (k, v) in [("wall_density", wall_density), ("branching", branching), ("braid", braid)] {
-            if let Some(x) = v {
-                if !x.is_finite() {
-                    return Err(setting(k, format!("{x} is not a finite number")));
-                }
-            }
-        }
-        let o = GenOptions {
-            wall_density,
-            branching,
-            path_length,
-            braid,
-            ..GenOptions::new(width, height, seed)
-        };
+        let o = gen_options(width, height, seed, wall_density, branching, path_length, braid)?;
         Ok(Self { maze: Maze::generate(&o).py_err()? })
     }
 
@@ -227,9 +214,50 @@ impl PyMaze {
     }
 }
 
+/// Checks the generator's float settings (finite) and gathers them.
+fn gen_options(
+    width: usize,
+    height: usize,
+    seed: u32,
+    wall_density: Option<f64>,
+    branching: Option<f64>,
+    path_length: Option<u32>,
+    braid: Option<f64>,
+) -> PyResult<GenOptions> {
+    for (k, v) in [("wall_density", wall_density), ("branching", branching), ("braid", braid)] {
+        if let Some(x) = v {
+            if !x.is_finite() {
+                return Err(setting(k, format!("{x} is not a finite number")));
+            }
+        }
+    }
+    Ok(GenOptions { wall_density, branching, path_length, braid, ..GenOptions::new(width, height, seed) })
+}
+
+/// `count` generated mazes (`mazerl.MazePool.generate`): maze `j` with the generator seed
+/// `pool_seed(seed, j)`, in parallel, the GIL released.
+#[pyfunction]
+#[pyo3(signature = (count, width, height, seed = 0, wall_density = None, branching = None, path_length = None, braid = None))]
+pub fn generate_pool(
+    py: Python<'_>,
+    count: usize,
+    width: usize,
+    height: usize,
+    seed: u32,
+    wall_density: Option<f64>,
+    branching: Option<f64>,
+    path_length: Option<u32>,
+    braid: Option<f64>,
+) -> PyResult<Vec<PyMaze>> {
+    let o = gen_options(width, height, seed, wall_density, branching, path_length, braid)?;
+    let mazes = py.detach(|| Maze::generate_pool(&o, count)).py_err()?;
+    Ok(mazes.into_iter().map(|maze| PyMaze { maze }).collect())
+}
+
 /// Registers the maze types.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMaze>()?;
+    m.add_function(wrap_pyfunction!(generate_pool, m)?)?;
     m.add("MazeError", m.py().get_type::<MazeError>())?;
     Ok(())
 }

@@ -8,7 +8,14 @@
 //! Gymnasium's semantics are the batch's own (see `mazerl::env`): next-step auto-reset is the
 //! kernel's `NextStep` mode (the step after an episode's end ignores its action, pays 0 and returns
 //! the start), same-step is `SameStep` (the ending step returns the start; the cell the episode
-//! ended on is recomputed here from the transition table, for `final_obs`).
+//! ended on is recomputed here from the transition table, for `final_obs`). Disabled auto-reset
+//! runs the kernel in `NextStep` mode and refuses a step while an environment waits for its reset
+//! (`reset(options={"reset_mask": mask})`).
+//!
+//! Episode numbers: a reset without a seed starts the environment's next episode, numbered by the
+//! count of episodes ended (`episodes`) after an episode's end, or `episodes + 1` mid-episode (the
+//! abandoned episode counts as ended). A batch of one reset after each end (`MazeEnv`) thus starts
+//! the same episodes, on the same mazes and cells, as env `i` of a batch that auto-resets.
 
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -18,21 +25,20 @@ use crate::errors::{setting, IntoPy};
 use crate::maze::PyMaze;
 use mazerl::env::obs::ObsBuf;
 use mazerl::env::{
-    Actions, AutoReset, EnvBatch, EnvConfig, MazeSet, ObsKind, Observer, Rewards, StartMode, ENTRY_CELL,
-    FLAG_TERMINATED, FLAG_TRUNCATED,
+    Actions, AutoReset, EnvBatch, EnvConfig, EnvState, MazeSet, ObsKind, Observer, Rewards, StartMode,
+    ENTRY_CELL, FLAG_NEEDS_RESET, FLAG_TERMINATED, FLAG_TRUNCATED,
 };
 use mazerl::kernels::{select, Device, DeviceRequest};
 use mazerl::maze::Maze;
 
-/// What one step returns: observations, rewards, terminations, truncations, and for same-step
-/// auto-reset the environments that ended with the observations of their final cells.
-type StepOut<'py> = (
-    Bound<'py, PyAny>,
-    Bound<'py, PyAny>,
-    Bound<'py, PyAny>,
-    Bound<'py, PyAny>,
-    Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
-);
+/// A pair of numpy arrays (indices or values, and observations or a mask).
+type Pair<'py> = Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>;
+
+/// What one step returns: observations, rewards, terminations, truncations, for same-step
+/// auto-reset the environments that ended with the observations of their final cells, and on a
+/// pool the maze of every environment that started an episode (int64, with its bool mask).
+type StepOut<'py> =
+    (Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Pair<'py>, Pair<'py>);
 
 /// Runs `f` on a rayon worker when `parallel` (the step splits its environments across the pool's
 /// threads, [`EnvBatch::parallel`]). The calling (Python) thread then sleeps instead of competing
@@ -100,11 +106,18 @@ struct Reused {
     reward: Py<PyArray1<f32>>,
     term: Py<PyArray1<bool>>,
     trunc: Py<PyArray1<bool>>,
-    /// The cells `obs` shows (`None` until a reset fills it, or after a failed step).
-    shown: Option<Vec<u32>>,
+    /// The cells and mazes `obs` shows (`None` until a reset fills it, or after a failed step).
+    shown: Option<Shown>,
     /// True for `onehot` and `grid`, whose steps update `obs` in place (two cells an environment):
     /// the array is read-only to Python, so that what it shows stays what the next update expects.
     guarded: bool,
+}
+
+/// Every environment's cell and maze, as an observation buffer shows them.
+#[derive(Debug)]
+struct Shown {
+    pos: Vec<u32>,
+    maze: Vec<u32>,
 }
 
 /// The memory of a reused observation array, borrowed for writing.
@@ -122,7 +135,7 @@ impl Reused {
         } else {
             PyArrayDyn::<f32>::zeros(py, shape, false).into_any().unbind()
         };
-        let guarded = matches!(observer.kind(), ObsKind::OneHot | ObsKind::Grid);
+        let guarded = observer.incremental();
         let r = Self {
             obs,
             reward: PyArray1::zeros(py, n, false).unbind(),
@@ -168,6 +181,10 @@ pub struct VecCore {
     observer: Observer,
     mazes: Vec<Maze>,
     same_step: bool,
+    /// Auto-reset disabled: a step while an environment waits for its reset is an error.
+    disabled: bool,
+    /// Each episode's maze is drawn from `mazes`.
+    pool: bool,
     device: String,
     /// `copy=False`: the arrays every call returns.
     reused: Option<Reused>,
@@ -177,6 +194,26 @@ impl VecCore {
     fn n(&self) -> usize {
         self.batch.len()
     }
+}
+
+/// The environments that started an episode in the step just taken (`t == 0` after a next-step
+/// reset, an end under same-step auto-reset) with their mazes: Gymnasium's info layout, values
+/// (int64, 0 where not set) and mask. `None` when none did.
+fn started(flags: &[u32], t: &[u32], maze: &[u32], same: bool) -> Option<(Vec<i64>, Vec<bool>)> {
+    let mask: Vec<bool> = if same {
+        flags.iter().map(|&f| f & (FLAG_TERMINATED | FLAG_TRUNCATED) != 0).collect()
+    } else {
+        t.iter().map(|&t| t == 0).collect()
+    };
+    if !mask.contains(&true) {
+        return None;
+    }
+    Some((maze.iter().zip(&mask).map(|(&m, &k)| if k { m as i64 } else { 0 }).collect(), mask))
+}
+
+/// `started`'s arrays in numpy.
+fn started_py<'py>(py: Python<'py>, s: Option<(Vec<i64>, Vec<bool>)>) -> Pair<'py> {
+    s.map(|(v, m)| (v.into_pyarray(py).into_any(), Array1::from(m).into_pyarray(py).into_any()))
 }
 
 /// `n` environments' observations as a numpy array `[n, *observer.shape()]`.
@@ -207,51 +244,88 @@ fn observe(observer: &Observer, pos: &[u32], env_maze: &[u32]) -> mazerl::Result
     Ok(o)
 }
 
-/// One step of `batch` with `acts`, its results written to `dst`. `shown`: the cells `dst.obs`
-/// already shows (its observations are then updated, not rewritten). Returns the cells after the
-/// step when `track`, and for same-step auto-reset the environments that ended with the
-/// observations of the cells they ended on.
+/// What [`step_into`] found besides the observations: the cells and mazes shown (when tracked),
+/// the ended environments' final observations (same-step), the episodes started (on a pool).
+type StepInfo = (Option<Shown>, Option<Ended>, Option<(Vec<i64>, Vec<bool>)>);
+
+/// One step of `batch` with `acts`, its results written to `dst`. `shown`: the cells and mazes
+/// `dst.obs` already shows (its observations are then updated, not rewritten). Returns the cells
+/// and mazes after the step when `track`, for same-step auto-reset the environments that ended with
+/// the observations of the cells they ended on, and when `pool` the episodes started.
 fn step_into(
     batch: &mut EnvBatch,
     observer: &Observer,
     same: bool,
+    pool: bool,
     acts: &[u32],
-    shown: Option<&[u32]>,
+    shown: Option<&Shown>,
     track: bool,
     dst: Dst<'_>,
-) -> mazerl::Result<(Option<Vec<u32>>, Option<Ended>)> {
-    let prev = if same { Some(batch.with_state(|v| v.pos.to_vec())?) } else { None };
+) -> mazerl::Result<StepInfo> {
+    let prev = if same { Some(batch.with_state(|v| (v.pos.to_vec(), v.maze.to_vec()))?) } else { None };
     batch.run(Actions::Supplied(acts), 1)?;
-    let env_maze = batch.env_maze();
-    let pos = batch.with_state(|v| -> mazerl::Result<_> {
+    let (now, begun) = batch.with_state(|v| -> mazerl::Result<_> {
         match shown {
-            Some(cells) => observer.update(env_maze, cells, v.pos, dst.obs)?,
-            None => observer.write(env_maze, v.pos, dst.obs)?,
+            Some(sh) => observer.update(v.maze, &sh.maze, &sh.pos, v.pos, dst.obs)?,
+            None => observer.write(v.maze, v.pos, dst.obs)?,
         }
         dst.reward.copy_from_slice(v.reward);
         for ((te, tr), &f) in dst.term.iter_mut().zip(dst.trunc.iter_mut()).zip(v.flags) {
             (*te, *tr) = (f & FLAG_TERMINATED != 0, f & FLAG_TRUNCATED != 0);
         }
-        Ok(track.then(|| v.pos.to_vec()))
+        let now = track.then(|| Shown { pos: v.pos.to_vec(), maze: v.maze.to_vec() });
+        Ok((now, if pool { started(v.flags, v.t, v.maze, same) } else { None }))
     })??;
-    let Some(prev) = prev else { return Ok((pos, None)) };
+    let Some((prev, prev_maze)) = prev else { return Ok((now, None, begun)) };
     let ended: Vec<i64> =
         (0..acts.len()).filter(|&i| dst.term[i] || dst.trunc[i]).map(|i| i as i64).collect();
     if ended.is_empty() {
-        return Ok((pos, None));
+        return Ok((now, None, begun));
     }
     let set = batch.maze_set();
     let cells: Vec<u32> = ended
         .iter()
         .map(|&i| {
             let i = i as usize;
-            let d = &set.descs[env_maze[i] as usize];
+            let d = &set.descs[prev_maze[i] as usize];
             set.trans[(d.trans_offset + prev[i] * 4 + acts[i]) as usize] & ENTRY_CELL
         })
         .collect();
-    let em: Vec<u32> = ended.iter().map(|&i| env_maze[i as usize]).collect();
+    let em: Vec<u32> = ended.iter().map(|&i| prev_maze[i as usize]).collect();
     let fin = observe(observer, &cells, &em)?;
-    Ok((pos, Some((ended, fin))))
+    Ok((now, Some((ended, fin)), begun))
+}
+
+/// The seed and first episode of every environment a reset restarts (`mask`), from the seeds it
+/// was given (`None`: the environment's next episode under the seed it has; see the module docs).
+fn reset_plan(
+    batch: &EnvBatch,
+    seeds: Option<Vec<Option<u32>>>,
+    mask: &[bool],
+) -> PyResult<(Vec<u32>, Vec<u32>)> {
+    let n = batch.len();
+    let seeds = seeds.unwrap_or_else(|| vec![None; n]);
+    if seeds.len() != n {
+        return Err(setting(
+            "seed",
+            format!("expected {n} seeds (one per environment), got {}", seeds.len()),
+        ));
+    }
+    let old = batch.seeds();
+    let (episodes, flags) = batch.with_state(|v| (v.episodes.to_vec(), v.flags.to_vec())).py_err()?;
+    let mut out = (vec![0u32; n], vec![0u32; n]);
+    for i in (0..n).filter(|&i| mask[i]) {
+        match (seeds[i], old) {
+            (Some(s), _) => (out.0[i], out.1[i]) = (s, 0),
+            (None, Some(old)) => {
+                let next =
+                    if flags[i] & FLAG_NEEDS_RESET != 0 { episodes[i] } else { episodes[i].wrapping_add(1) };
+                (out.0[i], out.1[i]) = (old[i], next);
+            }
+            (None, None) => return Err(setting("seed", "the first reset needs seeds")),
+        }
+    }
+    Ok(out)
 }
 
 #[pymethods]
@@ -259,7 +333,7 @@ impl VecCore {
     #[new]
     #[pyo3(signature = (mazes, env_maze, obs = "coords", autoreset_mode = "next_step", random_start = false,
         max_episode_steps = 10_000, reward_goal = 1.0, reward_step = 0.0, reward_wall = 0.0, backend = "auto",
-        copy = true))]
+        copy = true, pool = false, view_size = None))]
     fn new(
         py: Python<'_>,
         mazes: Vec<PyRef<'_, PyMaze>>,
@@ -273,19 +347,25 @@ impl VecCore {
         reward_wall: f32,
         backend: &str,
         copy: bool,
+        pool: bool,
+        view_size: Option<u32>,
     ) -> PyResult<Self> {
         let mazes: Vec<Maze> = mazes.iter().map(|m| m.maze.clone()).collect();
-        let kind = ObsKind::from_name(obs).py_err()?;
-        let autoreset = match autoreset_mode {
-            "next_step" | "next-step" => AutoReset::NextStep,
-            "same_step" | "same-step" => AutoReset::SameStep,
-            other => {
-                return Err(setting(
-                    "autoreset_mode",
-                    format!("'{other}' is not one of next_step, same_step (gymnasium.vector.AutoresetMode)"),
-                ))
-            }
+        let kind = ObsKind::from_name(obs).and_then(|k| k.with_view_size(view_size)).py_err()?;
+        let (autoreset, disabled) = match autoreset_mode {
+            "next_step" | "next-step" => (AutoReset::NextStep, false),
+            "same_step" | "same-step" => (AutoReset::SameStep, false),
+            "disabled" => (AutoReset::NextStep, true),
+            other => return Err(setting(
+                "autoreset_mode",
+                format!(
+                    "'{other}' is not one of next_step, same_step, disabled (gymnasium.vector.AutoresetMode)"
+                ),
+            )),
         };
+        if pool && mazes.is_empty() {
+            return Err(setting("pool", "a pool of 0 mazes: give at least one maze"));
+        }
         let request: DeviceRequest = backend.parse::<DeviceRequest>().py_err()?;
         let config = EnvConfig {
             rewards: Rewards { goal: reward_goal, step: reward_step, wall: reward_wall },
@@ -293,6 +373,7 @@ impl VecCore {
             autoreset,
             max_steps: max_episode_steps,
             seed: 0,
+            pool: if pool { mazes.len() as u32 } else { 0 },
         };
         let observer = Observer::new(&mazes, kind).py_err()?;
         let set = MazeSet::new(&mazes).py_err()?;
@@ -309,7 +390,8 @@ impl VecCore {
         })?;
         let device = batch.device().name();
         let reused = if copy { None } else { Some(Reused::new(py, &observer, batch.len())?) };
-        Ok(Self { batch, observer, mazes, same_step: autoreset == AutoReset::SameStep, device, reused })
+        let same_step = autoreset == AutoReset::SameStep;
+        Ok(Self { batch, observer, mazes, same_step, disabled, pool, device, reused })
     }
 
     /// Number of environments.
@@ -330,7 +412,7 @@ impl VecCore {
         self.observer.bounds()
     }
 
-    /// True for uint8 observations (`grid`), false for float32.
+    /// True for uint8 observations (`grid`, `view`), false for float32.
     #[getter]
     fn obs_is_u8(&self) -> bool {
         self.observer.is_u8()
@@ -342,60 +424,69 @@ impl VecCore {
         self.device.clone()
     }
 
-    /// Puts every environment at the start of a new episode and returns the observations.
-    /// `seeds` (one per environment): env `i` draws its starts with `seeds[i]` from episode 0;
-    /// `None`: every environment moves on to its next episode under the seed it has.
-    #[pyo3(signature = (seeds = None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seeds: Option<Vec<u32>>) -> PyResult<Bound<'py, PyAny>> {
+    /// Puts the environments where `mask` is true (all when `None`) at the start of a new episode
+    /// and returns every environment's observation, and on a pool every environment's maze (int64).
+    /// `seeds` (one per environment, or `None` for all): env `i` draws with `seeds[i]` from episode 0;
+    /// a `None` seed moves it on to its next episode under the seed it has (see the module docs).
+    #[pyo3(signature = (seeds = None, mask = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<Option<u32>>>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
         let n = self.n();
-        let (seeds, episodes) = match seeds {
-            Some(s) => {
-                if s.len() != n {
-                    return Err(setting(
-                        "seed",
-                        format!("expected {n} seeds (one per environment), got {}", s.len()),
-                    ));
-                }
-                (s, vec![0; n])
+        if let Some(m) = &mask {
+            if m.len() != n {
+                return Err(setting(
+                    "reset_mask",
+                    format!("expected {n} values (one per environment), got {}", m.len()),
+                ));
             }
-            None => {
-                let Some(s) = self.batch.seeds().map(<[u32]>::to_vec) else {
-                    return Err(setting("seed", "the first reset needs seeds"));
-                };
-                let episodes = self
-                    .batch
-                    .with_state(|v| v.episodes.iter().map(|e| e.wrapping_add(1)).collect())
-                    .py_err()?;
-                (s, episodes)
+        }
+        let all = mask.is_none();
+        let mask = mask.unwrap_or_else(|| vec![true; n]);
+        let (seeds, episodes) = reset_plan(&self.batch, seeds, &mask)?;
+        let pool = self.pool;
+        let Self { batch, observer, reused, .. } = self;
+        let restart = |batch: &mut EnvBatch| {
+            if all {
+                batch.reset_each(&seeds, &episodes)
+            } else {
+                batch.reset_masked(&mask, &seeds, &episodes)
             }
         };
-        let Self { batch, observer, reused, .. } = self;
+        let mazes = |py: Python<'py>, m: Vec<u32>| -> Option<Bound<'py, PyAny>> {
+            pool.then(|| m.into_iter().map(i64::from).collect::<Vec<i64>>().into_pyarray(py).into_any())
+        };
         let Some(r) = reused else {
-            let obs = py
-                .detach(|| -> mazerl::Result<Obs> {
-                    batch.reset_each(&seeds, &episodes)?;
-                    batch.with_state(|v| observe(observer, v.pos, batch.env_maze()))?
+            let (obs, m) = py
+                .detach(|| -> mazerl::Result<(Obs, Vec<u32>)> {
+                    restart(batch)?;
+                    batch.with_state(|v| Ok((observe(observer, v.pos, v.maze)?, v.maze.to_vec())))?
                 })
                 .py_err()?;
-            return to_numpy(py, observer, obs, n);
+            return Ok((to_numpy(py, observer, obs, n)?, mazes(py, m)));
         };
         r.shown = None;
         r.set_writeable(py, true)?;
-        let filled = (|| -> PyResult<Vec<u32>> {
+        let filled = (|| -> PyResult<Shown> {
             let mut obs = r.obs_rw(py)?;
             let buf = obs_buf(&mut obs)?;
-            py.detach(|| -> mazerl::Result<Vec<u32>> {
-                batch.reset_each(&seeds, &episodes)?;
-                batch.with_state(|v| -> mazerl::Result<Vec<u32>> {
-                    observer.write(batch.env_maze(), v.pos, buf)?;
-                    Ok(v.pos.to_vec())
+            py.detach(|| -> mazerl::Result<Shown> {
+                restart(batch)?;
+                batch.with_state(|v| -> mazerl::Result<Shown> {
+                    observer.write(v.maze, v.pos, buf)?;
+                    Ok(Shown { pos: v.pos.to_vec(), maze: v.maze.to_vec() })
                 })?
             })
             .py_err()
         })();
         r.set_writeable(py, false)?;
-        r.shown = Some(filled?);
-        Ok(r.obs.bind(py).clone())
+        let shown = filled?;
+        let m = shown.maze.clone();
+        r.shown = Some(shown);
+        Ok((r.obs.bind(py).clone(), mazes(py, m)))
     }
 
     /// One step of every environment with `actions` (int64, one per environment, each 0..=3).
@@ -411,6 +502,21 @@ impl VecCore {
             return Err(pyo3::exceptions::PyRuntimeError::new_err(
                 "step() before reset(): call reset() first",
             ));
+        }
+        if self.disabled {
+            let waiting: Vec<usize> = self
+                .batch
+                .with_state(|v| (0..n).filter(|&i| v.flags[i] & FLAG_NEEDS_RESET != 0).take(6).collect())
+                .py_err()?;
+            if !waiting.is_empty() {
+                let list: Vec<String> = waiting.iter().take(5).map(usize::to_string).collect();
+                let more = if waiting.len() > 5 { ", ..." } else { "" };
+                return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(
+                    "step() on environments whose episode ended ({}{more}) with autoreset_mode=DISABLED: \
+                     reset them first with reset(options={{'reset_mask': mask}})",
+                    list.join(", ")
+                )));
+            }
         }
         let a = actions.as_array();
         // The common case in one vectorised pass: convert, and collect every bit above the lowest
@@ -429,14 +535,16 @@ impl VecCore {
             ));
         }
         let parallel = self.batch.parallel(1);
-        let Self { batch, observer, reused, same_step: same, .. } = self;
-        let same = *same;
+        let Self { batch, observer, reused, same_step: same, pool, .. } = self;
+        let (same, pool) = (*same, *pool);
         let Some(r) = reused else {
             let mut obs = Obs::zeros(observer, n);
             let (mut reward, mut term, mut trunc) = (vec![0f32; n], vec![false; n], vec![false; n]);
             let dst = Dst { obs: obs.buf(), reward: &mut reward, term: &mut term, trunc: &mut trunc };
-            let (_, fin) = py
-                .detach(|| on_pool(parallel, || step_into(batch, observer, same, &acts, None, false, dst)))
+            let (_, fin, begun) = py
+                .detach(|| {
+                    on_pool(parallel, || step_into(batch, observer, same, pool, &acts, None, false, dst))
+                })
                 .py_err()?;
             return Ok((
                 to_numpy(py, observer, obs, n)?,
@@ -444,6 +552,7 @@ impl VecCore {
                 Array1::from(term).into_pyarray(py).into_any(),
                 Array1::from(trunc).into_pyarray(py).into_any(),
                 final_obs(py, observer, fin)?,
+                started_py(py, begun),
             ));
         };
         // copy=False: into the arrays of the last call. Until a step succeeds, `obs` shows nothing
@@ -462,19 +571,20 @@ impl VecCore {
                 trunc: trunc.as_slice_mut()?,
             };
             py.detach(|| {
-                on_pool(parallel, || step_into(batch, observer, same, &acts, shown.as_deref(), true, dst))
+                on_pool(parallel, || step_into(batch, observer, same, pool, &acts, shown.as_ref(), true, dst))
             })
             .py_err()
         })();
         r.set_writeable(py, false)?;
-        let (pos, fin) = stepped?;
-        r.shown = pos;
+        let (now, fin, begun) = stepped?;
+        r.shown = now;
         Ok((
             r.obs.bind(py).clone(),
             r.reward.bind(py).clone().into_any(),
             r.term.bind(py).clone().into_any(),
             r.trunc.bind(py).clone().into_any(),
             final_obs(py, observer, fin)?,
+            started_py(py, begun),
         ))
     }
 
@@ -484,7 +594,8 @@ impl VecCore {
     }
 
     /// The whole env state as a dict of arrays (`pos`, `t`, `clock`, `episodes`, `goals`,
-    /// `flags`, `ret`, `last_ret`, `reward`): what the Rust batch holds, for tests and debugging.
+    /// `flags`, `maze`, `ret`, `last_ret`, `reward`): what the Rust batch holds, for tests,
+    /// debugging and [`Self::restore`].
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let s = self.batch.state().py_err()?;
         let d = pyo3::types::PyDict::new(py);
@@ -495,6 +606,7 @@ impl VecCore {
             ("episodes", s.episodes),
             ("goals", s.goals),
             ("flags", s.flags),
+            ("maze", s.maze),
         ] {
             d.set_item(k, v.into_pyarray(py))?;
         }
@@ -502,6 +614,46 @@ impl VecCore {
             d.set_item(k, v.into_pyarray(py))?;
         }
         Ok(d)
+    }
+
+    /// The per-environment seeds (`None` before the first reset).
+    fn seeds(&self) -> Option<Vec<u32>> {
+        self.batch.seeds().map(<[u32]>::to_vec)
+    }
+
+    /// Puts the batch in the state `state` (as [`Self::state`] gave it) with `seeds`: a copy or an
+    /// unpickled environment continues exactly as the original.
+    #[pyo3(signature = (state, seeds))]
+    fn restore(&mut self, state: &Bound<'_, pyo3::types::PyDict>, seeds: Option<Vec<u32>>) -> PyResult<()> {
+        let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+            state.get_item(k)?.ok_or_else(|| setting("state", format!("the field '{k}' is missing")))
+        };
+        let u = |k: &str| -> PyResult<Vec<u32>> { get(k)?.extract() };
+        let f = |k: &str| -> PyResult<Vec<f32>> { get(k)?.extract() };
+        let s = EnvState {
+            pos: u("pos")?,
+            t: u("t")?,
+            clock: u("clock")?,
+            episodes: u("episodes")?,
+            goals: u("goals")?,
+            flags: u("flags")?,
+            ret: f("ret")?,
+            last_ret: f("last_ret")?,
+            reward: f("reward")?,
+            maze: u("maze")?,
+        };
+        let n = self.n();
+        let lens = [s.t.len(), s.clock.len(), s.episodes.len(), s.goals.len(), s.flags.len(), s.ret.len()];
+        if s.pos.len() != n
+            || lens.iter().chain(&[s.last_ret.len(), s.reward.len(), s.maze.len()]).any(|&l| l != n)
+        {
+            return Err(setting("state", format!("every field needs {n} values (one per environment)")));
+        }
+        self.batch.restore(&s, seeds.as_deref()).py_err()?;
+        if let Some(r) = &mut self.reused {
+            r.shown = None;
+        }
+        Ok(())
     }
 
     /// Environment `i`'s maze as ASCII art with its agent drawn as `A`.
@@ -558,8 +710,7 @@ impl VecCore {
         if i >= self.n() {
             return Err(setting("index", format!("{i} is not an environment (there are {})", self.n())));
         }
-        let m = self.batch.env_maze()[i] as usize;
-        let pos = self.batch.with_state(|v| v.pos[i] as usize).py_err()?;
+        let (m, pos) = self.batch.with_state(|v| (v.maze[i] as usize, v.pos[i] as usize)).py_err()?;
         Ok((m, pos))
     }
 }

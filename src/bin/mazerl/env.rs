@@ -1,4 +1,5 @@
-//! `mazerl env run`: N environments x K random steps; throughput and episodes.
+//! `mazerl env run`: N environments x K random steps, on one maze or on a generated pool (a new
+//! maze every episode); throughput and episodes.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -9,6 +10,7 @@ use clap::{Args, Subcommand};
 use super::maze::RewardArgs;
 use super::{emit, json_text, load_or_paper, BackendArg, ReadArgs};
 use mazerl::env::{replicate, Actions, AutoReset, EnvBatch, EnvConfig, MazeSet, StartMode};
+use mazerl::maze::{GenOptions, Maze};
 use mazerl::progress::{rate, Bar};
 use mazerl::{Error, Result};
 
@@ -21,8 +23,17 @@ pub enum EnvCmd {
 #[derive(Args, Debug)]
 pub struct EnvRunArgs {
     /// Maze file (default: the shipped paper maze, mazes/paper-61x21.txt).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "pool")]
     maze: Option<PathBuf>,
+    /// Run on a pool of this many generated mazes, each episode's maze drawn from it.
+    #[arg(long)]
+    pool: Option<usize>,
+    /// Size of the pool's mazes, WIDTHxHEIGHT (odd sides).
+    #[arg(long, default_value = "21x21", requires = "pool")]
+    pool_size: String,
+    /// Seed of the pool's generator (another seed gives other mazes).
+    #[arg(long, default_value_t = 0, requires = "pool")]
+    pool_seed: u32,
     /// Environments in the batch.
     #[arg(long, default_value_t = 4096)]
     envs: usize,
@@ -53,21 +64,30 @@ pub struct EnvRunArgs {
 /// Runs one `mazerl env` subcommand.
 pub fn run(cmd: EnvCmd) -> Result<()> {
     let EnvCmd::Run(a) = cmd;
-    let maze = load_or_paper(a.maze.as_deref(), &a.read)?;
     if a.steps == 0 {
         return Err(Error::setting("steps", "must be at least 1"));
     }
+    let mazes = match a.pool {
+        None => vec![load_or_paper(a.maze.as_deref(), &a.read)?],
+        Some(count) => {
+            let (w, h) = parse_size(&a.pool_size)?;
+            Maze::generate_pool(&GenOptions::new(w, h, a.pool_seed), count)?
+        }
+    };
     let config = EnvConfig {
         rewards: a.rewards.rewards(),
         start: if a.random_start { StartMode::RandomOpen } else { StartMode::Fixed },
         autoreset: if a.autoreset == "same-step" { AutoReset::SameStep } else { AutoReset::NextStep },
         max_steps: a.max_steps,
         seed: a.seed,
+        pool: a.pool.map_or(0, |_| mazes.len() as u32),
     };
     config.validate()?;
     let device = a.backend.select()?.device;
     let env_maze = replicate(a.envs)?;
-    let mut batch = EnvBatch::new(&device, MazeSet::single(&maze)?, env_maze, config)?;
+    let set = MazeSet::new(&mazes)?;
+    let maze_bytes = set.bytes();
+    let mut batch = EnvBatch::new(&device, set, env_maze, config)?;
     // Progress in slices of the run; without a terminal the run is one dispatch sequence.
     let show = std::io::stderr().is_terminal();
     let bar = if show { Bar::new(a.steps as u64, "steps per env") } else { Bar::hidden() };
@@ -110,6 +130,8 @@ pub fn run(cmd: EnvCmd) -> Result<()> {
         episodes_ended: u64,
         episodes_reached_goal: u64,
         mean_last_return: Option<f64>,
+        pool: Option<usize>,
+        maze_table_bytes: u64,
     }
     let summary = Summary {
         envs: a.envs,
@@ -123,12 +145,18 @@ pub fn run(cmd: EnvCmd) -> Result<()> {
         episodes_ended: episodes,
         episodes_reached_goal: goals,
         mean_last_return,
+        pool: a.pool,
+        maze_table_bytes: maze_bytes,
     };
     if a.json {
         return emit(&json_text(&summary)?);
     }
+    let on = match a.pool {
+        Some(k) => format!(" on a pool of {k} {} mazes ({} bytes of maze tables)", a.pool_size, maze_bytes),
+        None => String::new(),
+    };
     emit(&format!(
-        "{} random-action environments x {} steps on {} ({}{})\n  {:.3e} env-steps/s ({} steps in {:.3} s)\n  \
+        "{} random-action environments{on} x {} steps on {} ({}{})\n  {:.3e} env-steps/s ({} steps in {:.3} s)\n  \
          episodes ended {}, reached the goal {}, mean return of each env's last episode {}\n",
         summary.envs,
         summary.steps_per_env,
@@ -142,4 +170,11 @@ pub fn run(cmd: EnvCmd) -> Result<()> {
         summary.episodes_reached_goal,
         summary.mean_last_return.map_or("n/a".into(), |r| format!("{r:.3}")),
     ))
+}
+
+/// `WIDTHxHEIGHT` as two numbers.
+fn parse_size(text: &str) -> Result<(usize, usize)> {
+    let bad = || Error::setting("pool_size", format!("'{text}' is not WIDTHxHEIGHT (for example 21x11)"));
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
 }

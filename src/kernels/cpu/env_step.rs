@@ -24,13 +24,12 @@ use crate::kernels::layout::{
 /// loads and float adds; several in lockstep hide the latency and let the compiler use SIMD.
 pub const LANES: usize = 8;
 
-/// What every environment of a dispatch reads: its parameters, the maze tables, each
-/// environment's maze, the supplied actions (step-major) and the per-environment seeds.
+/// What every environment of a dispatch reads: its parameters, the maze tables, the supplied
+/// actions (step-major) and the per-environment seeds.
 #[derive(Clone, Copy)]
 struct Inputs<'a> {
     p: &'a EnvParams,
     set: &'a Tables<'a>,
-    env_maze: &'a [u32],
     actions: &'a [u32],
     env_seed: &'a [u32],
     n: usize,
@@ -47,19 +46,21 @@ struct Fields<'a> {
     ret: &'a mut [f32],
     last_ret: &'a mut [f32],
     reward: &'a mut [f32],
+    maze: &'a mut [u32],
 }
 
 /// The kernel table's entry point: the bindings of `shaders/env_step.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, descs, trans, open, env_maze, actions, state, env_seed] = &mut a.bufs[..] else {
-        unreachable!("env_step has 8 bindings")
+    let [p, descs, trans, open, actions, state, env_seed] = &mut a.bufs[..] else {
+        unreachable!("env_step has 7 bindings")
     };
     let p: EnvParams = params(p);
-    env_step(&p, bytemuck::cast_slice(descs), trans, open, env_maze, actions, state, env_seed);
+    env_step(&p, bytemuck::cast_slice(descs), trans, open, actions, state, env_seed);
 }
 
 /// Runs `params.k_steps` steps of every environment of `state` (all `params.n_envs` of them; the
-/// state is field-major, field `f` of env `i` at `f * n + i`). `actions` is step-major
+/// state is field-major, field `f` of env `i` at `f * n + i`; each runs on the maze its `FIELD_MAZE`
+/// names, drawn anew at each episode start on a pool). `actions` is step-major
 /// (`actions[k * n + i]`) when `params.mode` has [`PARAM_SUPPLIED_ACTIONS`], and ignored otherwise;
 /// `env_seed` (one seed per environment) is read when it has [`PARAM_ENV_SEEDS`].
 pub fn env_step(
@@ -67,13 +68,11 @@ pub fn env_step(
     descs: &[MazeDesc],
     trans: &[u32],
     open: &[u32],
-    env_maze: &[u32],
     actions: &[u32],
     state: &mut [u32],
     env_seed: &[u32],
 ) {
-    let n = env_maze.len();
-    debug_assert_eq!(n, params.n_envs as usize);
+    let n = params.n_envs as usize;
     debug_assert_eq!(state.len(), N_FIELDS as usize * n);
     // A few chunks per thread for balance, each a whole number of lane groups.
     let threads = rayon::current_num_threads().max(1);
@@ -85,11 +84,12 @@ pub fn env_step(
     let (goals, rest) = rest.split_at_mut(n);
     let (flags, rest) = rest.split_at_mut(n);
     let (ret, rest) = rest.split_at_mut(n);
-    let (last_ret, reward) = rest.split_at_mut(n);
+    let (last_ret, rest) = rest.split_at_mut(n);
+    let (reward, maze) = rest.split_at_mut(n);
     let (ret, last_ret, reward): (&mut [f32], &mut [f32], &mut [f32]) =
         (bytemuck::cast_slice_mut(ret), bytemuck::cast_slice_mut(last_ret), bytemuck::cast_slice_mut(reward));
     let set = Tables { descs, trans, open };
-    let x = Inputs { p: params, set: &set, env_maze, actions, env_seed, n };
+    let x = Inputs { p: params, set: &set, actions, env_seed, n };
     let run = |first: usize, mut f: Fields<'_>| {
         let len = f.pos.len();
         if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
@@ -110,7 +110,7 @@ pub fn env_step(
     // thread, without rayon (whose parallel loops, called from outside its pool, hand the work to
     // a worker and wait for it even when there is one chunk).
     if !splits(n, params.k_steps) {
-        return run(0, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward });
+        return run(0, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward, maze });
     }
     pos.par_chunks_mut(chunk)
         .zip(t.par_chunks_mut(chunk))
@@ -121,10 +121,13 @@ pub fn env_step(
         .zip(ret.par_chunks_mut(chunk))
         .zip(last_ret.par_chunks_mut(chunk))
         .zip(reward.par_chunks_mut(chunk))
+        .zip(maze.par_chunks_mut(chunk))
         .enumerate()
-        .for_each(|(c, ((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward))| {
-            run(c * chunk, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward })
-        });
+        .for_each(
+            |(c, (((((((((pos, t), clock), episodes), goals), flags), ret), last_ret), reward), maze))| {
+                run(c * chunk, Fields { pos, t, clock, episodes, goals, flags, ret, last_ret, reward, maze })
+            },
+        );
 }
 
 /// One step with supplied actions of environments `first..first + f.pos.len()`, in place: what a
@@ -134,12 +137,12 @@ pub fn env_step(
 /// reset, a goal, the step cap), and the last few environments, go one by one through a lane of
 /// one ([`run_lanes`]).
 fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
-    let Inputs { p, set, env_maze, actions, .. } = *x;
+    let Inputs { p, set, actions, .. } = *x;
     let len = f.pos.len();
     let base = if let [one] = set.descs { Some(one.trans_offset) } else { None };
     let mut j = 0;
     while j + LANES <= len {
-        if !plain_group(p, set, base, &env_maze[first + j..][..LANES], &actions[first + j..][..LANES], f, j) {
+        if !plain_group(p, set, base, &actions[first + j..][..LANES], f, j) {
             for g in j..j + LANES {
                 run_lanes::<1>(x, first + g, f, g);
             }
@@ -159,7 +162,6 @@ fn plain_group(
     p: &EnvParams,
     set: &Tables<'_>,
     base: Option<u32>,
-    env_maze: &[u32],
     actions: &[u32],
     f: &mut Fields<'_>,
     j: usize,
@@ -171,7 +173,7 @@ fn plain_group(
     let base = match base {
         Some(b) => u32x8::splat(b),
         None => {
-            let m: &[u32; LANES] = env_maze.try_into().expect("lane slice");
+            let m: &[u32; LANES] = group(f.maze, j);
             u32x8::from(m.map(|m| set.descs[m as usize].trans_offset))
         }
     };
@@ -224,15 +226,15 @@ pub fn splits(n_envs: usize, k_steps: u32) -> bool {
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
 fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j: usize) {
-    let Inputs { p, set, env_maze, actions, env_seed, n } = *x;
+    let Inputs { p, set, actions, env_seed, n } = *x;
     // Each lane's seed and stream: the batch's seed and its index, or its own seed (stream 0)
     // under PARAM_ENV_SEEDS. The full step context is built only for a step with an event.
     let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
     let seed: [u32; G] = std::array::from_fn(|g| if own_seeds { env_seed[first + g] } else { p.seed });
     let stream: [u32; G] =
         std::array::from_fn(|g| if own_seeds { 0 } else { p.stream_offset.wrapping_add((first + g) as u32) });
-    let desc: [&MazeDesc; G] = std::array::from_fn(|g| &set.descs[env_maze[first + g] as usize]);
-    let base: [u32; G] = std::array::from_fn(|g| desc[g].trans_offset);
+    let mut maze: [u32; G] = f.maze[j..j + G].try_into().expect("lane slice");
+    let mut base: [u32; G] = std::array::from_fn(|g| set.descs[maze[g] as usize].trans_offset);
     let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
     let mut t: [u32; G] = f.t[j..j + G].try_into().expect("lane slice");
     let mut clock: [u32; G] = f.clock[j..j + G].try_into().expect("lane slice");
@@ -278,7 +280,8 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
         } else {
             for g in 0..G {
                 let lane_p = EnvParams { seed: seed[g], ..*p };
-                let cx = StepCtx { params: &lane_p, desc: desc[g], trans, open: set.open, stream: stream[g] };
+                let cx =
+                    StepCtx { params: &lane_p, descs: set.descs, trans, open: set.open, stream: stream[g] };
                 let mut s = EnvLocal {
                     pos: pos[g],
                     t: t[g],
@@ -289,8 +292,13 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
                     ret: ret[g],
                     last_ret: last_ret[g],
                     reward: reward[g],
+                    maze: maze[g],
                 };
                 step_one(&mut s, a[g], &cx);
+                if s.maze != maze[g] {
+                    maze[g] = s.maze;
+                    base[g] = set.descs[s.maze as usize].trans_offset;
+                }
                 (pos[g], t[g], clock[g], episodes[g], goals[g]) = (s.pos, s.t, s.clock, s.episodes, s.goals);
                 (flags[g], ret[g], last_ret[g], reward[g]) = (s.flags, s.ret, s.last_ret, s.reward);
             }
@@ -305,4 +313,5 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
     f.ret[j..j + G].copy_from_slice(&ret);
     f.last_ret[j..j + G].copy_from_slice(&last_ret);
     f.reward[j..j + G].copy_from_slice(&reward);
+    f.maze[j..j + G].copy_from_slice(&maze);
 }

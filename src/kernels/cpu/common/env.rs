@@ -1,11 +1,11 @@
 //! The environment rules of one step, the mirror of `shaders/common/env.wgsl` (see `crate::env`
-//! for the rules in prose): where an episode starts, the random action of a clock, the reward of a
-//! move, and [`step_one`].
+//! for the rules in prose): which maze of a pool an episode runs on, where it starts, the random
+//! action of a clock, the reward of a move, and [`step_one`].
 // SYNC: shaders/common/env.wgsl
 
 use crate::kernels::layout::{
-    EnvParams, MazeDesc, DRAW_ACTION, DRAW_START, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED,
-    FLAG_NEEDS_RESET, FLAG_TERMINATED, FLAG_TRUNCATED, PARAM_RANDOM_START, PARAM_SAME_STEP,
+    EnvParams, MazeDesc, DRAW_ACTION, DRAW_MAZE, DRAW_START, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED,
+    FLAG_NEEDS_RESET, FLAG_TERMINATED, FLAG_TRUNCATED, PARAM_POOL, PARAM_RANDOM_START, PARAM_SAME_STEP,
 };
 use crate::rng;
 
@@ -26,6 +26,14 @@ pub fn episode_start(
     } else {
         desc.start
     }
+}
+
+/// The maze of episode `episode` of the environment with RNG stream `stream` on a pool of `pool`
+/// mazes (maze indices `0..pool` of the set).
+// SYNC: shaders/common/env.wgsl (pool_maze)
+#[inline(always)]
+pub fn pool_maze(pool: u32, seed: u32, stream: u32, episode: u32) -> u32 {
+    rng::below(rng::hash(seed, stream, episode, DRAW_MAZE), pool)
 }
 
 /// One environment's state while a stepper works on it (registers, not buffers).
@@ -52,15 +60,17 @@ pub struct EnvLocal {
     pub last_ret: f32,
     /// Reward of the last step (0 after a reset step); state field `FIELD_REWARD`.
     pub reward: f32,
+    /// The current episode's maze (an index into the set); state field `FIELD_MAZE`.
+    pub maze: u32,
 }
 
-/// The tables a step reads: the batch's shared mazes plus one env's descriptor and stream.
+/// The tables a step reads: the batch's shared mazes plus one env's stream.
 #[derive(Clone, Copy, Debug)]
 pub struct StepCtx<'a> {
-    /// The dispatch's parameters: rewards, step cap, seed and the `PARAM_*` mode bits.
+    /// The dispatch's parameters: rewards, step cap, seed, pool size and the `PARAM_*` mode bits.
     pub params: &'a EnvParams,
-    /// The descriptor of this environment's maze (its table offsets, start cell and size).
-    pub desc: &'a MazeDesc,
+    /// Every maze's descriptor (its table offsets, start cell and size), indexed by `EnvLocal::maze`.
+    pub descs: &'a [MazeDesc],
     /// Every maze's transition table: 4 `ENTRY_*` words per cell, indexed from
     /// `desc.trans_offset` by `cell * 4 + action`.
     pub trans: &'a [u32],
@@ -104,6 +114,19 @@ pub fn reward_of(entry: u32, goal: f32, step: f32, wall: f32) -> f32 {
     }
 }
 
+/// Puts `s` on the first cell of the episode numbered `s.episodes`: on a pool (`PARAM_POOL`) that
+/// episode's maze is drawn first.
+// SYNC: shaders/common/env.wgsl (begin_episode)
+#[inline(always)]
+pub fn begin_episode(s: &mut EnvLocal, cx: &StepCtx<'_>) {
+    let p = cx.params;
+    if p.mode & PARAM_POOL != 0 {
+        s.maze = pool_maze(p.pool, p.seed, cx.stream, s.episodes);
+    }
+    let desc = &cx.descs[s.maze as usize];
+    s.pos = episode_start(cx.open, desc, p.mode & PARAM_RANDOM_START != 0, p.seed, cx.stream, s.episodes);
+}
+
 /// One step of one environment under the rules in the module docs.
 // SYNC: shaders/common/env.wgsl (env_step_one)
 #[inline(always)]
@@ -111,15 +134,15 @@ pub fn step_one(s: &mut EnvLocal, action: u32, cx: &StepCtx<'_>) {
     let p = cx.params;
     s.clock = s.clock.wrapping_add(1);
     if s.flags & FLAG_NEEDS_RESET != 0 {
-        s.pos =
-            episode_start(cx.open, cx.desc, p.mode & PARAM_RANDOM_START != 0, p.seed, cx.stream, s.episodes);
+        begin_episode(s, cx);
         s.t = 0;
         s.ret = 0.0;
         s.reward = 0.0;
         s.flags = 0;
         return;
     }
-    let entry = cx.trans[(cx.desc.trans_offset + s.pos * 4 + (action & 3)) as usize];
+    let desc = &cx.descs[s.maze as usize];
+    let entry = cx.trans[(desc.trans_offset + s.pos * 4 + (action & 3)) as usize];
     let goal = entry & ENTRY_GOAL != 0;
     let bump = entry & ENTRY_BUMP != 0;
     let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
@@ -135,14 +158,7 @@ pub fn step_one(s: &mut EnvLocal, action: u32, cx: &StepCtx<'_>) {
         s.goals = s.goals.wrapping_add(goal as u32);
         s.last_ret = s.ret;
         if p.mode & PARAM_SAME_STEP != 0 {
-            s.pos = episode_start(
-                cx.open,
-                cx.desc,
-                p.mode & PARAM_RANDOM_START != 0,
-                p.seed,
-                cx.stream,
-                s.episodes,
-            );
+            begin_episode(s, cx);
             s.t = 0;
             s.ret = 0.0;
         } else {
