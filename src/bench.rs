@@ -86,7 +86,7 @@ impl BenchRow {
             max_per_second: steps as f64 / m.fastest,
             repeats: m.repeats,
             unit: match workload {
-                "env_step" => "env-steps/s",
+                w if w.starts_with("env_step") => "env-steps/s",
                 w if w.starts_with("dqn") => "sample-gradients/s",
                 _ => "agent-steps/s",
             }
@@ -190,10 +190,40 @@ pub fn env_step_rows(
     device: &Device,
     sizes: &[usize],
     opts: &BenchOptions,
+    progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    env_rows("env_step", maze, MazeSet::single(maze)?, EnvConfig::default(), device, sizes, opts, progress)
+}
+
+/// Mazes of the pool workload ([`env_pool_rows`]): `POOL_BENCH.0` generated mazes of
+/// `POOL_BENCH.1 x POOL_BENCH.2`, pool seed 0.
+pub const POOL_BENCH: (usize, usize, usize) = (1000, 21, 21);
+
+/// Random-action env stepping on a pool of [`POOL_BENCH`] mazes, a new maze every episode
+/// (episodes of at most 200 steps, so that every environment draws many), workload `env_step_pool`.
+pub fn env_pool_rows(
+    device: &Device,
+    sizes: &[usize],
+    opts: &BenchOptions,
+    progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    let (count, w, h) = POOL_BENCH;
+    let mazes = Maze::generate_pool(&crate::maze::GenOptions::new(w, h, 0), count)?;
+    let config = EnvConfig { pool: count as u32, max_steps: 200, ..EnvConfig::default() };
+    env_rows("env_step_pool", &mazes[0], MazeSet::new(&mazes)?, config, device, sizes, opts, progress)
+}
+
+/// Rows of `workload` on `set`, labelled with `label`'s size.
+fn env_rows(
+    workload: &str,
+    label: &Maze,
+    set: MazeSet,
+    config: EnvConfig,
+    device: &Device,
+    sizes: &[usize],
+    opts: &BenchOptions,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>> {
-    let set = MazeSet::single(maze)?;
-    let config = EnvConfig::default();
     let mut rows = Vec::new();
     for &n in sizes {
         let (mut batch, setup) =
@@ -207,7 +237,7 @@ pub fn env_step_rows(
             batch.run(Actions::Random, k)?;
             batch.sync()
         })?;
-        let row = BenchRow::new("env_step", device, maze, n, setup, &m, 1);
+        let row = BenchRow::new(workload, device, label, n, setup, &m, 1);
         progress(&row);
         rows.push(row);
     }

@@ -176,3 +176,62 @@ def test_seeds_that_do_not_fit_are_refused():
         env.reset(seed=-1)
     with pytest.raises(ValueError, match="does not fit"):
         mazerl.MazePool.generate(2, 9, 7, seed=2**40)
+
+
+def test_vector_record_video_writes_a_video_of_the_batch(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers.vector import RecordVideo
+
+    pool = mazerl.MazePool([mazerl.Maze.generate(9, 7, seed=1), mazerl.Maze.generate(13, 9, seed=2)])
+    env = mazerl.VectorEnv(pool, num_envs=4, render_mode="rgb_array", random_start=True, max_episode_steps=15)
+    env.reset(seed=0)
+    frames = env.render()
+    assert len({f.shape for f in frames}) == 1, "every frame has the largest maze's shape"
+    env = RecordVideo(env, video_folder=str(tmp_path), episode_trigger=lambda e: e == 0, disable_logger=True)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        env.step(rng.integers(0, 4, 4))
+    env.close()
+    videos = sorted(tmp_path.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000
+
+
+def test_sb3_vec_env_gives_terminal_observations_and_trains_ppo_to_the_goal():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: F401
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from mazerl.sb3 import VecEnv
+
+    import torch
+
+    torch.set_num_threads(1)
+    m = mazerl.Maze.from_array(np.array([[2, 1, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 3]]))
+    env = VecEnv(m, num_envs=8, obs="coords", max_episode_steps=30, reward_step=-0.02, seed=0)
+    obs = env.reset()
+    assert obs.shape == (8, 2)
+    obs, rew, dones, infos = env.step(np.full(8, 2))
+    assert rew.dtype == np.float32 and not dones.any() and infos == [{}] * 8
+    # Truncation: the info says so and carries the final observation; obs is the new episode's.
+    short = VecEnv(m, num_envs=2, max_episode_steps=1)
+    short.reset()
+    obs, _, dones, infos = short.step(np.array([3, 2]))
+    assert dones.all()
+    assert infos[0]["TimeLimit.truncated"] and infos[1]["TimeLimit.truncated"]
+    np.testing.assert_array_equal(infos[0]["terminal_observation"], [0.0, 0.25])
+    np.testing.assert_array_equal(obs[0], [0.0, 0.0])
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        VecEnv(mazerl.VectorEnv(m, num_envs=2))
+    model = PPO("MlpPolicy", VecMonitor(env), n_steps=32, batch_size=64, learning_rate=3e-3, gamma=0.95,
+                seed=0, device="cpu", verbose=0)
+    model.learn(5_000)
+    one = mazerl.MazeEnv(m, max_episode_steps=30)
+    o, _ = one.reset(seed=0)
+    for t in range(1, 31):
+        a, _ = model.predict(o, deterministic=True)
+        o, r, te, tr, _ = one.step(int(a))
+        if te or tr:
+            break
+    assert te and t == 6, f"greedy PPO: terminated {te} after {t} steps (the shortest path is 6)"

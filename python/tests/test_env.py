@@ -336,5 +336,6 @@ def test_the_bench_runs_and_reports_every_column():
     rows = json.loads(p.stdout)
     assert [r["n"] for r in rows] == [1, 8]
     for r in rows:
-        for k in ["coords", "coords_reused", "onehot", "onehot_reused"]:
+        for k in ["coords", "coords_reused", "onehot", "onehot_reused", "view", "view_reused", "pool_coords",
+                  "pool_coords_reused", "pool_view_reused"]:
             assert r[k] > 0, (k, r)

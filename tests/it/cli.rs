@@ -221,7 +221,7 @@ fn env_run_and_bench_json() {
     ]);
     assert_eq!(code, 0, "{err}");
     let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
-    assert_eq!(rows.len(), 5, "env_step and q_learn at n = 1 and 64, dqn_h10 at 2");
+    assert_eq!(rows.len(), 7, "env_step, env_step_pool and q_learn at n = 1 and 64, dqn_h10 at 2");
     for r in &rows {
         for key in ["workload", "backend", "adapter", "n", "steps_per_second", "unit", "repeats"] {
             assert!(r.get(key).is_some(), "bench row lacks {key}: {r}");
@@ -236,9 +236,13 @@ fn env_run_and_bench_json() {
         assert!((own / rate("steps_per_second") - 1.0).abs() < 1e-9, "{r}");
     }
     let workloads: Vec<&str> = rows.iter().map(|r| r["workload"].as_str().unwrap()).collect();
-    assert_eq!(workloads, ["env_step", "env_step", "q_learn", "q_learn", "dqn_h10"]);
+    assert_eq!(
+        workloads,
+        ["env_step_pool", "env_step_pool", "env_step", "env_step", "q_learn", "q_learn", "dqn_h10"]
+    );
     let units: Vec<&str> = rows.iter().map(|r| r["unit"].as_str().unwrap()).collect();
-    assert_eq!(units, ["env-steps/s", "env-steps/s", "agent-steps/s", "agent-steps/s", "sample-gradients/s"]);
+    let env = "env-steps/s";
+    assert_eq!(units, [env, env, env, env, "agent-steps/s", "agent-steps/s", "sample-gradients/s"]);
 }
 
 #[test]

@@ -356,12 +356,14 @@ impl VecCore {
             "next_step" | "next-step" => (AutoReset::NextStep, false),
             "same_step" | "same-step" => (AutoReset::SameStep, false),
             "disabled" => (AutoReset::NextStep, true),
-            other => return Err(setting(
-                "autoreset_mode",
-                format!(
+            other => {
+                return Err(setting(
+                    "autoreset_mode",
+                    format!(
                     "'{other}' is not one of next_step, same_step, disabled (gymnasium.vector.AutoresetMode)"
                 ),
-            )),
+                ))
+            }
         };
         if pool && mazes.is_empty() {
             return Err(setting("pool", "a pool of 0 mazes: give at least one maze"));
@@ -670,7 +672,9 @@ impl VecCore {
         Ok(out)
     }
 
-    /// Environment `i`'s maze as an RGB image, `cell_px` pixels a cell, uint8 `[H*px, W*px, 3]`.
+    /// Environment `i`'s maze as an RGB image, `cell_px` pixels a cell, uint8 `[H*px, W*px, 3]` for
+    /// the largest `H x W` of the batch's mazes (a smaller maze is padded with wall), so that every
+    /// environment's frame has one shape, as Gymnasium's vector `RecordVideo` tiles them.
     #[pyo3(signature = (i, cell_px = 8))]
     fn render_rgb<'py>(
         &self,
@@ -683,20 +687,20 @@ impl VecCore {
         }
         let (m, pos) = self.cell_of(i)?;
         let maze = &self.mazes[m];
-        let (h, w) = (maze.height() * cell_px, maze.width() * cell_px);
+        let rows = self.mazes.iter().map(Maze::height).max().unwrap_or(1);
+        let cols = self.mazes.iter().map(Maze::width).max().unwrap_or(1);
+        let (h, w) = (rows * cell_px, cols * cell_px);
         let mut img = vec![0u8; h * w * 3];
         for y in 0..h {
             for x in 0..w {
-                let cell = (y / cell_px) * maze.width() + x / cell_px;
-                let rgb = if cell == pos {
-                    [0x1e, 0x63, 0xd6]
-                } else {
-                    match maze.cells()[cell] {
-                        mazerl::maze::Cell::Wall => [0x22, 0x22, 0x22],
-                        mazerl::maze::Cell::Open => [0xf4, 0xf4, 0xf4],
-                        mazerl::maze::Cell::Start => [0x2e, 0x7d, 0x32],
-                        mazerl::maze::Cell::Goal => [0xc6, 0x28, 0x28],
-                    }
+                let (r, c) = (y / cell_px, x / cell_px);
+                let cell = (r < maze.height() && c < maze.width()).then(|| r * maze.width() + c);
+                let rgb = match cell.map(|k| (k == pos, maze.cells()[k])) {
+                    Some((true, _)) => [0x1e, 0x63, 0xd6],
+                    None | Some((false, mazerl::maze::Cell::Wall)) => [0x22, 0x22, 0x22],
+                    Some((false, mazerl::maze::Cell::Open)) => [0xf4, 0xf4, 0xf4],
+                    Some((false, mazerl::maze::Cell::Start)) => [0x2e, 0x7d, 0x32],
+                    Some((false, mazerl::maze::Cell::Goal)) => [0xc6, 0x28, 0x28],
                 };
                 img[(y * w + x) * 3..][..3].copy_from_slice(&rgb);
             }

@@ -111,6 +111,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     for device in &devices {
         let b = device.kind();
+        for &n in &a.sizes {
+            let r = bench::env_pool_rows(device, &[n], &opts, progress);
+            rows.extend(fitting(&format!("env_step_pool {b} n={n}"), r)?);
+        }
         for maze in &mazes {
             let m = format!("{}x{}", maze.width(), maze.height());
             for &n in &a.sizes {
