@@ -14,7 +14,7 @@ mod solve;
 
 pub use error::{MazeError, MazeErrorKind};
 pub use format::{detect_format, Format, ParseOptions};
-pub use gen::GenOptions;
+pub use gen::{pool_seed, GenOptions, MAX_POOL};
 pub use metrics::Metrics;
 pub use render::Overlay;
 pub use rewards::{Rewards, MAX_REWARD, MIN_REWARD};
