@@ -181,14 +181,15 @@ fn bench_runs_every_workload_on_every_maze() {
     let got: Vec<(&str, &str)> =
         rows.iter().map(|r| (r["workload"].as_str().unwrap(), r["maze"].as_str().unwrap())).collect();
     let want = [("env_step", "21x11"), ("q_learn", "21x11"), ("dqn_h5", "21x11")];
-    let want: Vec<(&str, &str)> = want.into_iter().chain(want.map(|(w, _)| (w, "5x5"))).collect();
+    let pool = [("env_step_pool", "21x21")];
+    let want: Vec<(&str, &str)> = pool.into_iter().chain(want).chain(want.map(|(w, _)| (w, "5x5"))).collect();
     assert_eq!(got, want);
     for r in &rows {
         assert!(r["setup_seconds"].as_f64().unwrap() >= 0.0, "{r}");
         assert!(r["batch_bytes"].as_u64().unwrap() > 0, "{r}");
     }
     // The Q-learning row counts its tables: 3 agents x 231 cells x 16 bytes, and more.
-    assert!(rows[1]["batch_bytes"].as_u64().unwrap() > 3 * 231 * 16, "{}", rows[1]);
+    assert!(rows[2]["batch_bytes"].as_u64().unwrap() > 3 * 231 * 16, "{}", rows[2]);
     let (code, _, err) = mazerl(&["bench", "--mazes", "12xfoo"]);
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("--mazes") && err.contains("12xfoo"), "{err}");
@@ -203,6 +204,43 @@ fn env_run_and_bench_json() {
     assert_eq!(v["total_steps"].as_u64(), Some(65 * 500));
     assert_eq!(v["backend"].as_str(), Some("cpu"));
     assert!(err.contains("backend cpu"), "the choice is announced: {err}");
+
+    // On a pool of generated mazes: the pool and its tables' bytes are in the summary.
+    let (code, out, err) = mazerl(&[
+        "env",
+        "run",
+        "--pool",
+        "20",
+        "--pool-size",
+        "9x7",
+        "--envs",
+        "65",
+        "--steps",
+        "300",
+        "--max-steps",
+        "30",
+        "--json",
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["pool"].as_u64(), Some(20));
+    // 20 mazes of 63 cells: descriptors, 4-entry transition rows and start cells.
+    let bytes = v["maze_table_bytes"].as_u64().unwrap();
+    assert!(bytes > 20 * (32 + 63 * 16) && bytes < 20 * (32 + 63 * 20), "{v}");
+    assert!(v["episodes_ended"].as_u64().unwrap() >= 65 * 9, "{v}");
+    for (args, want) in [
+        (&["--pool", "3", "--pool-size", "9by7"][..], "--pool-size"),
+        (&["--pool", "0"][..], "pool"),
+        (&["--pool", "3", "--pool-size", "8x7"][..], "--pool-size: invalid width: 8 must be odd"),
+        (&["--pool", "3", "--maze", "mazes/tiny-5x5.txt"][..], "cannot be used with"),
+    ] {
+        let (code, _, err) = mazerl(&[&["env", "run", "--steps", "5"][..], args].concat());
+        assert_ne!(code, 0, "{args:?}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
 
     let (code, out, err) = mazerl(&[
         "bench",

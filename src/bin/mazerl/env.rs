@@ -71,7 +71,10 @@ pub fn run(cmd: EnvCmd) -> Result<()> {
         None => vec![load_or_paper(a.maze.as_deref(), &a.read)?],
         Some(count) => {
             let (w, h) = parse_size(&a.pool_size)?;
-            Maze::generate_pool(&GenOptions::new(w, h, a.pool_seed), count)?
+            let opts = GenOptions::new(w, h, a.pool_seed);
+            // The generator's width and height are this command's --pool-size.
+            opts.validate().map_err(|e| Error::setting("pool_size", e.to_string()))?;
+            Maze::generate_pool(&opts, count)?
         }
     };
     let config = EnvConfig {
