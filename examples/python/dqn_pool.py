@@ -7,7 +7,8 @@ agent-centred view, evaluated on held-out mazes beside a random policy.
 It trains on `--train` mazes (pool seed 0) with a new maze every episode and random starts, then
 runs the greedy policy once from the start of each of `--test` held-out mazes (pool seed 1) and
 prints the success rate and the mean ratio of the path taken to the shortest path, with a uniformly
-random policy's figures on the same mazes beside them. `--obs sensors` gives the network mazerl's
+random policy's figures on the same mazes beside them (and the policy with 5% random actions, which
+breaks the loops a reactive policy falls into). `--obs sensors` gives the network mazerl's
 `sensors` features (walls around, position, offset to the goal) instead of the view.
 
 One file, no framework: the vector env is a `mazerl.VectorEnv` (a `gymnasium.vector.VectorEnv`), the
@@ -33,6 +34,8 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--train", type=int, default=1000, help="training mazes (pool seed 0)")
     p.add_argument("--test", type=int, default=100, help="held-out mazes (pool seed 1)")
     p.add_argument("--size", default="21x11", help="maze size WIDTHxHEIGHT (odd sides)")
+    p.add_argument("--braid", type=float, default=None, help="generator: share of dead ends opened")
+    p.add_argument("--wall-density", type=float, default=None, help="generator: target wall density")
     p.add_argument("--obs", default="view", choices=["view", "sensors"])
     p.add_argument("--view-size", type=int, default=7)
     p.add_argument("--envs", type=int, default=32)
@@ -94,8 +97,9 @@ def main() -> None:
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     w, h = (int(x) for x in args.size.lower().split("x"))
-    train = mazerl.MazePool.generate(args.train, w, h, seed=0)
-    test = mazerl.MazePool.generate(args.test, w, h, seed=1)
+    gen = dict(braid=args.braid, wall_density=args.wall_density)
+    train = mazerl.MazePool.generate(args.train, w, h, seed=0, **gen)
+    test = mazerl.MazePool.generate(args.test, w, h, seed=1, **gen)
     seen = {m.to_text() for m in train}
     held_out = [m for m in test if m.to_text() not in seen]
     view = {"view_size": args.view_size} if args.obs == "view" else {}
@@ -164,13 +168,22 @@ def main() -> None:
     def random_policy(o, r):
         return r.integers(0, 4, len(o))
 
-    print(f"\n{len(held_out)} held-out {args.size} mazes (pool seed 1, not in the {args.train} training mazes), "
-          f"one episode each from the start, at most {args.max_episode_steps} steps; obs {args.obs}")
-    for name, policy in [("DQN (greedy)", greedy_policy), ("random", random_policy)]:
+    def eps_policy(o, r):
+        # A reactive policy that sees only its surroundings can loop forever between two cells;
+        # a 5% random action (as Atari DQN evaluations use) breaks the loops.
+        return np.where(r.random(len(o)) < 0.05, r.integers(0, 4, len(o)), greedy_policy(o, r))
+
+    shortest = np.mean([len(m.shortest_path()) - 1 for m in held_out])
+    print(f"\n{len(held_out)} held-out {args.size} mazes (pool seed 1, not in the {args.train} training mazes; "
+          f"{gen}; mean shortest path {shortest:.1f}), one episode each from the start, at most "
+          f"{args.max_episode_steps} steps; obs {args.obs}")
+    for name, policy in [("DQN (greedy)", greedy_policy), ("DQN (eps 0.05)", eps_policy),
+                         ("random", random_policy)]:
         rate, ratio = evaluate(held_out, policy, args, seed=7)
-        print(f"  {name:<13} success {rate:.2f}   path / shortest {ratio:.2f}")
-    rate, ratio = evaluate(list(train)[: len(held_out)], greedy_policy, args, seed=7)
-    print(f"  {'DQN on train':<13} success {rate:.2f}   path / shortest {ratio:.2f}   (first {len(held_out)} training mazes)")
+        print(f"  {name:<14} success {rate:.2f}   path / shortest {ratio:.2f}")
+    rate, ratio = evaluate(list(train)[: len(held_out)], eps_policy, args, seed=7)
+    print(f"  {'DQN (eps 0.05) on train':<13} success {rate:.2f}   path / shortest {ratio:.2f}   "
+          f"(first {len(held_out)} training mazes)")
 
 
 if __name__ == "__main__":
