@@ -18,7 +18,7 @@ use std::path::Path;
 
 use super::summary::{metrics, Row, Summary};
 use crate::error::Result;
-use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series};
+use crate::report::{BarChart, BarGroup, Chart, Heatmap, Legend, LineChart, Series, Size};
 use crate::stats::{mean, Stats};
 
 /// Most configurations drawn in one learning-curve plot.
@@ -183,8 +183,10 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                 range: Some((0.0, 1.0)),
                 annotate: Some(2),
                 colorbar_label: "converged".into(),
-                width: (s.rows.len() as u32 / rows.len().max(1) as u32 * 140 + 320).clamp(800, 4000),
-                ..Default::default()
+                size: Size(
+                    (s.rows.len() as u32 / rows.len().max(1) as u32 * 140 + 320).clamp(800, 4000),
+                    500,
+                ),
             };
             save("heatmap", &chart)?;
         }
@@ -216,9 +218,8 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                 y_label: "episodes (mean, 95% CI)".into(),
                 categories: cats.clone(),
                 groups: vec![group(false, "epsilon-greedy"), group(true, "pure greedy")],
-                legend: Legend::Auto,
-                width: (cats.len() as u32 * 80 + 200).clamp(800, 4000),
-                ..Default::default()
+                legend: Legend::Outside,
+                size: Size((cats.len() as u32 * 80 + 200).clamp(800, 4000), 500),
             };
             // A sweep in which nothing converged has no bar to draw.
             if !chart.is_empty() {
@@ -263,7 +264,7 @@ pub fn draw(s: &Summary, dir: &Path) -> Result<Vec<String>> {
                 series: r2.into_iter().map(|(n, v)| Series::new(n, v)).collect(),
                 markers: true,
                 y_range: Some((-1.0, 1.0)),
-                legend: Legend::Auto,
+                legend: Legend::Outside,
                 ..Default::default()
             };
             save("width_r2", &chart)?;
