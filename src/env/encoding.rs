@@ -189,10 +189,35 @@ impl ViewTable {
     /// Writes the view of an agent on cell `cell` of maze `m` into `out` (`k * k * 2` bytes).
     #[inline]
     pub fn write(&self, m: usize, cell: u32, out: &mut [u8]) {
+        // Rows of a fixed length for the common sides: the copies are moves the compiler inlines,
+        // not a memcpy call per row.
+        match self.k {
+            3 => self.rows::<6>(m, cell, out),
+            5 => self.rows::<10>(m, cell, out),
+            7 => self.rows::<14>(m, cell, out),
+            9 => self.rows::<18>(m, cell, out),
+            11 => self.rows::<22>(m, cell, out),
+            _ => self.rows_of(self.k * 2, m, cell, out),
+        }
+    }
+
+    #[inline(always)]
+    fn rows<const B: usize>(&self, m: usize, cell: u32, out: &mut [u8]) {
         let (off, pw) = self.mazes[m];
         let w = self.widths[m];
         let (row, col) = (cell as usize / w, cell as usize % w);
-        let row_bytes = self.k * 2;
+        for (dr, dst) in out.chunks_exact_mut(B).enumerate() {
+            let start = off + ((row + dr) * pw + col) * 2;
+            let src: &[u8; B] = self.grid[start..start + B].try_into().expect("view row");
+            let dst: &mut [u8; B] = dst.try_into().expect("view row");
+            *dst = *src;
+        }
+    }
+
+    fn rows_of(&self, row_bytes: usize, m: usize, cell: u32, out: &mut [u8]) {
+        let (off, pw) = self.mazes[m];
+        let w = self.widths[m];
+        let (row, col) = (cell as usize / w, cell as usize % w);
         for (dr, dst) in out.chunks_exact_mut(row_bytes).enumerate() {
             let start = off + ((row + dr) * pw + col) * 2;
             dst.copy_from_slice(&self.grid[start..start + row_bytes]);
