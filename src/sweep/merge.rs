@@ -90,7 +90,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport> {
                     runs.insert(r.id, (r, dir));
                 }
                 // Timing differs between two trainings of one run; nothing else may.
-                Some((kept, _)) if *kept == RunRecord { timing: kept.timing.clone(), ..r.clone() } => {
+                Some((kept, _)) if kept.same_result(&r) => {
                     report.duplicates += 1;
                 }
                 Some((_, from)) => {

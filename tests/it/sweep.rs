@@ -548,6 +548,26 @@ fn merged_shards_equal_the_unsharded_run_bit_for_bit() {
     assert_eq!(code, 0, "{text}");
     assert_eq!(canonical(&partial), canonical(&full));
 
+    // A shard trained twice differs in its timings only (the wall times of its batches and of its
+    // runs' convergence): its runs are duplicates, not conflicts.
+    let again = dir.join("again");
+    lib_run(&spec, &again, 100, Shard { index: 0, count: 3 }, false);
+    let runs = again.join("runs.jsonl");
+    let retimed: String = std::fs::read_to_string(&runs)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["timing"]["converged_seconds"] = serde_json::json!(99.5);
+            v["timing"]["batch_seconds"] = serde_json::json!(12.25);
+            v.to_string() + "\n"
+        })
+        .collect();
+    std::fs::write(&runs, retimed).unwrap();
+    let (code, text) = mazerl(&["sweep", "merge", p(&dir.join("twice")), p(&shards[0]), p(&again)]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("4 duplicate"), "{text}");
+
     // Shards of another spec are refused.
     let other = tiny_spec(&dir, 4);
     let foreign = dir.join("foreign");
