@@ -19,6 +19,7 @@
 //! (not bytes) after a leading byte-order mark. The reader never panics, whatever the input.
 
 use std::collections::VecDeque;
+use std::io::Read;
 use std::path::Path;
 
 use super::{Cell, Maze, MazeError, MazeErrorKind, MAX_CELLS, MAX_FILE_BYTES, MAX_SIDE};
@@ -372,15 +373,18 @@ impl Maze {
             };
             return Err(MazeError::new(kind));
         }
-        let bytes = crate::io::read_at_most(path, MAX_FILE_BYTES)
-            .map_err(|e| io(e.to_string()))?
-            .ok_or_else(|| {
-                io(format!(
-                "it holds more than {}, the most a maze file may (the largest maze, {MAX_CELLS} cells, is \
+        // One byte past the limit tells a file that is too large (or endless: /dev/zero) apart.
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+            .map_err(|e| io(e.to_string()))?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(io(format!(
+                "it holds more than {} MiB, the most a maze file may (the largest maze, {MAX_CELLS} cells, is \
                  32 MiB as digits); is it the right file?",
-                crate::io::show_bytes(MAX_FILE_BYTES)
-            ))
-            })?;
+                MAX_FILE_BYTES >> 20
+            )));
+        }
         let text = String::from_utf8(bytes).map_err(|e| {
             let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
             // The valid prefix is UTF-8 by definition, so this never falls back.

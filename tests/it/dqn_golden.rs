@@ -193,9 +193,9 @@ fn golden_lines(mirror: bool) -> Vec<String> {
         let data = batch_data(&mazes, &dqn_runs).unwrap();
         let (init, agents, in_dim) = (data.net.clone(), data.agents.clone(), data.params.in_dim);
         let mut b = if mirror {
-            Runner::Mirror(DqnTrain::reference(data).unwrap())
+            Runner::Mirror(Box::new(DqnTrain::reference(data).unwrap()))
         } else {
-            Runner::Fast(DqnBatch::new(&Device::Cpu, data).unwrap())
+            Runner::Fast(Box::new(DqnBatch::new(&Device::Cpu, data).unwrap()))
         };
         // Uneven dispatch lengths: a dispatch boundary must not show either.
         for k in (1..).map(|i| 37 + i % 5) {
@@ -226,8 +226,8 @@ fn golden_lines(mirror: bool) -> Vec<String> {
 
 /// A batch on the CPU: the fast path or the mirror.
 enum Runner {
-    Fast(DqnBatch),
-    Mirror(DqnTrain),
+    Fast(Box<DqnBatch>),
+    Mirror(Box<DqnTrain>),
 }
 
 impl Runner {
