@@ -43,7 +43,7 @@ use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, DRAW_INIT, NEVER, OPT_ADAM, PARAM_ALTERNATE_START,
     PARAM_RANDOM_START,
 };
-use crate::kernels::mem::{check_host_memory, too_large_host};
+use crate::kernels::mem::{check_host_memory, par_collect, reserve};
 use crate::kernels::{Device, MazeSet};
 use crate::learn::{CurveLayout, Window};
 use crate::maze::{Maze, Rewards};
@@ -166,8 +166,9 @@ pub fn batch_data(
              smaller --buffer or a smaller maze"
         )));
     }
-    let mut net = Vec::new();
-    net.try_reserve_exact(net_len as usize).map_err(|_| too_large_host(bytes))?;
+    // Every per-agent buffer is allocated once at its size (on huge pages where the host allows)
+    // and moved, not copied, into the kernel: the replay memories zeroed by all threads at once.
+    let mut net = reserve(net_len as usize)?;
     let mut out = Vec::with_capacity(agents.len());
     let mut state = Vec::with_capacity(agents.len());
     let mut replay_offset = 0u64;
@@ -205,9 +206,7 @@ pub fn batch_data(
         });
         out.push(ap);
     }
-    let mut replay = Vec::new();
-    replay.try_reserve_exact(replay_len as usize).map_err(|_| too_large_host(bytes))?;
-    replay.resize(replay_len as usize, 0);
+    let replay = par_collect(replay_len as usize, |_| 0u32)?;
     Ok(DqnTrainData {
         feat: feature_table(mazes, encoding, cells),
         params,
@@ -294,12 +293,12 @@ impl DqnBatch {
 
     /// The whole network buffer (regions at each agent's `net_offset`).
     pub fn nets(&self) -> Result<Vec<f32>> {
-        self.kernel.nets()
+        self.kernel.nets().map(|n| n.into_owned())
     }
 
     /// The whole replay buffer (regions at each agent's `replay_offset`, in transitions).
     pub fn replay(&self) -> Result<Vec<u32>> {
-        self.kernel.replay()
+        self.kernel.replay().map(|r| r.into_owned())
     }
 
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits, loss-sum bits, updates]`.
@@ -315,7 +314,7 @@ impl DqnBatch {
     /// Q-values of every cell of maze `maze` of the batch under each agent's online network,
     /// `[agents][cells][4]` (walls included, as the networks see them): the `--save-q` layout.
     pub fn q_values(&self, maze: u32) -> Result<Vec<[f32; 4]>> {
-        let nets = self.nets()?;
+        let nets = self.kernel.nets()?;
         let d = &self.layout;
         let cells = d.set.descs[maze as usize].cells;
         let mut out = Vec::with_capacity(d.agents.len() * cells as usize);

@@ -7,8 +7,10 @@
 //! own buffers (network and replay offsets rebased to the chunk); results do not change, since an
 //! agent's draws depend only on its own seed and stream.
 
+use std::borrow::Cow;
+
 use super::cpu::dqn_train::{net_region_len, NetLayout, REPLAY_WORDS};
-use super::exec::{params_block, Exec};
+use super::exec::{params_block, words, Exec};
 use super::gpu::{Part, Rebase};
 use super::layout::{DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT};
 use super::q_learn::longest_walk;
@@ -136,15 +138,16 @@ impl DqnTrain {
         let replay_off = offsets(&|ap| REPLAY_WORDS as u64 * (ap.capacity + ap.holdout) as u64);
         let host = vec![
             params_block::<DqnParams>(),
-            bytemuck::cast_slice(&data.set.descs).to_vec(),
+            // Moved, not copied: networks and replay memories are most of a batch's memory.
+            words(data.set.descs),
             data.set.trans,
             data.set.open,
-            bytemuck::cast_slice(&data.feat).to_vec(),
-            bytemuck::cast_slice(&data.agents).to_vec(),
-            bytemuck::cast_slice(&data.state).to_vec(),
-            bytemuck::cast_slice(&data.net).to_vec(),
+            words(data.feat),
+            words(data.agents),
+            words(data.state),
+            words(data.net),
             data.replay,
-            bytemuck::cast_slice(&data.curve).to_vec(),
+            words(data.curve),
         ];
         let words = |w: usize| Part::stride(w as u64 / 4, n);
         let parts = vec![
@@ -214,14 +217,16 @@ impl DqnTrain {
         self.exec.write(STATE, bytemuck::cast_slice(states))
     }
 
-    /// The whole network buffer (regions at each agent's `net_offset`).
-    pub fn nets(&self) -> Result<Vec<f32>> {
-        self.exec.read_as(NET)
+    /// The whole network buffer (regions at each agent's `net_offset`): borrowed on the CPU, a
+    /// readback on a GPU (so measuring a batch needs no second copy of its networks).
+    pub fn nets(&self) -> Result<Cow<'_, [f32]>> {
+        self.exec.borrow_as(NET)
     }
 
-    /// The whole replay buffer (regions at each agent's `replay_offset`, in transitions).
-    pub fn replay(&self) -> Result<Vec<u32>> {
-        self.exec.read(REPLAY)
+    /// The whole replay buffer (regions at each agent's `replay_offset`, in transitions), borrowed
+    /// on the CPU as [`Self::nets`].
+    pub fn replay(&self) -> Result<Cow<'_, [u32]>> {
+        self.exec.borrow_as(REPLAY)
     }
 
     /// All learning curves, `[agents][curve_len]` of `[steps, return bits, loss-sum bits, updates]`.

@@ -153,6 +153,15 @@ impl Exec {
         }
     }
 
+    /// Binding `b` as a slice of `T`: borrowed on the CPU (no copy: a batch's networks are most of
+    /// its memory), read back on a GPU. `T` must have a word's alignment.
+    pub fn borrow_as<T: bytemuck::Pod>(&self, b: usize) -> Result<std::borrow::Cow<'_, [T]>> {
+        match &self.imp {
+            Imp::Cpu(args) => Ok(std::borrow::Cow::Borrowed(bytemuck::cast_slice(&args.bufs[b]))),
+            Imp::Gpu(g) => Ok(std::borrow::Cow::Owned(from_words(g.read(b)?))),
+        }
+    }
+
     /// Binding `b` as a vector of `T`, ending the executor: on the CPU the buffer itself, moved
     /// out (no copy, so no second copy of a batch's tables at its end); on a GPU a readback.
     pub fn into_binding<T: bytemuck::Pod>(self, b: usize) -> Result<Vec<T>> {

@@ -62,12 +62,18 @@ pub fn too_large_host(bytes: u64) -> Error {
 /// before the first touch). This is how a batch's per-agent buffers are made: no second copy, no
 /// growth, no single-threaded first touch.
 pub fn par_collect<T: Send>(len: usize, f: impl Fn(usize) -> T + Sync + Send) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    let bytes = len as u64 * std::mem::size_of::<T>() as u64;
-    v.try_reserve_exact(len).map_err(|_| too_large_host(bytes))?;
-    huge_pages::advise(v.spare_capacity_mut());
+    let mut v = reserve(len)?;
     // Indexed: rayon writes each value straight into the reserved capacity.
     (0..len).into_par_iter().with_min_len(4096).map(f).collect_into_vec(&mut v);
+    Ok(v)
+}
+
+/// An empty vector with room for exactly `len` values (an error, not an abort, when that fails),
+/// advised to huge pages before its first touch, for a buffer filled in order by the caller.
+pub fn reserve<T>(len: usize) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| too_large_host(len as u64 * std::mem::size_of::<T>() as u64))?;
+    huge_pages::advise(v.spare_capacity_mut());
     Ok(v)
 }
 

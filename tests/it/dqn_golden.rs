@@ -248,7 +248,7 @@ impl Runner {
     fn nets(&self) -> Vec<f32> {
         match self {
             Runner::Fast(b) => b.nets().unwrap(),
-            Runner::Mirror(b) => b.nets().unwrap(),
+            Runner::Mirror(b) => b.nets().unwrap().into_owned(),
         }
     }
 }
