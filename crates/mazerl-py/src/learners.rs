@@ -75,7 +75,8 @@ fn q_array<'py>(
     agents: usize,
     maze: &Maze,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let q: Vec<f32> = q.into_iter().flatten().collect();
+    // Moved, not copied: numpy takes the tables' own buffer.
+    let q: Vec<f32> = mazerl::kernels::exec::from_words(mazerl::kernels::exec::words(q));
     Ok(q.into_pyarray(py).reshape([agents, maze.height(), maze.width(), 4])?.into_any())
 }
 
@@ -107,7 +108,8 @@ pub fn train_q<'py>(
         let device = select(request)?.device;
         let mut batch = QBatch::new(&device, data)?;
         let result = batch.train(steps_per_dispatch, stop, |_| {})?;
-        let q = batch.q_tables()?;
+        // The batch ends here: its tables are handed on without a second copy.
+        let q = batch.into_q_tables()?;
         Ok((result, q))
     })?;
     let (result, q) = out.py_err()?;
