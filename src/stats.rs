@@ -1,6 +1,9 @@
 //! Descriptive statistics shared by the learners' metrics, the sweep summary, the paper's report
 //! and the plots: mean, sample spread, median, Student-t 95% interval of the mean, Pearson's R,
-//! R^2, Spearman's rank correlation, and the percentage format of a rate.
+//! R^2, Spearman's rank correlation, and the percentage format of a rate. [`stream`]: the same
+//! statistics over data read in passes (an exact sum, exact quantiles in bounded memory).
+
+pub mod stream;
 
 /// Mean, spread and centre of one metric over a configuration's runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,11 +55,16 @@ pub fn stats(xs: &[f64]) -> Option<Stats> {
     sorted.sort_by(f64::total_cmp);
     let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
     let std = (n > 1).then(|| (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
+    Some(finish(n, mean, std, median))
+}
+
+/// The [`Stats`] of `n` values with this mean, sample spread and median: the interval added.
+pub(crate) fn finish(n: usize, mean: f64, std: Option<f64>, median: f64) -> Stats {
     let ci95 = std.map(|s| {
         let h = t95(n - 1) * s / (n as f64).sqrt();
         (mean - h, mean + h)
     });
-    Some(Stats { n, mean, std, median, ci95 })
+    Stats { n, mean, std, median, ci95 }
 }
 
 /// The mean of `v`, `None` when empty.

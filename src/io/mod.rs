@@ -10,10 +10,12 @@
 //! Inputs are read with a size limit ([`read_at_most`], [`read_text`]), so an endless one
 //! (`/dev/zero`, a runaway FIFO) is refused instead of filling memory.
 //!
-//! Also here: [`npy`] arrays, CSV tables from serde rows ([`write_csv`]).
+//! Also here: [`npy`] arrays, CSV tables from serde rows ([`write_csv`]), and [`staged::Staged`]
+//! for a large file written piece by piece that appears whole or not at all.
 
 pub mod lock;
 pub mod npy;
+pub mod staged;
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};

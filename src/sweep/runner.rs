@@ -7,14 +7,14 @@
 //! Results never depend on how runs are packed: every agent's draws are keyed by its own seed and
 //! stream, and a batch's shared settings are the same for all its runs.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::shard::Shard;
 use super::spec::{run_seed, Spec};
-use super::store::{self, Curve, Manifest, RunRecord, RunsWriter, Timing};
+use super::store::{self, Curve, IdSet, Manifest, RunRecord, RunsWriter, Timing};
 use crate::dqn::DqnBatch;
 use crate::error::{Error, Result};
 use crate::io::lock::FolderLock;
@@ -83,29 +83,28 @@ fn leftover_of_a_start(dir: &std::path::Path, name: &str, spec: &Spec) -> bool {
 }
 
 /// Opens or creates the output folder, locked for this process, returning which of its runs are
-/// done (every record checked against the spec).
+/// done, one bit per run ([`store::read_done`]: every record checked against the spec).
 fn prepare(
     spec: &Spec,
     opts: &RunOptions,
     log: &mut dyn FnMut(&str),
-) -> Result<(Manifest, HashSet<u32>, FolderLock)> {
+) -> Result<(Manifest, IdSet, FolderLock)> {
     let shard = (opts.shard != Shard::ALL).then_some(opts.shard);
     let manifest = Manifest::new(spec, shard);
     let dir = &opts.out;
     crate::io::make_dir(dir)?;
     let lock = crate::io::lock::lock_dir(dir, "--out")?;
-    let mut done = HashSet::new();
+    let mut done = IdSet::for_folder(&manifest);
     match store::read_manifest(dir)? {
         Some(old) => {
             if !opts.resume {
-                let (records, _) = store::read_runs(dir, false)?;
                 return Err(Error::invalid(
                     "--out",
                     format!(
                         "{} already holds a sweep ({} of {} runs done); pass --resume to continue it, or \
                          choose another --out",
                         dir.display(),
-                        records.len(),
+                        store::count_lines(dir)?,
                         old.expected_count()
                     ),
                 ));
@@ -145,26 +144,18 @@ fn prepare(
             if store::restore_spec_copy(dir, spec, &old)? {
                 log(&format!("{}/{} was missing: rewrote it from the spec", dir.display(), store::SPEC_FILE));
             }
-            let (records, torn) = store::read_runs(dir, true)?;
-            if torn {
+            let resumed = store::read_done(dir, spec, &old)?;
+            if resumed.configs_rewritten {
+                log(&format!(
+                    "{}/{} was missing: rewrote it from the spec",
+                    dir.display(),
+                    store::CONFIGS_FILE
+                ));
+            }
+            if resumed.torn {
                 log("runs.jsonl ended in a torn line (a crash mid-write): cut it off; its run trains again");
             }
-            let file = dir.join(store::RUNS_FILE);
-            for r in records {
-                store::check_record(spec, &r, &file)?;
-                if !manifest.expected(r.id) {
-                    return Err(Error::invalid(
-                        file.display().to_string(),
-                        format!("run {} does not belong to this folder's shard", r.id),
-                    ));
-                }
-                if !done.insert(r.id) {
-                    return Err(Error::invalid(
-                        file.display().to_string(),
-                        format!("run {} appears twice; remove one of its lines", r.id),
-                    ));
-                }
-            }
+            done = resumed.done;
         }
         None => {
             if let Some(e) = store::missing_manifest(dir) {
@@ -184,7 +175,7 @@ fn prepare(
                     ));
                 }
             }
-            store::write_header(dir, &manifest, &spec.text)?;
+            store::write_header(dir, &manifest, spec)?;
         }
     }
     Ok((manifest, done, lock))
@@ -196,7 +187,7 @@ fn prepare(
 struct Batches<'a> {
     spec: &'a Spec,
     manifest: &'a Manifest,
-    done: &'a HashSet<u32>,
+    done: &'a IdSet,
     /// Configurations per group.
     groups: Vec<Vec<u32>>,
     size: usize,
@@ -205,7 +196,7 @@ struct Batches<'a> {
 }
 
 impl<'a> Batches<'a> {
-    fn new(spec: &'a Spec, manifest: &'a Manifest, done: &'a HashSet<u32>, size: usize) -> Self {
+    fn new(spec: &'a Spec, manifest: &'a Manifest, done: &'a IdSet, size: usize) -> Self {
         let mut groups: Vec<Vec<u32>> = Vec::new();
         let mut index: HashMap<String, usize> = HashMap::new();
         for (c, config) in spec.configs.iter().enumerate() {

@@ -478,7 +478,7 @@ fn a_one_value_range_needs_equal_ends() {
     let (code, text) = mazerl(&["sweep", "run", p(&good), "--out", p(&out)]);
     assert_eq!(code, 0, "{text}");
     let line: serde_json::Value = serde_json::from_str(
-        std::fs::read_to_string(out.join("runs.jsonl")).unwrap().lines().next().unwrap(),
+        std::fs::read_to_string(out.join("configs.jsonl")).unwrap().lines().next().unwrap(),
     )
     .unwrap();
     assert_eq!(line["settings"]["alpha"].as_f64(), Some(0.5), "{line}");

@@ -25,4 +25,5 @@ mod q_learning;
 mod q_parity;
 mod rng;
 mod sweep;
+mod sweep_scale;
 mod sweep_trust;

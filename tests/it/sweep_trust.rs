@@ -80,6 +80,13 @@ fn a_locked_train_out_folder_is_refused_before_training() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The `spec` hash of a folder's manifest.
+fn spec_hash(dir: &Path) -> String {
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    m["spec_hash"].as_str().unwrap().to_string()
+}
+
 #[test]
 fn resume_refuses_records_of_another_spec_naming_run_field_and_values() {
     let dir = tmp("verify-resume");
@@ -88,11 +95,14 @@ fn resume_refuses_records_of_another_spec_naming_run_field_and_values() {
     lib_run(&a, &out_a, 4, Shard::ALL, false);
     let (code, text) = mazerl(&["sweep", "run", p(&b), "--out", p(&out_b), "--shard", "0/1"]);
     assert_eq!(code, 0, "{text}");
-    // b's folder now holds a's records (same seed, same ids): not "nothing to do".
+    // b's folder now holds a's records (same seed, same ids): not "nothing to do". Each line
+    // carries its spec's hash, which names the mismatch.
     std::fs::copy(out_a.join("runs.jsonl"), out_b.join("runs.jsonl")).unwrap();
     let (code, text) = mazerl(&["sweep", "run", p(&b), "--out", p(&out_b), "--shard", "0/1", "--resume"]);
     assert_ne!(code, 0, "{text}");
-    assert!(text.contains("settings.alpha") && text.contains("0.5") && text.contains("0.4"), "{text}");
+    let (ha, hb) = (spec_hash(&out_a), spec_hash(&out_b));
+    assert_ne!(ha, hb);
+    assert!(text.contains(&format!("spec is \"{ha}\" here but the spec gives \"{hb}\"")), "{text}");
     assert!(text.contains("run "), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -104,20 +114,42 @@ fn merge_and_summary_refuse_edited_records() {
     let (s0, s1) = (dir.join("s0"), dir.join("s1"));
     lib_run(&spec, &s0, 4, Shard { index: 0, count: 2 }, false);
     lib_run(&spec, &s1, 4, Shard { index: 1, count: 2 }, false);
+    let merged = dir.join("all");
+    // A setting edited in configs.jsonl is named with the configuration, the key and both values.
+    let configs = s1.join("configs.jsonl");
+    let text = std::fs::read_to_string(&configs).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let old_alpha = first["settings"]["alpha"].to_string();
+    std::fs::write(&configs, text.replacen(&format!("\"alpha\":{old_alpha}"), "\"alpha\":0.77", 1)).unwrap();
+    for args in [vec!["sweep", "merge", p(&merged), p(&s0), p(&s1)], vec!["sweep", "summary", p(&s1)]] {
+        let (code, out) = mazerl(&args);
+        assert_ne!(code, 0, "{out}");
+        assert!(
+            out.contains("configs.jsonl:1") && out.contains("configuration 0: settings.alpha is 0.77"),
+            "{out}"
+        );
+        assert!(out.contains(&format!("the spec gives {old_alpha}")), "{out}");
+    }
+    assert!(!merged.join("runs.jsonl").exists());
+    std::fs::write(&configs, &text).unwrap();
+    // A line whose configuration hash was edited.
     let runs = s1.join("runs.jsonl");
     let text = std::fs::read_to_string(&runs).unwrap();
-    let first_id: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
-    let id = first_id["id"].as_u64().unwrap();
-    let old_alpha = first_id["settings"]["alpha"].to_string();
-    std::fs::write(&runs, text.replacen(&format!("\"alpha\":{old_alpha}"), "\"alpha\":0.77", 1)).unwrap();
-    let merged = dir.join("all");
+    let line: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let (id, hash) = (line["id"].as_u64().unwrap(), line["config_hash"].as_str().unwrap().to_string());
+    std::fs::write(&runs, text.replacen(&hash, "0123456789abcdef", 1)).unwrap();
     let (code, out) = mazerl(&["sweep", "merge", p(&merged), p(&s0), p(&s1)]);
     assert_ne!(code, 0, "{out}");
-    assert!(out.contains(&format!("run {id}: settings.alpha is 0.77")) && out.contains(&old_alpha), "{out}");
-    assert!(!merged.join("runs.jsonl").exists());
+    assert!(
+        out.contains(&format!(
+            "run {id}: config_hash is \"0123456789abcdef\" here but the spec gives \"{hash}\""
+        )),
+        "{out}"
+    );
+    assert!(!merged.join("runs.jsonl").exists() && !merged.join("manifest.json").exists());
     let (code, out) = mazerl(&["sweep", "summary", p(&s1)]);
     assert_ne!(code, 0, "{out}");
-    assert!(out.contains("settings.alpha"), "{out}");
+    assert!(out.contains("config_hash"), "{out}");
     // A record of the other shard in this shard's folder is foreign.
     std::fs::write(&runs, &text).unwrap();
     let other = std::fs::read_to_string(s0.join("runs.jsonl")).unwrap();

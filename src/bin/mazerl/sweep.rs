@@ -68,6 +68,14 @@ pub fn run(cmd: SweepCmd) -> Result<()> {
                 s.expected,
                 dir.display()
             );
+            if s.torn {
+                eprintln!(
+                    "note: {}/runs.jsonl ends in a torn line (a crash mid-write); it was left out, and \
+                     `mazerl sweep run SPEC --out {} --resume` trains that run again",
+                    dir.display(),
+                    dir.display()
+                );
+            }
             Ok(())
         }
         SweepCmd::Merge { out, dirs } => {
@@ -86,13 +94,13 @@ pub fn run(cmd: SweepCmd) -> Result<()> {
                     dir.display()
                 );
             }
-            if !r.missing.is_empty() {
-                let first: Vec<String> = r.missing.iter().take(10).map(u32::to_string).collect();
+            if r.missing > 0 {
+                let first: Vec<String> = r.missing_ids.iter().map(u32::to_string).collect();
                 eprintln!(
                     "missing {} runs (ids {}{}); `mazerl sweep run SPEC --out {} --resume` trains them",
-                    r.missing.len(),
+                    r.missing,
                     first.join(", "),
-                    if r.missing.len() > 10 { ", ..." } else { "" },
+                    if r.missing as usize > r.missing_ids.len() { ", ..." } else { "" },
                     out.display()
                 );
             }
