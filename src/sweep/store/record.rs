@@ -95,7 +95,7 @@ pub struct RunRecord {
     pub case: Option<u32>,
     /// JSON key `repeat`: the 0-based repeat within the configuration.
     pub repeat: u32,
-    /// JSON key `seed`: the run's seed, [`super::spec::run_seed`] of the sweep seed and the id.
+    /// JSON key `seed`: the run's seed, [`crate::sweep::run_seed`] of the sweep seed and the id.
     pub seed: u32,
     /// Every setting of the run (its configuration's), by its spec key.
     pub settings: Settings,
