@@ -1,15 +1,27 @@
-// dqn_train: one workgroup per DQN agent, thread j owning hidden neuron j (64 threads = the widest
-// layer); up to k_steps environment steps per dispatch: act on the online network, store the
-// transition, and a minibatch gradient step every train_every steps. Networks, optimiser state,
-// replay memory and learning curves stay in device memory; the host reads back 96 bytes per agent.
+// dqn_train: one workgroup of DQN_THREADS threads per DQN agent; up to k_steps environment steps per
+// dispatch: act on the online network, store the transition, and a minibatch gradient step every
+// train_every steps. Networks, optimiser state, replay memory and learning curves stay in device
+// memory; the host reads back 96 bytes per agent.
 // Mirror: src/kernels/cpu/dqn_train/mirror.rs, line by line (src/kernels/cpu/dqn_train.rs says how the
 // CPU's fast path keeps its bits; src/dqn/mod.rs gives the rules).
 //
+// A gradient step runs in phases between barriers, each a set of independent items shared out
+// among the threads (`for (t = lid; t < n; t += DQN_THREADS)`): the samples' draws and n-step
+// returns; the forward passes, layer by layer, in tiles of 4 x 4 outputs (four passes on one
+// network, four neurons), for the bootstrap states on the target network, for double DQN on the
+// online one, and the samples; the samples' errors; the backward pass, dz2 per (sample, neuron),
+// dz1 and every weight gradient in 4 x 4 tiles; the optimiser and the target update per parameter.
+// Passes run in chunks of as many as workgroup memory holds, the samples' chunks each followed by
+// their backward pass. Every sum still runs serially in one thread, in the CPU mirror's order: an
+// activation over its inputs, a gradient entry over the samples from zero in sample order. No
+// float atomics, no tree reductions, so results do not depend on scheduling or on how items fall
+// to threads. Per gradient step at h = 10, batch 64, double DQN: 11 barriers and a chain of about
+// 330 dependent multiply-adds per thread (the kernel before, sample after sample: 709 and 5,440;
+// docs/performance.md has the count at other widths).
+//
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
-// broadcast; thread 0 alone writes the state, replay and curve. Every sum runs serially in one
-// thread, in the CPU mirror's order: no float atomics, no tree reductions, so results do not depend
-// on scheduling.
+// broadcast; thread 0 alone writes the state, replay and curve.
 // Prepended by the kernel table (src/kernels/table.rs): common/layout.wgsl, common/rng.wgsl,
 // common/env.wgsl, common/policy.wgsl.
 
@@ -26,18 +38,31 @@
 
 // SYNC: src/kernels/cpu/dqn_train.rs, src/kernels/cpu/dqn_train/mirror.rs
 
-// Activations of the last forward pass, and the backward pass's dz2.
-var<workgroup> z1: array<f32, 64>;
-var<workgroup> a1: array<f32, 64>;
-var<workgroup> z2: array<f32, 64>;
-var<workgroup> a2: array<f32, 64>;
-var<workgroup> dz2: array<f32, 64>;
-var<workgroup> qv: array<f32, 4>;
-// The minibatch in flight: replay indices and their cells.
-var<workgroup> samp: array<u32, 64>;
-var<workgroup> samp_cell: array<u32, 64>;
+// Workgroup memory, 30 KiB whatever h. The passes in flight, a row of h floats each: layer-1 and
+// layer-2 activations (act2 then holds the samples' dz1 in the backward pass), and the samples'
+// dz2. DQN_ROWS / h passes (rounded down to a multiple of 4) fit at a time: all 192 of a batch of
+// 64 up to h = 10, 68 at h = 30, 32 at h = 64.
+var<workgroup> act1: array<f32, DQN_ROWS>;
+var<workgroup> act2: array<f32, DQN_ROWS>;
+var<workgroup> dz2: array<f32, DQN_ROWS>;
+// Every pass of a gradient step (see minibatch_grad: the samples, the bootstrap states on the
+// target network, on the online network): its input (the cell for one-hot, else the feature row's
+// offset, PASS_TARGET set for the target network) and its Q-values.
+var<workgroup> pin: array<u32, DQN_PASSES>;
+var<workgroup> pq: array<f32, 4u * DQN_PASSES>;
+// Per sample: replay index; action (+ 4 when the target bootstraps); n-step return, then the
+// TD target's discount; dLoss/dQ(s, a) and the loss term; the previous and next sample of the same
+// one-hot row (NEVER when none). HMAX is also the largest minibatch.
+var<workgroup> samp: array<u32, HMAX>;
+var<workgroup> sact: array<u32, HMAX>;
+var<workgroup> sret: array<f32, HMAX>;
+var<workgroup> sdisc: array<f32, HMAX>;
+var<workgroup> sg: array<f32, HMAX>;
+var<workgroup> sloss: array<f32, HMAX>;
+var<workgroup> sprev: array<u32, HMAX>;
+var<workgroup> snext: array<u32, HMAX>;
 
-// Offsets of a network's parameters (relative to its first), as NetLayout in src/dqn/mod.rs.
+// Offsets of a network's parameters (relative to its first), as NetLayout in src/kernels/cpu/dqn_train.rs.
 struct Layout {
     h: u32,
     w1: u32,
@@ -74,56 +99,142 @@ fn sync() {
     workgroupBarrier();
 }
 
-// One forward pass of the network starting at net[th] on cell `cell` of maze `m`: fills z1, a1,
-// z2, a2 and qv. Every thread must call it.
-fn forward(th: u32, l: Layout, m: u32, cell: u32, lid: u32) {
+// The input of cell `cell` of maze `m` as a pass input (see pin).
+fn input_of(m: u32, cell: u32) -> u32 {
+    if (params.encoding == ENC_ONEHOT) {
+        return cell;
+    }
+    return (m * params.cells + cell) * params.in_dim;
+}
+
+// A product of four lanes and a scalar, each lane rounded on its own (mulb).
+fn mulb4(a: vec4<f32>, b: f32) -> vec4<f32> {
+    return bitcast<vec4<f32>>(bitcast<vec4<u32>>(a * b) ^ vec4<u32>(params.zero));
+}
+
+// Indices i0 .. i0 + 3, the ones from n on replaced by n - 1 (a tile's last block reads lanes it
+// does not store).
+fn lanes4(i0: u32, n: u32) -> vec4<u32> {
+    return min(vec4<u32>(i0, i0 + 1u, i0 + 2u, i0 + 3u), vec4<u32>(n - 1u));
+}
+
+fn net4(at: u32, c: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(net[at + c.x], net[at + c.y], net[at + c.z], net[at + c.w]);
+}
+
+// The network of the passes of a block of four (aligned blocks never mix networks: see pin).
+fn pass_net(on: u32, l: Layout, p: u32) -> u32 {
+    return on + select(0u, l.len, (pin[p] & PASS_TARGET) != 0u);
+}
+
+// Forward passes p0 .. p0 + cn (p0 a multiple of 4) of the network region at net[on] (online, or
+// target for inputs with PASS_TARGET): for each layer, items of 4 x 4 outputs (four passes, four
+// neurons or the four actions), each output summed over its inputs in order; every weight loaded
+// serves four passes, every activation four outputs. Row r of act1/act2 holds pass p0 + r; the
+// Q-values go to pq. Every thread must call it.
+fn forward_passes(on: u32, l: Layout, p0: u32, cn: u32, lid: u32) {
     let h = l.h;
-    if (lid < h) {
-        var z = net[th + l.b1 + lid];
-        if (params.encoding == ENC_ONEHOT) {
-            z = z + net[th + l.w1 + cell * h + lid];
-        } else {
-            let at = (m * params.cells + cell) * params.in_dim;
-            for (var d = 0u; d < params.in_dim; d = d + 1u) {
-                z = z + mulb(net[th + l.w1 + d * h + lid], feat[at + d]);
+    let nj = (h + 3u) / 4u;
+    let nr = (cn + 3u) / 4u;
+    for (var t = lid; t < nr * nj; t = t + DQN_THREADS) {
+        let r0 = (t / nj) * 4u;
+        let j0 = (t % nj) * 4u;
+        let rc = lanes4(r0, cn);
+        let jc = lanes4(j0, h);
+        let th = pass_net(on, l, p0 + r0);
+        var z = array<vec4<f32>, 4>();
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            z[q] = net4(th + l.b1, jc);
+        }
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            let x = pin[p0 + rc[q]] & ~PASS_TARGET;
+            if (params.encoding == ENC_ONEHOT) {
+                z[q] = z[q] + net4(th + l.w1 + x * h, jc);
+            } else {
+                for (var d = 0u; d < params.in_dim; d = d + 1u) {
+                    z[q] = z[q] + mulb4(net4(th + l.w1 + d * h, jc), feat[x + d]);
+                }
             }
         }
-        z1[lid] = z;
-        a1[lid] = relu(z);
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                if (r0 + q < cn && j0 + c < h) {
+                    act1[(r0 + q) * h + j0 + c] = relu(z[q][c]);
+                }
+            }
+        }
     }
     workgroupBarrier();
-    if (lid < h) {
-        var z = net[th + l.b2 + lid];
-        for (var k = 0u; k < h; k = k + 1u) {
-            z = z + mulb(net[th + l.w2 + k * h + lid], a1[k]);
+    for (var t = lid; t < nr * nj; t = t + DQN_THREADS) {
+        let r0 = (t / nj) * 4u;
+        let j0 = (t % nj) * 4u;
+        let rc = lanes4(r0, cn);
+        let jc = lanes4(j0, h);
+        let th = pass_net(on, l, p0 + r0);
+        var z = array<vec4<f32>, 4>();
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            z[q] = net4(th + l.b2, jc);
         }
-        z2[lid] = z;
-        a2[lid] = relu(z);
+        for (var k = 0u; k < h; k = k + 1u) {
+            let w = net4(th + l.w2 + k * h, jc);
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                z[q] = z[q] + mulb4(w, act1[rc[q] * h + k]);
+            }
+        }
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                if (r0 + q < cn && j0 + c < h) {
+                    act2[(r0 + q) * h + j0 + c] = relu(z[q][c]);
+                }
+            }
+        }
     }
     workgroupBarrier();
-    if (lid < 4u) {
-        var q = net[th + l.b3 + lid];
-        for (var k = 0u; k < h; k = k + 1u) {
-            q = q + mulb(net[th + l.w3 + k * 4u + lid], a2[k]);
+    for (var t = lid; t < nr; t = t + DQN_THREADS) {
+        let r0 = t * 4u;
+        let rc = lanes4(r0, cn);
+        let ac = vec4<u32>(0u, 1u, 2u, 3u);
+        let th = pass_net(on, l, p0 + r0);
+        var z = array<vec4<f32>, 4>();
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            z[q] = net4(th + l.b3, ac);
         }
-        qv[lid] = q;
+        for (var k = 0u; k < h; k = k + 1u) {
+            let w = net4(th + l.w3 + k * 4u, ac);
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                z[q] = z[q] + mulb4(w, act2[rc[q] * h + k]);
+            }
+        }
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            if (r0 + q < cn) {
+                for (var c = 0u; c < 4u; c = c + 1u) {
+                    pq[(p0 + r0 + q) * 4u + c] = z[q][c];
+                }
+            }
+        }
     }
     workgroupBarrier();
 }
 
-fn q_out() -> vec4<f32> {
-    return vec4<f32>(qv[0], qv[1], qv[2], qv[3]);
+// One forward pass of the online network on cell `cell` of maze `m`: its Q-values, to every thread.
+fn forward_one(on: u32, l: Layout, m: u32, cell: u32, lid: u32) -> vec4<f32> {
+    if (lid == 0u) {
+        pin[0] = input_of(m, cell);
+    }
+    workgroupBarrier();
+    forward_passes(on, l, 0u, 1u, lid);
+    return vec4<f32>(pq[0], pq[1], pq[2], pq[3]);
 }
 
 // Greedy (first-max) path length from the start of maze m, or NEVER (see the CPU mirror).
-fn greedy_walk(th: u32, l: Layout, m: u32, limit: u32, lid: u32) -> u32 {
+fn greedy_walk(on: u32, l: Layout, m: u32, limit: u32, lid: u32) -> u32 {
     let desc = descs[m];
     var cell = desc.start;
     var len = NEVER;
     let steps = min(limit, desc.cells);
     for (var i = 0u; i < steps; i = i + 1u) {
-        forward(th, l, m, cell, lid);
-        let entry = trans[desc.trans_offset + cell * 4u + argmax_first(q_out())];
+        let q = forward_one(on, l, m, cell, lid);
+        let entry = trans[desc.trans_offset + cell * 4u + argmax_first(q)];
         if ((entry & ENTRY_BUMP) != 0u) {
             break;
         }
@@ -162,119 +273,299 @@ fn opt_update(on: u32, i: u32, pn: u32, ap: DqnAgentParams, lr_t: f32) {
     }
 }
 
-// The n-step TD target of stored transition idx (see the CPU mirror). Ends with the target network's
-// forward pass unless a goal ended the chain.
-fn td_target(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, idx: u32, lid: u32) -> f32 {
-    let pn = l.len;
+// Sample i's n-step return along the agent's own later transitions (see the CPU mirror), its
+// passes' inputs (slots: see minibatch_grad), and whether and with what discount its target
+// bootstraps.
+fn td_chain(i: u32, ap: DqnAgentParams, ro: u32, bp: u32, sp: u32) {
+    let idx = samp[i];
+    let rec = replay[REPLAY_WORDS * (ro + idx)];
+    let a = (rec >> 24u) & 3u;
+    pin[sp + i] = input_of(ap.maze + (rec >> 26u), rec & ENTRY_CELL);
     var cur = idx;
     var y = 0.0;
     var disc = 1.0;
+    var boot = false;
+    var next = pin[sp + i];
     for (var k = 1u; k <= ap.n_step; k = k + 1u) {
         let entry = replay[REPLAY_WORDS * (ro + cur) + 1u];
         let r = select(select(params.reward_step, params.reward_wall, (entry & ENTRY_BUMP) != 0u),
                        params.reward_goal, (entry & ENTRY_GOAL) != 0u);
         y = y + mulb(disc, r);
         if ((entry & ENTRY_GOAL) != 0u) {
-            return y;
+            break;
         }
         disc = disc * ap.gamma;
         let nxt = select(cur + 1u, 0u, cur + 1u == ap.capacity);
         let chained = k < ap.n_step && (entry & ENTRY_LAST) == 0u
             && replay[REPLAY_WORDS * (ro + nxt) + 2u] == replay[REPLAY_WORDS * (ro + cur) + 2u] + 1u;
         if (!chained) {
-            let maze = ap.maze + (replay[REPLAY_WORDS * (ro + cur)] >> 26u);
-            let next = entry & ENTRY_CELL;
-            var qn: f32;
-            if ((ap.flags & FLAG_DOUBLE_Q) != 0u) {
-                forward(on, l, maze, next, lid);
-                let best = argmax_first(q_out());
-                forward(on + pn, l, maze, next, lid);
-                qn = qv[best];
-            } else {
-                forward(on + pn, l, maze, next, lid);
-                qn = max4(q_out());
-            }
-            return y + mulb(disc, qn);
+            boot = true;
+            next = input_of(ap.maze + (replay[REPLAY_WORDS * (ro + cur)] >> 26u), entry & ENTRY_CELL);
+            break;
         }
         cur = nxt;
     }
-    return y;
+    // A sample that does not bootstrap passes its own input (the result is not read).
+    pin[i] = next | PASS_TARGET;
+    if ((ap.flags & FLAG_DOUBLE_Q) != 0u) {
+        pin[bp + i] = next;
+    }
+    sact[i] = a | select(0u, 4u, boot);
+    sret[i] = y;
+    sdisc[i] = disc;
+}
+
+// Samples s0 .. s0 + cn: the TD target (the bootstrap's Q-values are in pq), the error, the loss
+// term and dLoss/dQ(s, a).
+fn q_of(p: u32) -> vec4<f32> {
+    return vec4<f32>(pq[p * 4u], pq[p * 4u + 1u], pq[p * 4u + 2u], pq[p * 4u + 3u]);
+}
+
+fn sample_errors(ap: DqnAgentParams, s0: u32, cn: u32, bp: u32, sp: u32, lid: u32) {
+    for (var i = s0 + lid; i < s0 + cn; i = i + DQN_THREADS) {
+        var y = sret[i];
+        if ((sact[i] & 4u) != 0u) {
+            let tq = q_of(i);
+            var qn: f32;
+            if ((ap.flags & FLAG_DOUBLE_Q) != 0u) {
+                qn = tq[argmax_first(q_of(bp + i))];
+            } else {
+                qn = max4(tq);
+            }
+            y = y + mulb(sdisc[i], qn);
+        }
+        let e = pq[(sp + i) * 4u + (sact[i] & 3u)] - y;
+        if (ap.loss == LOSS_HUBER) {
+            let ae = abs(e);
+            sloss[i] = select(mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta), mulb(0.5 * e, e), ae <= ap.huber_delta);
+            sg[i] = min(max(e, -ap.huber_delta), ap.huber_delta) * ap.inv_batch;
+        } else {
+            sloss[i] = mulb(e, e);
+            sg[i] = (e + e) * ap.inv_batch;
+        }
+    }
+    workgroupBarrier();
+}
+
+// Rows of four of act2 (row stride h) at lanes kc: a sample's values of four neurons.
+fn act2_4(o: u32, kc: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(act2[o + kc.x], act2[o + kc.y], act2[o + kc.z], act2[o + kc.w]);
+}
+
+fn dz2_4(o: u32, kc: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(dz2[o + kc.x], dz2[o + kc.y], dz2[o + kc.z], dz2[o + kc.w]);
+}
+
+// The backward pass of samples s0 .. s0 + cn, whose passes are rows a0 .. a0 + cn of act1/act2,
+// added to the gradient region (which the first chunk of samples starts from zero). Items: dz2
+// per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons) and of every weight gradient, each
+// gradient entry summed over the chunk's samples in order. A sample whose action is not a's adds
+// +0 to W3[.][a]'s entries, which changes no sum: one started from +0 never reaches -0. Each kind
+// of item has a loop of its own (a software rasteriser runs a branch's code even where no
+// thread takes it).
+fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, sp: u32, lid: u32) {
+    let h = l.h;
+    let gr = on + 2u * l.len;
+    let first = s0 == 0u;
+    let nk = (h + 3u) / 4u;
+    let nr = (cn + 3u) / 4u;
+    let ac = vec4<u32>(0u, 1u, 2u, 3u);
+    // dz2[k] = W3[k][a] g where z2[k] > 0.
+    for (var t = lid; t < cn * h; t = t + DQN_THREADS) {
+        let r = t / h;
+        let k = t - r * h;
+        dz2[t] = select(0.0, net[on + l.w3 + k * 4u + (sact[s0 + r] & 3u)] * sg[s0 + r], act2[a0 * h + t] > 0.0);
+    }
+    // The gradients of W3, tiles of four rows, and of b3 (row h).
+    for (var t = lid; t < (h + 4u) / 4u; t = t + DQN_THREADS) {
+        let k0 = t * 4u;
+        let kc = lanes4(k0, h + 1u);
+        var acc = array<vec4<f32>, 4>();
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            acc[c] = select(net4(gr + l.w3 + kc[c] * 4u, ac), vec4<f32>(0.0), first);
+        }
+        for (var r = 0u; r < cn; r = r + 1u) {
+            let g = sg[s0 + r];
+            let hit = ac == vec4<u32>(sact[s0 + r] & 3u);
+            let a2 = act2_4((a0 + r) * h, min(kc, vec4<u32>(h - 1u)));
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                // Row h of the tile is b3 (the gradient g itself).
+                let v = select(mulb(a2[c], g), g, k0 + c == h);
+                acc[c] = acc[c] + select(vec4<f32>(0.0), vec4<f32>(v), hit);
+            }
+        }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            if (k0 + c <= h) {
+                for (var a = 0u; a < 4u; a = a + 1u) {
+                    net[gr + l.w3 + (k0 + c) * 4u + a] = acc[c][a];
+                }
+            }
+        }
+    }
+    sync();
+    // da1[k] = sum_j W2[k][j] dz2[j], dz1 = da1 where z1 > 0 (into act2).
+    for (var t = lid; t < nr * nk; t = t + DQN_THREADS) {
+        let r0 = (t / nk) * 4u;
+        let k0 = (t % nk) * 4u;
+        let rc = lanes4(r0, cn);
+        let kc = lanes4(k0, h);
+        var da = array<vec4<f32>, 4>();
+        for (var j = 0u; j < h; j = j + 1u) {
+            let w = vec4<f32>(net[on + l.w2 + kc.x * h + j], net[on + l.w2 + kc.y * h + j],
+                              net[on + l.w2 + kc.z * h + j], net[on + l.w2 + kc.w * h + j]);
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                da[q] = da[q] + mulb4(w, dz2[rc[q] * h + j]);
+            }
+        }
+        for (var q = 0u; q < 4u; q = q + 1u) {
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                if (r0 + q < cn && k0 + c < h) {
+                    let at = (a0 + r0 + q) * h + k0 + c;
+                    act2[at] = select(0.0, da[q][c], act1[at] > 0.0);
+                }
+            }
+        }
+    }
+    // The gradients of W2 and b2 (row h of the tiles).
+    for (var t = lid; t < (h + 4u) / 4u * nk; t = t + DQN_THREADS) {
+        let k0 = (t / nk) * 4u;
+        let j0 = (t % nk) * 4u;
+        let kc = lanes4(k0, h + 1u);
+        let jc = lanes4(j0, h);
+        var acc = array<vec4<f32>, 4>();
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            acc[c] = select(net4(gr + l.w2 + kc[c] * h, jc), vec4<f32>(0.0), first);
+        }
+        for (var r = 0u; r < cn; r = r + 1u) {
+            let d = dz2_4(r * h, jc);
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                let a1 = act1[(a0 + r) * h + min(kc[c], h - 1u)];
+                acc[c] = acc[c] + select(mulb4(d, a1), d, kc[c] == h);
+            }
+        }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            for (var e = 0u; e < 4u; e = e + 1u) {
+                if (k0 + c <= h && j0 + e < h) {
+                    net[gr + l.w2 + (k0 + c) * h + j0 + e] = acc[c][e];
+                }
+            }
+        }
+    }
+    sync();
+    // The gradient of b1.
+    for (var t = lid; t < nk; t = t + DQN_THREADS) {
+        let k0 = t * 4u;
+        let kc = lanes4(k0, h);
+        var acc = select(net4(gr + l.b1, kc), vec4<f32>(0.0), first);
+        for (var r = 0u; r < cn; r = r + 1u) {
+            acc = acc + act2_4((a0 + r) * h, kc);
+        }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            if (k0 + c < h) {
+                net[gr + l.b1 + k0 + c] = acc[c];
+            }
+        }
+    }
+    // One-hot: each sampled row of W1 once, through its samples' list, four neurons an item.
+    for (var t = lid; t < select(0u, cn * nk, params.encoding == ENC_ONEHOT); t = t + DQN_THREADS) {
+        let r = t / nk;
+        let k0 = (t - r * nk) * 4u;
+        let kc = lanes4(k0, h);
+        let i = s0 + r;
+        if (sprev[i] == NEVER || sprev[i] < s0) {
+            let at = gr + l.w1 + pin[sp + i] * h;
+            var acc = select(net4(at, kc), vec4<f32>(0.0), sprev[i] == NEVER);
+            for (var j = i; j != NEVER && j < s0 + cn; j = snext[j]) {
+                acc = acc + act2_4((a0 + j - s0) * h, kc);
+            }
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                if (k0 + c < h) {
+                    net[at + k0 + c] = acc[c];
+                }
+            }
+        }
+    }
+    // Dense inputs: W1 in tiles of four inputs x four neurons.
+    let nd = select((params.in_dim + 3u) / 4u, 0u, params.encoding == ENC_ONEHOT);
+    for (var t = lid; t < nd * nk; t = t + DQN_THREADS) {
+        let d0 = (t / nk) * 4u;
+        let k0 = (t % nk) * 4u;
+        let dc = lanes4(d0, params.in_dim);
+        let kc = lanes4(k0, h);
+        var acc = array<vec4<f32>, 4>();
+        for (var e = 0u; e < 4u; e = e + 1u) {
+            acc[e] = select(net4(gr + l.w1 + dc[e] * h, kc), vec4<f32>(0.0), first);
+        }
+        for (var r = 0u; r < cn; r = r + 1u) {
+            let x = pin[sp + s0 + r];
+            let dz = act2_4((a0 + r) * h, kc);
+            for (var e = 0u; e < 4u; e = e + 1u) {
+                acc[e] = acc[e] + mulb4(dz, feat[x + dc[e]]);
+            }
+        }
+        for (var e = 0u; e < 4u; e = e + 1u) {
+            for (var c = 0u; c < 4u; c = c + 1u) {
+                if (d0 + e < params.in_dim && k0 + c < h) {
+                    net[gr + l.w1 + (d0 + e) * h + k0 + c] = acc[e][c];
+                }
+            }
+        }
+    }
+    sync();
 }
 
 // The gradient of the minibatch in samp into the gradient region; returns the summed loss.
 fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> f32 {
     let h = l.h;
-    let pn = l.len;
-    let gr = on + 2u * pn;
-    let onehot = params.encoding == ENC_ONEHOT;
     let b = ap.batch;
-    let dense_from = select(0u, l.b1, onehot);
-    for (var i = dense_from + lid; i < pn; i = i + HMAX) {
-        net[gr + i] = 0.0;
-    }
-    if (onehot && lid < h) {
-        for (var i = 0u; i < b; i = i + 1u) {
-            net[gr + l.w1 + samp_cell[i] * h + lid] = 0.0;
+    // The passes' slots, each segment padded to a multiple of four with passes on input 0
+    // (computed, never read) so that no block of four passes mixes networks: the bootstrap states
+    // on the target network from 0, for double DQN on the online network from bp, then the
+    // samples from sp.
+    let bp = (b + 3u) / 4u * 4u;
+    let sp = select(1u, 2u, (ap.flags & FLAG_DOUBLE_Q) != 0u) * bp;
+    for (var i = lid; i < bp; i = i + DQN_THREADS) {
+        pin[i] = PASS_TARGET;
+        pin[bp + i] = 0u;
+        pin[sp + i] = 0u;
+        if (i < b) {
+            td_chain(i, ap, ro, bp, sp);
         }
     }
-    sync();
-    var batch_loss = 0.0;
-    for (var i = 0u; i < b; i = i + 1u) {
-        let idx = samp[i];
-        let rec = replay[REPLAY_WORDS * (ro + idx)];
-        let cell = rec & ENTRY_CELL;
-        let a = (rec >> 24u) & 3u;
-        let maze = ap.maze + (rec >> 26u);
-        let y = td_target(on, l, ap, ro, idx, lid);
-        forward(on, l, maze, cell, lid);
-        let e = qv[a] - y;
-        var g: f32;
-        if (ap.loss == LOSS_HUBER) {
-            let ae = abs(e);
-            if (ae <= ap.huber_delta) {
-                batch_loss = batch_loss + mulb(0.5 * e, e);
-            } else {
-                batch_loss = batch_loss + mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta);
-            }
-            g = min(max(e, -ap.huber_delta), ap.huber_delta) * ap.inv_batch;
-        } else {
-            batch_loss = batch_loss + mulb(e, e);
-            g = (e + e) * ap.inv_batch;
-        }
-        // Backward: thread k owns row k of W3 and W1's column k, thread j column j of W2.
-        if (lid == 0u) {
-            net[gr + l.b3 + a] = net[gr + l.b3 + a] + g;
-        }
-        if (lid < h) {
-            net[gr + l.w3 + lid * 4u + a] = net[gr + l.w3 + lid * 4u + a] + mulb(a2[lid], g);
-            dz2[lid] = select(0.0, net[on + l.w3 + lid * 4u + a] * g, z2[lid] > 0.0);
-        }
-        workgroupBarrier();
-        if (lid < h) {
-            let j = lid;
-            let d = dz2[j];
-            net[gr + l.b2 + j] = net[gr + l.b2 + j] + d;
-            for (var k = 0u; k < h; k = k + 1u) {
-                net[gr + l.w2 + k * h + j] = net[gr + l.w2 + k * h + j] + mulb(a1[k], d);
-            }
-            let k = lid;
-            var da1 = 0.0;
-            for (var jj = 0u; jj < h; jj = jj + 1u) {
-                da1 = da1 + mulb(net[on + l.w2 + k * h + jj], dz2[jj]);
-            }
-            let dz1 = select(0.0, da1, z1[k] > 0.0);
-            net[gr + l.b1 + k] = net[gr + l.b1 + k] + dz1;
-            if (onehot) {
-                net[gr + l.w1 + cell * h + k] = net[gr + l.w1 + cell * h + k] + dz1;
-            } else {
-                let at = (maze * params.cells + cell) * params.in_dim;
-                for (var dd = 0u; dd < params.in_dim; dd = dd + 1u) {
-                    net[gr + l.w1 + dd * h + k] = net[gr + l.w1 + dd * h + k] + mulb(feat[at + dd], dz1);
+    workgroupBarrier();
+    // One-hot: the samples of each W1 row, as a list in sample order.
+    for (var i = lid; i < select(0u, b, params.encoding == ENC_ONEHOT); i = i + DQN_THREADS) {
+        var prev = NEVER;
+        var next = NEVER;
+        for (var j = 0u; j < b; j = j + 1u) {
+            if (pin[sp + j] == pin[sp + i]) {
+                if (j < i) {
+                    prev = j;
+                } else if (j > i && next == NEVER) {
+                    next = j;
                 }
             }
         }
-        // The next sample's forward passes overwrite the activations and dz2.
-        workgroupBarrier();
+        sprev[i] = prev;
+        snext[i] = next;
+    }
+    // The passes in chunks of as many as workgroup memory holds, each chunk's samples (the last
+    // chunks') followed by their errors and backward pass.
+    let per = DQN_ROWS / h / 4u * 4u;
+    let np = sp + bp;
+    for (var p0 = 0u; p0 < np; p0 = p0 + per) {
+        let p1 = min(p0 + per, np);
+        forward_passes(on, l, p0, p1 - p0, lid);
+        let s0 = max(p0, sp) - sp;
+        let cn = min(p1 - sp, b) - min(s0, b);
+        if (p1 > sp && cn > 0u) {
+            sample_errors(ap, s0, cn, bp, sp, lid);
+            backward(on, l, ap, s0, cn, sp + s0 - p0, sp, lid);
+        }
+    }
+    var batch_loss = 0.0;
+    for (var i = 0u; i < b; i = i + 1u) {
+        batch_loss = batch_loss + sloss[i];
     }
     return batch_loss;
 }
@@ -286,14 +577,11 @@ fn train_step(s: ptr<function, DqnAgentState>, on: u32, l: Layout, ap: DqnAgentP
     let n = min((*s).stored, ap.capacity);
     let b = ap.batch;
     let onehot = params.encoding == ENC_ONEHOT;
-    if (lid < b) {
-        let idx = rng_below(rng_hash(ap.seed, ap.stream, (*s).updates, DRAW_SAMPLE + lid), n);
-        samp[lid] = idx;
-        samp_cell[lid] = replay[REPLAY_WORDS * (ro + idx)] & ENTRY_CELL;
+    for (var i = lid; i < b; i = i + DQN_THREADS) {
+        samp[i] = rng_below(rng_hash(ap.seed, ap.stream, (*s).updates, DRAW_SAMPLE + i), n);
     }
-    sync();
+    workgroupBarrier();
     let batch_loss = minibatch_grad(on, l, ap, ro, lid);
-    sync();
     let dense_from = select(0u, l.b1, onehot);
     let lr = max(ap.lr - mulb(ap.lr_slope, f32((*s).updates)), ap.lr_min);
     var lr_t = lr;
@@ -302,21 +590,15 @@ fn train_step(s: ptr<function, DqnAgentState>, on: u32, l: Layout, ap: DqnAgentP
         (*s).beta2_t = (*s).beta2_t * ap.beta2;
         lr_t = lr * sqrt(1.0 - (*s).beta2_t) / (1.0 - (*s).beta1_t);
     }
-    for (var i = dense_from + lid; i < pn; i = i + HMAX) {
+    // Every parameter with a gradient: the dense ones, then (one-hot) each sampled W1 row once.
+    for (var i = dense_from + lid; i < pn; i = i + DQN_THREADS) {
         opt_update(on, i, pn, ap, lr_t);
     }
-    if (onehot && lid < h) {
-        for (var i = 0u; i < b; i = i + 1u) {
-            let c = samp_cell[i];
-            var first = true;
-            for (var i2 = 0u; i2 < i; i2 = i2 + 1u) {
-                if (samp_cell[i2] == c) {
-                    first = false;
-                }
-            }
-            if (first) {
-                opt_update(on, l.w1 + c * h + lid, pn, ap, lr_t);
-            }
+    let sp = select(1u, 2u, (ap.flags & FLAG_DOUBLE_Q) != 0u) * ((b + 3u) / 4u * 4u);
+    for (var t = lid; t < select(0u, b * h, onehot); t = t + DQN_THREADS) {
+        let i = t / h;
+        if (sprev[i] == NEVER) {
+            opt_update(on, l.w1 + pin[sp + i] * h + (t - i * h), pn, ap, lr_t);
         }
     }
     (*s).updates = (*s).updates + 1u;
@@ -325,12 +607,12 @@ fn train_step(s: ptr<function, DqnAgentState>, on: u32, l: Layout, ap: DqnAgentP
     sync();
     if (ap.target_every > 0u) {
         if ((*s).updates % ap.target_every == 0u) {
-            for (var i = lid; i < pn; i = i + HMAX) {
+            for (var i = lid; i < pn; i = i + DQN_THREADS) {
                 net[on + pn + i] = net[on + i];
             }
         }
     } else {
-        for (var i = lid; i < pn; i = i + HMAX) {
+        for (var i = lid; i < pn; i = i + DQN_THREADS) {
             let t = net[on + pn + i];
             net[on + pn + i] = t + mulb(ap.tau, net[on + i] - t);
         }
@@ -378,10 +660,10 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
             lid: u32) {
     let desc = descs[(*s).maze_cur];
     let cell = (*s).pos;
-    forward(on, l, (*s).maze_cur, cell, lid);
+    let q = forward_one(on, l, (*s).maze_cur, cell, lid);
     let word = rng_hash(ap.seed, ap.stream, (*s).clock, DRAW_EXPLORE);
     let explore = ap.eps_mode != EPS_NONE && rng_unit_f32(word) < (*s).epsilon;
-    let greedy = argmax_tie(q_out(), ap.seed, ap.stream, (*s).clock);
+    let greedy = argmax_tie(q, ap.seed, ap.stream, (*s).clock);
     let a = select(greedy, word & 3u, explore);
     let entry = trans[desc.trans_offset + cell * 4u + a];
     let goal = (entry & ENTRY_GOAL) != 0u;

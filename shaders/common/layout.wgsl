@@ -57,6 +57,10 @@ const LOSS_MSE: u32 = 0u;
 const LOSS_HUBER: u32 = 1u;
 const FLAG_DOUBLE_Q: u32 = 1u;
 const FLAG_STOP_CONVERGED: u32 = 2u;
+const DQN_THREADS: u32 = 64u;        // invocations of a dqn_train workgroup
+const DQN_ROWS: u32 = 2048u;         // floats of each per-pass array of dqn_train's workgroup memory
+const DQN_PASSES: u32 = 192u;        // forward passes a gradient step may make (3 * MAX_BATCH)
+const PASS_TARGET: u32 = 0x80000000u;  // a pass input's bit: the target network
 
 // RNG draw slots (src/rng.rs names them in its draw module).
 const DRAW_ACTION: u32 = 0u;

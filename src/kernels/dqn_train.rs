@@ -12,7 +12,9 @@ use std::borrow::Cow;
 use super::cpu::dqn_train::{net_region_len, NetLayout, REPLAY_WORDS};
 use super::exec::{params_block, words, Exec};
 use super::gpu::{Part, Rebase};
-use super::layout::{DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT};
+use super::layout::{
+    DqnAgentParams, DqnAgentState, DqnParams, DQN_ROWS, DQN_THREADS, ENC_ONEHOT, FLAG_DOUBLE_Q,
+};
 use super::q_learn::longest_walk;
 use super::table::{Kernel, DQN_TRAIN, DQN_TRAIN_MIRROR, WORKGROUP};
 use super::{Device, MazeSet};
@@ -53,16 +55,52 @@ pub struct DqnTrainData {
 }
 
 /// Loop iterations one agent's environment step may cost a kernel thread, at most (llvmpipe
-/// silently ends a shader's loops after about 65535 iterations in all; see [`super::q_learn`]).
-fn loop_cost(p: &DqnParams, hidden: u32, batch: u32, n_step: u32, walk: u32) -> u64 {
-    let l = NetLayout::new(p.in_dim, hidden);
-    let h = hidden as u64;
-    let dense = if p.encoding == ENC_ONEHOT { 0 } else { p.in_dim as u64 };
-    let forward = 2 * h + dense;
-    let per_sample = 3 * forward + 2 * h + dense + n_step as u64;
-    let b = batch as u64;
-    let net_loops = 4 * (l.len as u64).div_ceil(WORKGROUP as u64);
-    forward + b * per_sample + b * b + b + net_loops + walk as u64 * forward
+/// silently ends a shader's loops after about 65535 iterations in all; see [`super::q_learn`]):
+/// every loop of the kernel with its inner loops, items shared out among `DQN_THREADS` threads,
+/// for an environment step that trains and ends an episode with a greedy walk of `walk` steps.
+fn loop_cost(p: &DqnParams, ap: &DqnAgentParams, walk: u32) -> u64 {
+    let items = |n: u64| n.div_ceil(DQN_THREADS as u64);
+    let (h, b) = (ap.hidden as u64, ap.batch as u64);
+    let onehot = p.encoding == ENC_ONEHOT;
+    let d = if onehot { 0 } else { p.in_dim as u64 };
+    let l = NetLayout::new(p.in_dim, ap.hidden);
+    let (nk, nk1) = (h.div_ceil(4), (h + 4) / 4);
+    // Loops of four (a tile's lanes) are unrolled by the compiler and cost no iteration.
+    let forward = |n: u64| {
+        let nr = n.div_ceil(4);
+        items(nr * nk) * (2 + 4 * d + h) + items(nr) * (1 + h)
+    };
+    let backward = |n: u64| {
+        let rows = if onehot { items(n * nk) * (1 + n) } else { items(d.div_ceil(4) * nk) * (1 + n) };
+        items(n)
+            + items(n * h)
+            + items(nk1) * (1 + n)
+            + items(n.div_ceil(4) * nk) * (1 + h)
+            + items(nk1 * nk) * (1 + n)
+            + items(nk) * (1 + n)
+            + rows
+    };
+    let bp = b.div_ceil(4) * 4;
+    let np = if ap.flags & FLAG_DOUBLE_Q != 0 { 3 } else { 2 } * bp;
+    let per = DQN_ROWS as u64 / h / 4 * 4;
+    let (mut passes, mut p0) = (0, 0);
+    while p0 < np {
+        let p1 = (p0 + per).min(np);
+        let samples = p1.saturating_sub(np - bp).min(b).saturating_sub(p0.saturating_sub(np - bp).min(b));
+        passes += forward(p1 - p0) + backward(samples);
+        p0 = p1;
+    }
+    let lists = if onehot { items(b) * (1 + b) } else { 0 };
+    let dense = if onehot { (l.len - l.b1) as u64 } else { l.len as u64 };
+    let grad_step = items(bp) * (2 + ap.n_step as u64)
+        + lists
+        + passes
+        + b
+        + items(dense)
+        + items(b * h)
+        + items(l.len as u64);
+    let one = forward(1);
+    one + 4 + ap.updates_per_step as u64 * grad_step + walk as u64 * one
 }
 
 /// The dqn_train kernel's buffers on a device.
@@ -100,12 +138,7 @@ impl DqnTrain {
             steps_cap = MAX_STEPS_PER_DISPATCH;
             if ctx.is_software() {
                 let walk = if p.check_every > 0 { longest_walk(&data.set) } else { 0 };
-                let worst = data
-                    .agents
-                    .iter()
-                    .map(|ap| loop_cost(&p, ap.hidden, ap.batch * ap.updates_per_step, ap.n_step, walk))
-                    .max()
-                    .unwrap_or(1);
+                let worst = data.agents.iter().map(|ap| loop_cost(&p, ap, walk)).max().unwrap_or(1);
                 if worst > 60_000 {
                     return Err(Error::setting(
                         "backend",
@@ -116,10 +149,11 @@ impl DqnTrain {
                         ),
                     ));
                 }
-                // Half the limit: `loop_cost` is an estimate, and it was measured to undercount by
-                // about 20% (two-step targets, hidden 8, batch 8: results went wrong from ~75 steps
-                // per dispatch where it allowed 82; the DQN parity test of stop_at_converged catches
-                // it).
+                // Half the limit: `loop_cost` leaves out the few loops of the environment side
+                // (tie-breaking, the episode's end), and an undercount loses steps silently.
+                // Measured: 200-step dispatches of h = 30, batch 64 networks on the paper maze
+                // stopped after 111 steps (48 gradient steps), where the estimate of a gradient
+                // step without the target copy is 1,340 iterations (65,535 / 48 = 1,365).
                 steps_cap =
                     (SOFTWARE_LOOP_BUDGET / worst.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
             }

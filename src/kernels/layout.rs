@@ -123,6 +123,18 @@ device_consts! {
     /// `DqnAgentParams::flags`: end training at the first check whose greedy path is a shortest
     /// path (early stopping; the network is kept as it was at that check).
     FLAG_STOP_CONVERGED = 2;
+    /// Invocations of a `dqn_train` workgroup (one network each): the threads its phases share
+    /// out their items among (the kernel table's `WORKGROUP`).
+    DQN_THREADS = 64;
+    /// Floats of each of `dqn_train`'s three per-pass arrays in workgroup memory (layer-1 and
+    /// layer-2 activations, the backward pass's `dz2`): a gradient step runs `DQN_ROWS / h`
+    /// forward passes at a time (30 KiB of workgroup memory in all).
+    DQN_ROWS = 2048;
+    /// Forward passes a gradient step may make: its samples, the target network's bootstrap
+    /// states and, for double DQN, the online network's (3 * `MAX_BATCH`).
+    DQN_PASSES = 192;
+    /// A pass input's bit in `dqn_train`: the pass runs on the target network.
+    PASS_TARGET = 0x8000_0000;
 
     // -- RNG draw slots used on the device (the names live in `crate::rng::draw`).
     /// Random actions of the environment stepper.
@@ -141,8 +153,9 @@ device_consts! {
     DRAW_MAZE = crate::rng::draw::MAZE;
 }
 
-/// Largest minibatch (one sample per thread of a workgroup on the GPU).
+/// Largest minibatch.
 pub const MAX_BATCH: u32 = HMAX;
+const _: () = assert!(DQN_PASSES == 3 * MAX_BATCH);
 
 /// One maze of a [`super::MazeSet`]: where its tables start in the shared buffers.
 // SYNC: shaders/common/layout.wgsl (struct MazeDesc)

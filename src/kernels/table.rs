@@ -127,6 +127,7 @@ impl Kernel {
 
 /// Workgroup size of every kernel (keep equal to `@workgroup_size` in the shaders; a test checks).
 pub const WORKGROUP: u32 = 64;
+const _: () = assert!(super::layout::DQN_THREADS == WORKGROUP);
 
 /// Random-action (or supplied-action) environment stepping.
 pub const ENV_STEP: Kernel = Kernel {

@@ -242,7 +242,7 @@ fn fast_gradient_equals_the_mirrors_at_every_width() {
             sc.cells = samples.clone();
             let mut fast = data.net.clone();
             let fast_loss = minibatch_grad(&mut fast, &replay, &cx, &mut sc);
-            let mut wg = mirror::Workgroup::with_samples(&replay, &samples);
+            let mut wg = mirror::Workgroup::with_samples(&samples);
             let mut plain = data.net.clone();
             let plain_loss = mirror::minibatch_grad(&mut wg, &mut plain, &replay, &cx);
             let what = format!("{enc} h = {h} batch {}", cfg.batch_size);

@@ -132,7 +132,6 @@ struct Case {
 }
 
 fn parity(device: &Device, c: Case) {
-    let (enc, sgd) = (c.encoding, c.sgd);
     let d = data(
         &mazes()[..c.maze_count],
         &settings(c.n, c.sgd),
@@ -143,10 +142,16 @@ fn parity(device: &Device, c: Case) {
         },
         3,
     );
+    parity_of(device, d, c.encoding, c.sgd, c.chunk, c.steps);
+}
+
+/// The batch `d` on `device` in GPU chunks of `chunk`, `steps` steps in dispatches of 11, against
+/// the mirror's run in dispatches of 37: states, replay, curves and networks.
+fn parity_of(device: &Device, d: DqnTrainData, enc: &str, sgd: bool, chunk: usize, steps: u32) {
     let mut cpu = DqnTrain::reference(d.clone()).unwrap();
-    let mut gpu = DqnBatch::with_chunk_limit(device, d, c.chunk).unwrap();
-    run(|k| cpu.run(k), c.steps, 37);
-    run(|k| gpu.run(k), c.steps, 11);
+    let mut gpu = DqnBatch::with_chunk_limit(device, d, chunk).unwrap();
+    run(|k| cpu.run(k), steps, 37);
+    run(|k| gpu.run(k), steps, 11);
     let (cs, gs) = (cpu.states().unwrap(), gpu.states().unwrap());
     for (i, (c, g)) in cs.iter().zip(&gs).enumerate() {
         assert_eq!(c, g, "agent {i} state ({enc:?}, sgd={sgd})");
@@ -243,6 +248,37 @@ fn adam_chunked(device: &Device) {
     parity(device, c);
 }
 test_device!(adam_onehot_chunked, adam_chunked);
+
+/// Wide networks with full minibatches: more passes than the kernel's workgroup memory holds at
+/// once, so the bootstrap states run in chunks, then the samples in chunks each followed by its
+/// backward pass, whose gradient sums carry over from chunk to chunk (and a one-hot row's samples
+/// fall in both chunks).
+fn wide_full_minibatches(device: &Device) {
+    let wide = |hidden, batch_size, no_double| DqnSettings {
+        hidden,
+        batch_size,
+        no_double,
+        optimizer: "sgd".into(),
+        lr: 0.02,
+        buffer: 300,
+        holdout: 0,
+        learn_start: 16,
+        target_update: 9,
+        n_step: 2,
+        epsilon_fixed: true,
+        epsilon: 0.4,
+        max_steps: 30,
+        iterations: 1000,
+        ..DqnSettings::default()
+    };
+    for enc in ["onehot", "sensors"] {
+        // Passes a chunk (2048 / h): 62 and 51, so each minibatch's samples take two chunks.
+        let nets = [wide(33, 64, false), wide(40, 52, true)];
+        let d = data(&mazes()[..1], &nets, |s| s.encoding = enc.into(), 5);
+        parity_of(device, d, enc, true, usize::MAX, 120);
+    }
+}
+test_device!(sgd_wide_networks_full_minibatches_in_chunks, wide_full_minibatches);
 
 fn alternate_starts(device: &Device) {
     let d = data(&mazes()[..1], &settings(4, true), |s| s.alternate_starts = true, 3);

@@ -1,56 +1,76 @@
 //! The plain mirror of `shaders/dqn_train.wgsl`, function for function and loop for loop: each
-//! phase between two of the kernel's barriers is a loop over the threads (`lid`) that run it, in
-//! thread order, so every sum sees its terms in the kernel's order. Its buffers are the agent's
-//! own regions (network, replay, curve), so the kernel's `on` and `ro` offsets are 0 here.
+//! phase between two of the kernel's barriers is one loop over its items (the kernel shares them
+//! out among its threads, `for (t = lid; t < n; t += DQN_THREADS)`; here `for t in 0..n`), and
+//! each item's sums run in the kernel's order. Items of one phase never read what another writes,
+//! so their order does not matter. Its buffers are the agent's own regions (network, replay,
+//! curve), so the kernel's `on` and `ro` offsets are 0 here, and barriers have no counterpart.
 //!
 //! The environment side of a step ([`dqn_step`], [`end_episode`], [`greedy_walk`]) is generic over
 //! [`NetOps`], the network arithmetic: [`Workgroup`] (this file) computes it as the kernel does,
 //! the fast path ([`super::Scratch`]) with the same bits, and both share the rest of the step.
 // SYNC: shaders/dqn_train.wgsl
 
-use super::{random_start, DqnCtx, NetOps, HMAX, REPLAY_WORDS};
+use super::{random_start, DqnCtx, NetOps, REPLAY_WORDS};
 use crate::kernels::cpu::common::env::{episode_start, reward_of};
 use crate::kernels::cpu::common::policy::{
     argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb,
 };
 use crate::kernels::layout::{
-    DqnAgentParams, DqnAgentState, DRAW_EXPLORE, DRAW_SAMPLE, ENC_ONEHOT, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL,
-    ENTRY_LAST, EPS_NONE, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, LOSS_HUBER, MAX_BATCH, NEVER, OPT_ADAM,
+    DqnAgentParams, DqnAgentState, DQN_PASSES, DQN_ROWS, DRAW_EXPLORE, DRAW_SAMPLE, ENC_ONEHOT, ENTRY_BUMP,
+    ENTRY_CELL, ENTRY_GOAL, ENTRY_LAST, EPS_NONE, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, LOSS_HUBER, MAX_BATCH,
+    NEVER, OPT_ADAM, PASS_TARGET,
 };
 use crate::rng;
 
 const B: usize = MAX_BATCH as usize;
+const ROWS: usize = DQN_ROWS as usize;
+const PASSES: usize = DQN_PASSES as usize;
 
-/// The kernel's workgroup memory: the activations of the last forward pass, the backward pass's
-/// `dz2`, and the minibatch in flight (replay indices and their cells).
+/// The kernel's workgroup memory (see the WGSL): the passes in flight (`act1`, `act2`, `dz2`, a
+/// row of `h` floats each), every pass's input and Q-values, and the per-sample values.
 #[derive(Clone, Debug)]
 pub struct Workgroup {
-    z1: [f32; HMAX],
-    a1: [f32; HMAX],
-    z2: [f32; HMAX],
-    a2: [f32; HMAX],
-    dz2: [f32; HMAX],
-    qv: [f32; 4],
+    act1: Vec<f32>,
+    act2: Vec<f32>,
+    dz2: Vec<f32>,
+    pin: Vec<u32>,
+    pq: Vec<f32>,
     samp: [u32; B],
-    samp_cell: [u32; B],
+    sact: [u32; B],
+    sret: [f32; B],
+    sdisc: [f32; B],
+    sg: [f32; B],
+    sloss: [f32; B],
+    sprev: [u32; B],
+    snext: [u32; B],
 }
 
 impl Default for Workgroup {
     fn default() -> Self {
-        let z = [0.0; HMAX];
-        Self { z1: z, a1: z, z2: z, a2: z, dz2: z, qv: [0.0; 4], samp: [0; B], samp_cell: [0; B] }
+        Self {
+            act1: vec![0.0; ROWS],
+            act2: vec![0.0; ROWS],
+            dz2: vec![0.0; ROWS],
+            pin: vec![0; PASSES],
+            pq: vec![0.0; 4 * PASSES],
+            samp: [0; B],
+            sact: [0; B],
+            sret: [0.0; B],
+            sdisc: [0.0; B],
+            sg: [0.0; B],
+            sloss: [0.0; B],
+            sprev: [0; B],
+            snext: [0; B],
+        }
     }
 }
 
 impl Workgroup {
-    /// Workgroup memory holding the minibatch `samples` (replay indices) of `replay`, as the
-    /// kernel's `train_step` leaves it for `minibatch_grad`.
-    pub fn with_samples(replay: &[u32], samples: &[u32]) -> Self {
+    /// Workgroup memory holding the minibatch `samples` (replay indices), as the kernel's
+    /// `train_step` leaves it for `minibatch_grad`.
+    pub fn with_samples(samples: &[u32]) -> Self {
         let mut wg = Self::default();
-        for (i, &idx) in samples.iter().enumerate() {
-            wg.samp[i] = idx;
-            wg.samp_cell[i] = replay[REPLAY_WORDS * idx as usize] & ENTRY_CELL;
-        }
+        wg.samp[..samples.len()].copy_from_slice(samples);
         wg
     }
 }
@@ -59,8 +79,7 @@ impl NetOps for Workgroup {
     fn start(&mut self) {}
 
     fn q(&mut self, net: &[f32], cx: &DqnCtx<'_>, maze: u32, cell: u32) -> [f32; 4] {
-        forward(self, net, 0, cx, maze, cell);
-        q_out(self)
+        forward_one(self, net, cx, maze, cell)
     }
 
     fn train_step(&mut self, s: &mut DqnAgentState, net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>) {
@@ -76,44 +95,148 @@ fn relu(z: f32) -> f32 {
     }
 }
 
-/// One forward pass of the network starting at `net[th]` on cell `cell` of maze `m`: fills z1,
-/// a1, z2, a2 and qv.
-fn forward(wg: &mut Workgroup, net: &[f32], th: usize, cx: &DqnCtx<'_>, m: u32, cell: u32) {
-    let (p, l) = (cx.p, &cx.l);
-    let h = l.h;
-    let cell = cell as usize;
-    for lid in 0..h {
-        let mut z = net[th + l.b1 + lid];
-        if p.encoding == ENC_ONEHOT {
-            z += net[th + l.w1 + cell * h + lid];
-        } else {
-            let at = (m as usize * p.cells as usize + cell) * p.in_dim as usize;
-            for d in 0..p.in_dim as usize {
-                z += mulb(net[th + l.w1 + d * h + lid], cx.feat[at + d]);
-            }
-        }
-        wg.z1[lid] = z;
-        wg.a1[lid] = relu(z);
+/// The input of cell `cell` of maze `m` as a pass input (the cell for one-hot, else the feature
+/// row's offset).
+fn input_of(cx: &DqnCtx<'_>, m: u32, cell: u32) -> u32 {
+    let p = cx.p;
+    if p.encoding == ENC_ONEHOT {
+        return cell;
     }
-    for lid in 0..h {
-        let mut z = net[th + l.b2 + lid];
-        for k in 0..h {
-            z += mulb(net[th + l.w2 + k * h + lid], wg.a1[k]);
-        }
-        wg.z2[lid] = z;
-        wg.a2[lid] = relu(z);
-    }
-    for lid in 0..4 {
-        let mut q = net[th + l.b3 + lid];
-        for k in 0..h {
-            q += mulb(net[th + l.w3 + k * 4 + lid], wg.a2[k]);
-        }
-        wg.qv[lid] = q;
+    (m * p.cells + cell) * p.in_dim
+}
+
+/// The network of a pass input: the online one at 0, the target one at `len`.
+fn net_of(x: u32, len: usize) -> usize {
+    if x & PASS_TARGET != 0 {
+        len
+    } else {
+        0
     }
 }
 
-fn q_out(wg: &Workgroup) -> [f32; 4] {
-    wg.qv
+/// Four lanes.
+type V4 = [f32; 4];
+
+/// `a * b` lane by lane, each rounded on its own ([`mulb`]).
+fn mulb4(a: V4, b: f32) -> V4 {
+    a.map(|x| mulb(x, b))
+}
+
+fn add4(a: V4, b: V4) -> V4 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+}
+
+/// `[c(0), c(1), c(2), c(3)]` where `c` reads lane `i`.
+fn gather4(c: [usize; 4], f: impl Fn(usize) -> f32) -> V4 {
+    c.map(f)
+}
+
+/// Indices `i0 .. i0 + 3`, the ones from `n` on replaced by `n - 1` (a tile's last block reads
+/// lanes it does not store).
+fn lanes4(i0: usize, n: usize) -> [usize; 4] {
+    [i0, i0 + 1, i0 + 2, i0 + 3].map(|i| i.min(n - 1))
+}
+
+fn net4(net: &[f32], at: usize, c: [usize; 4]) -> V4 {
+    gather4(c, |i| net[at + i])
+}
+
+/// The network of the passes of a block of four (aligned blocks never mix networks).
+fn pass_net(wg: &Workgroup, l: &super::NetLayout, p: usize) -> usize {
+    net_of(wg.pin[p], l.len)
+}
+
+/// Forward passes `p0 .. p0 + cn` (`p0` a multiple of 4): for each layer, items of 4 x 4 outputs
+/// (four passes, four neurons or the four actions), each output summed over its inputs in order.
+/// Row `r` of act1/act2 holds pass `p0 + r`, the Q-values go to pq.
+// SYNC: shaders/dqn_train.wgsl (forward_passes)
+fn forward_passes(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, p0: usize, cn: usize) {
+    let (p, l) = (cx.p, &cx.l);
+    let h = l.h;
+    let nj = h.div_ceil(4);
+    let nr = cn.div_ceil(4);
+    for t in 0..nr * nj {
+        let r0 = (t / nj) * 4;
+        let j0 = (t % nj) * 4;
+        let rc = lanes4(r0, cn);
+        let jc = lanes4(j0, h);
+        let th = pass_net(wg, l, p0 + r0);
+        let mut z = [[0.0f32; 4]; 4];
+        for q in 0..4 {
+            z[q] = net4(net, th + l.b1, jc);
+        }
+        for q in 0..4 {
+            let x = (wg.pin[p0 + rc[q]] & !PASS_TARGET) as usize;
+            if p.encoding == ENC_ONEHOT {
+                z[q] = add4(z[q], net4(net, th + l.w1 + x * h, jc));
+            } else {
+                for d in 0..p.in_dim as usize {
+                    z[q] = add4(z[q], mulb4(net4(net, th + l.w1 + d * h, jc), cx.feat[x + d]));
+                }
+            }
+        }
+        for q in 0..4 {
+            for c in 0..4 {
+                if r0 + q < cn && j0 + c < h {
+                    wg.act1[(r0 + q) * h + j0 + c] = relu(z[q][c]);
+                }
+            }
+        }
+    }
+    for t in 0..nr * nj {
+        let r0 = (t / nj) * 4;
+        let j0 = (t % nj) * 4;
+        let rc = lanes4(r0, cn);
+        let jc = lanes4(j0, h);
+        let th = pass_net(wg, l, p0 + r0);
+        let mut z = [[0.0f32; 4]; 4];
+        for q in 0..4 {
+            z[q] = net4(net, th + l.b2, jc);
+        }
+        for k in 0..h {
+            let w = net4(net, th + l.w2 + k * h, jc);
+            for q in 0..4 {
+                z[q] = add4(z[q], mulb4(w, wg.act1[rc[q] * h + k]));
+            }
+        }
+        for q in 0..4 {
+            for c in 0..4 {
+                if r0 + q < cn && j0 + c < h {
+                    wg.act2[(r0 + q) * h + j0 + c] = relu(z[q][c]);
+                }
+            }
+        }
+    }
+    for t in 0..nr {
+        let r0 = t * 4;
+        let rc = lanes4(r0, cn);
+        let ac = [0, 1, 2, 3];
+        let th = pass_net(wg, l, p0 + r0);
+        let mut z = [[0.0f32; 4]; 4];
+        for q in 0..4 {
+            z[q] = net4(net, th + l.b3, ac);
+        }
+        for k in 0..h {
+            let w = net4(net, th + l.w3 + k * 4, ac);
+            for q in 0..4 {
+                z[q] = add4(z[q], mulb4(w, wg.act2[rc[q] * h + k]));
+            }
+        }
+        for q in 0..4 {
+            if r0 + q < cn {
+                for c in 0..4 {
+                    wg.pq[(p0 + r0 + q) * 4 + c] = z[q][c];
+                }
+            }
+        }
+    }
+}
+
+/// One forward pass of the online network on cell `cell` of maze `m`: its Q-values.
+fn forward_one(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, m: u32, cell: u32) -> [f32; 4] {
+    wg.pin[0] = input_of(cx, m, cell);
+    forward_passes(wg, net, cx, 0, 1);
+    [wg.pq[0], wg.pq[1], wg.pq[2], wg.pq[3]]
 }
 
 /// Greedy (first-max) path length from the start of maze `m` under the online network, or
@@ -178,21 +301,27 @@ pub fn opt_update(net: &mut [f32], i: usize, pn: usize, ap: &DqnAgentParams, lr_
     }
 }
 
-/// The n-step TD target of stored transition `idx` (see the module docs of `crate::dqn`). Ends
-/// with the target network's forward pass unless a goal ended the chain.
-// SYNC: shaders/dqn_train.wgsl (td_target)
-fn td_target(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, replay: &[u32], idx: usize) -> f32 {
+/// Sample `i`'s n-step return along the agent's own later transitions (see the module docs of
+/// `crate::dqn`), its passes' inputs (slots: see [`minibatch_grad`]), and whether and with what
+/// discount its target bootstraps.
+// SYNC: shaders/dqn_train.wgsl (td_chain)
+fn td_chain(wg: &mut Workgroup, i: usize, cx: &DqnCtx<'_>, replay: &[u32], bp: usize, sp: usize) {
     let (p, ap) = (cx.p, cx.ap);
-    let pn = cx.l.len;
+    let idx = wg.samp[i] as usize;
+    let rec = replay[REPLAY_WORDS * idx];
+    let a = (rec >> 24) & 3;
+    wg.pin[sp + i] = input_of(cx, ap.maze + (rec >> 26), rec & ENTRY_CELL);
     let mut cur = idx;
     let mut y = 0.0f32;
     let mut disc = 1.0f32;
+    let mut boot = false;
+    let mut next = wg.pin[sp + i];
     for k in 1..=ap.n_step {
         let entry = replay[REPLAY_WORDS * cur + 1];
         let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
         y += mulb(disc, r);
         if entry & ENTRY_GOAL != 0 {
-            return y;
+            break;
         }
         disc *= ap.gamma;
         let nxt = if cur + 1 == ap.capacity as usize { 0 } else { cur + 1 };
@@ -200,95 +329,287 @@ fn td_target(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, replay: &[u32], i
             && entry & ENTRY_LAST == 0
             && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
         if !chained {
-            let maze = ap.maze + (replay[REPLAY_WORDS * cur] >> 26);
-            let next = entry & ENTRY_CELL;
-            let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
-                forward(wg, net, 0, cx, maze, next);
-                let best = argmax_first(q_out(wg));
-                forward(wg, net, pn, cx, maze, next);
-                wg.qv[best as usize]
-            } else {
-                forward(wg, net, pn, cx, maze, next);
-                max4(q_out(wg))
-            };
-            return y + mulb(disc, qn);
+            boot = true;
+            next = input_of(cx, ap.maze + (replay[REPLAY_WORDS * cur] >> 26), entry & ENTRY_CELL);
+            break;
         }
         cur = nxt;
     }
-    y
+    // A sample that does not bootstrap passes its own input (the result is not read).
+    wg.pin[i] = next | PASS_TARGET;
+    if ap.flags & FLAG_DOUBLE_Q != 0 {
+        wg.pin[bp + i] = next;
+    }
+    wg.sact[i] = a | if boot { 4 } else { 0 };
+    wg.sret[i] = y;
+    wg.sdisc[i] = disc;
 }
 
-/// The gradient of the minibatch in `wg` into the gradient region of `net`; returns the summed
-/// loss (`inv_batch` times it is the mean).
+fn q_of(wg: &Workgroup, pass: usize) -> [f32; 4] {
+    let o = pass * 4;
+    [wg.pq[o], wg.pq[o + 1], wg.pq[o + 2], wg.pq[o + 3]]
+}
+
+/// Samples `s0 .. s0 + cn`: the TD target (the bootstrap's Q-values are in pq), the error, the
+/// loss term and dLoss/dQ(s, a).
+// SYNC: shaders/dqn_train.wgsl (sample_errors)
+fn sample_errors(wg: &mut Workgroup, cx: &DqnCtx<'_>, s0: usize, cn: usize, bp: usize, sp: usize) {
+    let ap = cx.ap;
+    for i in s0..s0 + cn {
+        let mut y = wg.sret[i];
+        if wg.sact[i] & 4 != 0 {
+            let tq = q_of(wg, i);
+            let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {
+                tq[argmax_first(q_of(wg, bp + i)) as usize]
+            } else {
+                max4(tq)
+            };
+            y += mulb(wg.sdisc[i], qn);
+        }
+        let e = wg.pq[(sp + i) * 4 + (wg.sact[i] & 3) as usize] - y;
+        if ap.loss == LOSS_HUBER {
+            let ae = e.abs();
+            wg.sloss[i] = if ae <= ap.huber_delta {
+                mulb(0.5 * e, e)
+            } else {
+                mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta)
+            };
+            wg.sg[i] = e.max(-ap.huber_delta).min(ap.huber_delta) * ap.inv_batch;
+        } else {
+            wg.sloss[i] = mulb(e, e);
+            wg.sg[i] = (e + e) * ap.inv_batch;
+        }
+    }
+}
+
+fn act2_4(wg: &Workgroup, o: usize, kc: [usize; 4]) -> V4 {
+    gather4(kc, |k| wg.act2[o + k])
+}
+
+fn dz2_4(wg: &Workgroup, o: usize, kc: [usize; 4]) -> V4 {
+    gather4(kc, |k| wg.dz2[o + k])
+}
+
+/// Four lanes of `v` where `hit`, else +0.
+fn keep4(v: V4, hit: [bool; 4]) -> V4 {
+    [0, 1, 2, 3].map(|a| if hit[a] { v[a] } else { 0.0 })
+}
+
+/// The backward pass of samples `s0 .. s0 + cn`, whose passes are rows `a0 .. a0 + cn` of
+/// act1/act2, added to the gradient region (which the first chunk of samples starts from zero):
+/// dz2 per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons) and of every weight gradient,
+/// each gradient entry summed over the chunk's samples in order. A sample whose action is not
+/// `a`'s adds +0 to `W3[.][a]`'s entries, which changes no sum: one started from +0 never
+/// reaches -0.
+// SYNC: shaders/dqn_train.wgsl (backward)
+fn backward(
+    wg: &mut Workgroup,
+    net: &mut [f32],
+    cx: &DqnCtx<'_>,
+    s0: usize,
+    cn: usize,
+    a0: usize,
+    sp: usize,
+) {
+    let (p, l) = (cx.p, &cx.l);
+    let h = l.h;
+    let gr = 2 * l.len;
+    let first = s0 == 0;
+    let nk = h.div_ceil(4);
+    let nr = cn.div_ceil(4);
+    let ac = [0, 1, 2, 3];
+    for t in 0..cn * h {
+        let r = t / h;
+        let k = t - r * h;
+        let a = (wg.sact[s0 + r] & 3) as usize;
+        wg.dz2[t] = if wg.act2[a0 * h + t] > 0.0 { net[l.w3 + k * 4 + a] * wg.sg[s0 + r] } else { 0.0 };
+    }
+    for t in 0..(h + 4) / 4 {
+        let k0 = t * 4;
+        let kc = lanes4(k0, h + 1);
+        let mut acc = [[0.0f32; 4]; 4];
+        for c in 0..4 {
+            acc[c] = if first { [0.0; 4] } else { net4(net, gr + l.w3 + kc[c] * 4, ac) };
+        }
+        for r in 0..cn {
+            let g = wg.sg[s0 + r];
+            let hit = ac.map(|a| a as u32 == wg.sact[s0 + r] & 3);
+            let a2 = act2_4(wg, (a0 + r) * h, kc.map(|k| k.min(h - 1)));
+            for c in 0..4 {
+                // Row h of the tile is b3 (the gradient g itself).
+                let v = if k0 + c == h { g } else { mulb(a2[c], g) };
+                acc[c] = add4(acc[c], keep4([v; 4], hit));
+            }
+        }
+        for c in 0..4 {
+            if k0 + c <= h {
+                for a in 0..4 {
+                    net[gr + l.w3 + (k0 + c) * 4 + a] = acc[c][a];
+                }
+            }
+        }
+    }
+    for t in 0..nr * nk {
+        let r0 = (t / nk) * 4;
+        let k0 = (t % nk) * 4;
+        let rc = lanes4(r0, cn);
+        let kc = lanes4(k0, h);
+        let mut da = [[0.0f32; 4]; 4];
+        for j in 0..h {
+            let w = gather4(kc, |k| net[l.w2 + k * h + j]);
+            for q in 0..4 {
+                da[q] = add4(da[q], mulb4(w, wg.dz2[rc[q] * h + j]));
+            }
+        }
+        for q in 0..4 {
+            for c in 0..4 {
+                if r0 + q < cn && k0 + c < h {
+                    let at = (a0 + r0 + q) * h + k0 + c;
+                    wg.act2[at] = if wg.act1[at] > 0.0 { da[q][c] } else { 0.0 };
+                }
+            }
+        }
+    }
+    for t in 0..(h + 4) / 4 * nk {
+        let k0 = (t / nk) * 4;
+        let j0 = (t % nk) * 4;
+        let kc = lanes4(k0, h + 1);
+        let jc = lanes4(j0, h);
+        let mut acc = [[0.0f32; 4]; 4];
+        for c in 0..4 {
+            acc[c] = if first { [0.0; 4] } else { net4(net, gr + l.w2 + kc[c] * h, jc) };
+        }
+        for r in 0..cn {
+            let d = dz2_4(wg, r * h, jc);
+            for c in 0..4 {
+                let a1 = wg.act1[(a0 + r) * h + kc[c].min(h - 1)];
+                acc[c] = add4(acc[c], if kc[c] == h { d } else { mulb4(d, a1) });
+            }
+        }
+        for c in 0..4 {
+            for e in 0..4 {
+                if k0 + c <= h && j0 + e < h {
+                    net[gr + l.w2 + (k0 + c) * h + j0 + e] = acc[c][e];
+                }
+            }
+        }
+    }
+    for t in 0..nk {
+        let k0 = t * 4;
+        let kc = lanes4(k0, h);
+        let mut acc = if first { [0.0; 4] } else { net4(net, gr + l.b1, kc) };
+        for r in 0..cn {
+            acc = add4(acc, act2_4(wg, (a0 + r) * h, kc));
+        }
+        for c in 0..4 {
+            if k0 + c < h {
+                net[gr + l.b1 + k0 + c] = acc[c];
+            }
+        }
+    }
+    for t in 0..if p.encoding == ENC_ONEHOT { cn * nk } else { 0 } {
+        let r = t / nk;
+        let k0 = (t - r * nk) * 4;
+        let kc = lanes4(k0, h);
+        let i = s0 + r;
+        let prev = wg.sprev[i];
+        if prev == NEVER || (prev as usize) < s0 {
+            let at = gr + l.w1 + wg.pin[sp + i] as usize * h;
+            let mut acc = if prev == NEVER { [0.0; 4] } else { net4(net, at, kc) };
+            let mut j = i as u32;
+            while j != NEVER && (j as usize) < s0 + cn {
+                acc = add4(acc, act2_4(wg, (a0 + j as usize - s0) * h, kc));
+                j = wg.snext[j as usize];
+            }
+            for c in 0..4 {
+                if k0 + c < h {
+                    net[at + k0 + c] = acc[c];
+                }
+            }
+        }
+    }
+    let d_in = p.in_dim as usize;
+    let nd = if p.encoding == ENC_ONEHOT { 0 } else { d_in.div_ceil(4) };
+    for t in 0..nd * nk {
+        let d0 = (t / nk) * 4;
+        let k0 = (t % nk) * 4;
+        let dc = lanes4(d0, d_in);
+        let kc = lanes4(k0, h);
+        let mut acc = [[0.0f32; 4]; 4];
+        for e in 0..4 {
+            acc[e] = if first { [0.0; 4] } else { net4(net, gr + l.w1 + dc[e] * h, kc) };
+        }
+        for r in 0..cn {
+            let x = wg.pin[sp + s0 + r] as usize;
+            let dz = act2_4(wg, (a0 + r) * h, kc);
+            for e in 0..4 {
+                acc[e] = add4(acc[e], mulb4(dz, cx.feat[x + dc[e]]));
+            }
+        }
+        for e in 0..4 {
+            for c in 0..4 {
+                if d0 + e < d_in && k0 + c < h {
+                    net[gr + l.w1 + (d0 + e) * h + k0 + c] = acc[e][c];
+                }
+            }
+        }
+    }
+}
+
+/// The slots of the passes of a minibatch of `b` (see the WGSL): the bootstrap states on the
+/// target network from 0, for double DQN on the online network from `bp`, then the samples from
+/// `sp`, each segment padded to a multiple of four.
+fn pass_slots(ap: &DqnAgentParams) -> (usize, usize) {
+    let bp = (ap.batch as usize).div_ceil(4) * 4;
+    (bp, if ap.flags & FLAG_DOUBLE_Q != 0 { 2 } else { 1 } * bp)
+}
+
+/// The gradient of the minibatch in `wg` (its replay indices, `samp`) into the gradient region of
+/// `net`; returns the summed loss (`inv_batch` times it is the mean).
 // SYNC: shaders/dqn_train.wgsl (minibatch_grad)
 pub fn minibatch_grad(wg: &mut Workgroup, net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>) -> f32 {
-    let (p, ap, l) = (cx.p, cx.ap, cx.l);
-    let (h, pn) = (l.h, l.len);
-    let gr = 2 * pn;
-    let onehot = p.encoding == ENC_ONEHOT;
+    let (p, ap, l) = (cx.p, cx.ap, &cx.l);
+    let h = l.h;
     let b = ap.batch as usize;
-    let dense_from = if onehot { l.b1 } else { 0 };
-    for i in dense_from..pn {
-        net[gr + i] = 0.0;
+    let (bp, sp) = pass_slots(ap);
+    for i in 0..bp {
+        wg.pin[i] = PASS_TARGET;
+        wg.pin[bp + i] = 0;
+        wg.pin[sp + i] = 0;
+        if i < b {
+            td_chain(wg, i, cx, replay, bp, sp);
+        }
     }
-    if onehot {
-        for lid in 0..h {
-            for i in 0..b {
-                net[gr + l.w1 + wg.samp_cell[i] as usize * h + lid] = 0.0;
+    for i in 0..if p.encoding == ENC_ONEHOT { b } else { 0 } {
+        let mut prev = NEVER;
+        let mut next = NEVER;
+        for j in 0..b {
+            if wg.pin[sp + j] == wg.pin[sp + i] {
+                if j < i {
+                    prev = j as u32;
+                } else if j > i && next == NEVER {
+                    next = j as u32;
+                }
             }
+        }
+        wg.sprev[i] = prev;
+        wg.snext[i] = next;
+    }
+    let per = ROWS / h / 4 * 4;
+    let np = sp + bp;
+    for p0 in (0..np).step_by(per) {
+        let p1 = (p0 + per).min(np);
+        forward_passes(wg, net, cx, p0, p1 - p0);
+        let s0 = p0.max(sp) - sp;
+        let cn = (p1.saturating_sub(sp)).min(b).saturating_sub(s0.min(b));
+        if p1 > sp && cn > 0 {
+            sample_errors(wg, cx, s0, cn, bp, sp);
+            backward(wg, net, cx, s0, cn, sp + s0 - p0, sp);
         }
     }
     let mut batch_loss = 0.0f32;
     for i in 0..b {
-        let idx = wg.samp[i] as usize;
-        let rec = replay[REPLAY_WORDS * idx];
-        let cell = rec & ENTRY_CELL;
-        let a = ((rec >> 24) & 3) as usize;
-        let maze = ap.maze + (rec >> 26);
-        let y = td_target(wg, net, cx, replay, idx);
-        forward(wg, net, 0, cx, maze, cell);
-        let e = wg.qv[a] - y;
-        let g = if ap.loss == LOSS_HUBER {
-            let ae = e.abs();
-            if ae <= ap.huber_delta {
-                batch_loss += mulb(0.5 * e, e);
-            } else {
-                batch_loss += mulb(ap.huber_delta, ae - 0.5 * ap.huber_delta);
-            }
-            e.max(-ap.huber_delta).min(ap.huber_delta) * ap.inv_batch
-        } else {
-            batch_loss += mulb(e, e);
-            (e + e) * ap.inv_batch
-        };
-        // Backward: thread k owns row k of W3 and W1's column k, thread j column j of W2.
-        net[gr + l.b3 + a] += g;
-        for lid in 0..h {
-            net[gr + l.w3 + lid * 4 + a] += mulb(wg.a2[lid], g);
-            wg.dz2[lid] = if wg.z2[lid] > 0.0 { net[l.w3 + lid * 4 + a] * g } else { 0.0 };
-        }
-        for lid in 0..h {
-            let j = lid;
-            let d = wg.dz2[j];
-            net[gr + l.b2 + j] += d;
-            for k in 0..h {
-                net[gr + l.w2 + k * h + j] += mulb(wg.a1[k], d);
-            }
-            let k = lid;
-            let mut da1 = 0.0f32;
-            for jj in 0..h {
-                da1 += mulb(net[l.w2 + k * h + jj], wg.dz2[jj]);
-            }
-            let dz1 = if wg.z1[k] > 0.0 { da1 } else { 0.0 };
-            net[gr + l.b1 + k] += dz1;
-            if onehot {
-                net[gr + l.w1 + cell as usize * h + k] += dz1;
-            } else {
-                let at = (maze as usize * p.cells as usize + cell as usize) * p.in_dim as usize;
-                for dd in 0..p.in_dim as usize {
-                    net[gr + l.w1 + dd * h + k] += mulb(cx.feat[at + dd], dz1);
-                }
-            }
-        }
+        batch_loss += wg.sloss[i];
     }
     batch_loss
 }
@@ -315,26 +636,21 @@ fn train_step(s: &mut DqnAgentState, wg: &mut Workgroup, net: &mut [f32], replay
     let n = s.stored.min(ap.capacity);
     let b = ap.batch as usize;
     let onehot = p.encoding == ENC_ONEHOT;
-    for lid in 0..b {
-        let idx = rng::below(rng::hash(ap.seed, ap.stream, s.updates, DRAW_SAMPLE + lid as u32), n);
-        wg.samp[lid] = idx;
-        wg.samp_cell[lid] = replay[REPLAY_WORDS * idx as usize] & ENTRY_CELL;
+    for i in 0..b {
+        wg.samp[i] = rng::below(rng::hash(ap.seed, ap.stream, s.updates, DRAW_SAMPLE + i as u32), n);
     }
     let batch_loss = minibatch_grad(wg, net, replay, cx);
     let dense_from = if onehot { l.b1 } else { 0 };
     let lr_t = step_size(s, ap);
+    // Every parameter with a gradient: the dense ones, then (one-hot) each sampled W1 row once.
     for i in dense_from..pn {
         opt_update(net, i, pn, ap, lr_t);
     }
-    if onehot {
-        for lid in 0..h {
-            for i in 0..b {
-                let c = wg.samp_cell[i];
-                let first = !wg.samp_cell[..i].contains(&c);
-                if first {
-                    opt_update(net, l.w1 + c as usize * h + lid, pn, ap, lr_t);
-                }
-            }
+    let (_, sp) = pass_slots(ap);
+    for t in 0..if onehot { b * h } else { 0 } {
+        let i = t / h;
+        if wg.sprev[i] == NEVER {
+            opt_update(net, l.w1 + wg.pin[sp + i] as usize * h + (t - i * h), pn, ap, lr_t);
         }
     }
     s.updates = s.updates.wrapping_add(1);
