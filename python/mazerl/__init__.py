@@ -14,6 +14,7 @@ from mazerl.pool import MazePool
 from mazerl.vector import VectorEnv
 from mazerl.learners import DqnResult, QResult, train_dqn, train_q
 from mazerl.sweeps import sweep_run, sweep_summary
+from mazerl.optimize import optimize
 
 __all__ = [
     "Maze",
@@ -27,6 +28,7 @@ __all__ = [
     "DqnResult",
     "sweep_run",
     "sweep_summary",
+    "optimize",
     "__version__",
 ]
 

@@ -133,6 +133,17 @@ def train_dqn(
     keywords: str,
     eval_mazes: Sequence[Maze],
 ) -> dict[str, Any]: ...
+def train_batch(
+    algorithm: str,
+    mazes: Sequence[Maze],
+    eval_mazes: Sequence[Maze],
+    settings: Sequence[str],
+    ids: Sequence[int],
+    seed: int,
+    backend: str,
+) -> list[dict[str, Any] | str | None]: ...
+def metric_directions(algorithm: str) -> dict[str, str]: ...
+def setting_keys(algorithm: str) -> list[str]: ...
 def sweep_run(
     spec: str,
     out: str,
