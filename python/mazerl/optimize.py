@@ -58,13 +58,18 @@ def _mazes(algorithm: str, maze: Any, eval_mazes: Sequence[Any]) -> tuple[list, 
     return train, evals
 
 
-def _check_keys(suggested: Any, fixed: dict) -> None:
-    """What no trial can fix: suggest's result is not a dict, names the maze, or a fixed key."""
+def _check_keys(suggested: Any, fixed: dict, algorithm: str, keys: Sequence[str]) -> None:
+    """What no trial can fix: suggest's result is not a dict, names the maze, a key that is no
+    setting of `algorithm`, or a fixed key."""
     if not isinstance(suggested, Mapping):
         raise TypeError(f"invalid suggest: it must return a dict of settings, got {type(suggested).__name__}")
     if "maze" in suggested:
         raise ValueError("invalid maze: give the maze as optimize's maze= argument (a Maze, a path or an "
                          "array), not as a setting")
+    unknown = [k for k in suggested if k not in keys]
+    if unknown:
+        raise ValueError(f"invalid {unknown[0]}: suggest gives it and it is not a {ALGORITHMS[algorithm]} setting; "
+                         f"the settings are: {', '.join(keys)}")
     both = sorted(set(suggested) & set(fixed))
     if both:
         raise ValueError(f"invalid {both[0]}: suggest gives it and it is also fixed (optimize's "
@@ -94,7 +99,8 @@ def optimize(study: Any, suggest: Callable[[Any], Mapping[str, Any]], n_trials: 
     flight: trials trained to their budget are told their value, the others FAIL, and
     KeyboardInterrupt is raised. An error while training (a GPU that fails) does the same with
     that error; so does an exception `suggest` raises (other than optuna.TrialPruned, which
-    prunes its trial), after telling the batch's trials FAIL.
+    prunes its trial), after telling the batch's trials FAIL, and so does a dict from `suggest`
+    that no trial could train with (a key that is no setting, a fixed key, `maze`: ValueError).
     """
     _check_metric(study, algorithm, metric)
     n_trials = c.check_count("n_trials", n_trials)
@@ -118,7 +124,7 @@ def optimize(study: Any, suggest: Callable[[Any], Mapping[str, Any]], n_trials: 
     while done < n_trials:
         b = _Batch(study)
         try:
-            settings = b.ask(suggest, fixed, min(batch, n_trials - done))
+            settings = b.ask(suggest, fixed, min(batch, n_trials - done), algorithm, keys)
             ids = []
             for trial, _, _ in settings:
                 first = trial.number * repeats
@@ -164,9 +170,10 @@ class _Batch:
             if trial.number not in self.told:
                 self.tell(trial, state=self.optuna.trial.TrialState.FAIL, error=error)
 
-    def ask(self, suggest: Callable, fixed: dict, count: int) -> list:
+    def ask(self, suggest: Callable, fixed: dict, count: int, algorithm: str, keys: Sequence[str]) -> list:
         """Asks `count` trials: (trial, suggest's settings, settings JSON) of each one to train; the
-        others (pruned by suggest, or with a value no setting takes) are told already."""
+        others (pruned by suggest, or with a value no setting takes) are told already. A key that
+        no trial can train with (see `_check_keys`) raises."""
         State = self.optuna.trial.TrialState
         out = []
         for _ in range(count):
@@ -177,7 +184,7 @@ class _Batch:
             except self.optuna.TrialPruned as e:
                 self.tell(trial, state=State.PRUNED, error=f"suggest pruned it: {e}" if str(e) else None)
                 continue
-            _check_keys(suggested, fixed)
+            _check_keys(suggested, fixed, algorithm, keys)
             merged = {**fixed, **suggested}
             try:
                 json = _keywords(merged)  # numpy scalars become Python ones in `merged`

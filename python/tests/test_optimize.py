@@ -14,7 +14,7 @@ from mazerl import _core
 try:
     import optuna
 except ImportError:
-    if os.environ.get("CI"):  # .ci/python.sh installs the extra: CI runs these tests, never skips them
+    if os.environ.get("MAZERL_REQUIRE_OPTUNA") == "1":  # set by .ci/python.sh: CI runs these, never skips them
         raise
     pytest.skip("Optuna is not installed: pip install '.[optuna]'", allow_module_level=True)
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -140,6 +140,23 @@ def test_invalid_settings_fail_their_trial_and_a_missing_value_prunes_it():
     assert set(states) == {State.FAIL, State.PRUNED, State.COMPLETE}
 
 
+def test_a_nonsense_range_is_optunas_error_or_fails_the_trials_outside_the_setting():
+    # A range Optuna refuses (low above high): its ValueError, raised; the trial asked is told FAIL.
+    study = tpe_study()
+    with pytest.raises(ValueError, match="low"):
+        mazerl.optimize(study, lambda t: {"alpha": t.suggest_float("alpha", 1.0, 0.1)}, 4, batch=4, maze=MAZE,
+                        backend="cpu")
+    assert [t.state for t in study.trials] == [State.FAIL]
+    # A range wholly outside the setting's (epsilon is a probability): every trial fails with the
+    # setting's own message and nothing is invented, so the study has no best trial.
+    study = mazerl.optimize(tpe_study(), lambda t: {"epsilon": t.suggest_float("epsilon", 1.5, 2.0)}, 6, batch=3,
+                            maze=MAZE, backend="cpu", episodes=10)
+    assert [t.state for t in study.trials] == [State.FAIL] * 6
+    assert all(t.user_attrs["mazerl_error"].startswith("invalid epsilon:") for t in study.trials)
+    with pytest.raises(ValueError):
+        study.best_trial
+
+
 def test_suggest_may_prune_a_trial_and_its_errors_are_raised():
     def s(t):
         if t.number == 1:
@@ -215,6 +232,7 @@ def test_bad_arguments_are_clear_errors():
     assert len(study.trials) == 0
     for bad, match in [(lambda t: {"alpha": 0.5, "maze": "x.txt"}, "invalid maze: give the maze as optimize's maze="),
                        (lambda t: {"episodes": 10}, "invalid episodes: suggest gives it and it is also fixed"),
+                       (lambda t: {"alhpa": 0.5}, "invalid alhpa: suggest gives it and it is not a Q-learning setting"),
                        (lambda t: [0.5], "invalid suggest: it must return a dict")]:
         study = tpe_study()
         with pytest.raises((ValueError, TypeError), match=match):
