@@ -240,6 +240,13 @@ struct DqnAgentState {
     _pad2: u32,
 }
 
+struct CopyParams {
+    n_ops: u32,
+    words: u32,
+    row_width: u32,
+    _pad0: u32,
+}
+
 struct RngTestParams {
     count: u32,
     seed: u32,

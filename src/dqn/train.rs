@@ -207,6 +207,61 @@ impl DqnBatch {
             .collect())
     }
 
+    /// Population-based training's exploit step: network `dst` becomes a copy of network `src`
+    /// for every `(src, dst)` of `pairs` — its online and target networks and optimiser moments
+    /// (on the device), Adam's bias corrections, its running epsilon and last return, and its
+    /// settings — keeping its own seed, stream, replay memory, counters and history. Call it at
+    /// a boundary; no network is both a source and a destination.
+    pub fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        self.kernel.copy_nets(pairs)?;
+        let mut states = self.kernel.states()?;
+        let mut agents = self.layout.agents.clone();
+        for &(src, dst) in pairs {
+            let (from, a, own) = (states[src], agents[src], agents[dst]);
+            let to = &mut states[dst];
+            (to.beta1_t, to.beta2_t, to.epsilon, to.prev_ret) =
+                (from.beta1_t, from.beta2_t, from.epsilon, from.prev_ret);
+            agents[dst] = DqnAgentParams {
+                seed: own.seed,
+                stream: own.stream,
+                net_offset: own.net_offset,
+                replay_offset: own.replay_offset,
+                ..a
+            };
+        }
+        self.kernel.write_states(&states)?;
+        self.set_params(agents)
+    }
+
+    /// New settings for some networks (population-based training's explore step): `(network,
+    /// params)` pairs, each `params` made from the network's new settings (its offsets are kept).
+    /// The running epsilon moves by the ratio of the new setting to the old.
+    pub fn set_agents(&mut self, changes: &[(usize, DqnAgentParams)]) -> Result<()> {
+        let mut states = self.kernel.states()?;
+        let mut agents = self.layout.agents.clone();
+        for &(i, new) in changes {
+            let old = agents[i];
+            let s = &mut states[i];
+            s.epsilon = crate::qlearn::rescaled(s.epsilon, old.epsilon, new.epsilon).clamp(0.0, 1.0);
+            agents[i] =
+                DqnAgentParams { net_offset: old.net_offset, replay_offset: old.replay_offset, ..new };
+        }
+        self.kernel.write_states(&states)?;
+        self.set_params(agents)
+    }
+
+    /// Replaces every network's whole-budget parameters, keeping the current boundary's budgets.
+    fn set_params(&mut self, agents: Vec<DqnAgentParams>) -> Result<()> {
+        let running: Vec<DqnAgentParams> = agents
+            .iter()
+            .zip(&self.running)
+            .map(|(a, r)| DqnAgentParams { episodes: a.episodes.min(r.episodes), ..*a })
+            .collect();
+        self.kernel.write_agents(&running)?;
+        (self.layout.agents, self.running) = (agents, running);
+        Ok(())
+    }
+
     /// The result of training so far: every network's row and the batch's totals.
     pub fn result(&self, mazes: &[Maze], eval: &[Maze], advanced: &Advanced) -> Result<TrainResult> {
         let outcomes = self.outcomes(mazes, eval)?;

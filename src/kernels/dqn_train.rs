@@ -251,6 +251,12 @@ impl DqnTrain {
         self.exec.write(STATE, bytemuck::cast_slice(states))
     }
 
+    /// Copies network `src`'s region (online and target networks, optimiser moments) onto network
+    /// `dst`'s for every pair (the `copy_items` kernel).
+    pub fn copy_nets(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        self.exec.copy_items(NET, pairs)
+    }
+
     /// The whole network buffer (regions at each agent's `net_offset`): borrowed on the CPU, a
     /// readback on a GPU (so measuring a batch needs no second copy of its networks).
     pub fn nets(&self) -> Result<Cow<'_, [f32]>> {

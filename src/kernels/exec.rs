@@ -47,6 +47,8 @@ pub struct Exec {
     kernel: &'static Kernel,
     device: Device,
     n: usize,
+    /// How each binding splits into items (where an item's words are).
+    parts: Vec<Part>,
     imp: Imp,
 }
 
@@ -76,15 +78,35 @@ impl Exec {
         let imp = match device {
             Device::Cpu => Imp::Cpu(CpuArgs { bufs: host, item_seconds: Vec::new() }),
             Device::Gpu(ctx) => {
-                Imp::Gpu(Chunked::new(ctx.clone(), kernel, &host, parts, rebase, n, max_chunk)?)
+                Imp::Gpu(Chunked::new(ctx.clone(), kernel, &host, parts.clone(), rebase, n, max_chunk)?)
             }
         };
-        Ok(Self { kernel, device: device.clone(), n, imp })
+        Ok(Self { kernel, device: device.clone(), n, parts, imp })
     }
 
     /// The device it runs on.
     pub fn device(&self) -> &Device {
         &self.device
+    }
+
+    /// Copies item `src`'s words of binding `b` onto item `dst`'s for every `(src, dst)` of
+    /// `pairs`: the `copy_items` kernel on a GPU (through the host for pairs in different chunks),
+    /// its copies as slice moves on the CPU. No item may be both copied from and copied onto.
+    pub fn copy_items(&mut self, b: usize, pairs: &[(usize, usize)]) -> Result<()> {
+        let Some(Part::Items(offsets)) = self.parts.get(b) else {
+            return Err(crate::error::Error::invalid(
+                "copy",
+                format!("binding {b} does not hold whole items"),
+            ));
+        };
+        match &mut self.imp {
+            Imp::Cpu(args) => {
+                let ops = super::cpu::copy_items::ops(offsets, pairs, 0)?;
+                super::cpu::copy_items::copy_ops(&ops, &mut args.bufs[b]);
+                Ok(())
+            }
+            Imp::Gpu(g) => g.copy_items(b, pairs),
+        }
     }
 
     /// Items (environments or agents).

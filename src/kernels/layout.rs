@@ -522,6 +522,22 @@ pub struct DqnAgentState {
 }
 const _: () = assert!(std::mem::size_of::<DqnAgentState>() == 96);
 
+/// Uniform parameters of one `copy_items` dispatch.
+// SYNC: shaders/common/layout.wgsl (struct CopyParams)
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct CopyParams {
+    /// Ops in the `ops` binding.
+    pub n_ops: u32,
+    /// Words of all ops together (one invocation each).
+    pub words: u32,
+    /// Invocations per row of a 2-D dispatch.
+    pub row_width: u32,
+    /// Padding to a 16-byte multiple (uniform layout); always 0.
+    pub _pad0: u32,
+}
+const _: () = assert!(std::mem::size_of::<CopyParams>() == 16);
+
 /// Uniform parameters of the `rng_test` kernel (the RNG parity test).
 // SYNC: shaders/common/layout.wgsl (struct RngTestParams)
 #[repr(C)]

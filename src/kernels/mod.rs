@@ -8,6 +8,7 @@
 //! files, and a wrapper `<name>.rs` that builds the buffers and parameter blocks; the tests then
 //! check bindings, layouts, constants and parity.
 
+pub mod copy_items;
 pub mod cpu;
 pub mod device;
 pub mod dqn_train;

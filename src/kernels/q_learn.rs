@@ -132,6 +132,11 @@ impl QLearn {
         self.exec.write(STATE, bytemuck::cast_slice(states))
     }
 
+    /// Copies agent `src`'s Q-table onto agent `dst`'s for every pair (the `copy_items` kernel).
+    pub fn copy_tables(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        self.exec.copy_items(Q, pairs)
+    }
+
     /// All Q-tables, `[agents][cells][4]`.
     pub fn q_tables(&self) -> Result<Vec<[f32; 4]>> {
         self.exec.read_as(Q)

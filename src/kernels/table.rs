@@ -208,5 +208,16 @@ pub const RNG_TEST: Kernel = Kernel {
     cpu: cpu::rng_test::run,
 };
 
+/// Whole items copied within one buffer: population-based training's exploit step, run on a
+/// learner's own Q-table or network buffer (`Exec::copy_items`).
+pub const COPY_ITEMS: Kernel = Kernel {
+    name: "copy_items",
+    imports: &["common/layout.wgsl"],
+    body: include_str!("../../shaders/copy_items.wgsl"),
+    bindings: &[uniform("params"), read("ops"), read_write("data")],
+    threads_per_item: 1,
+    cpu: cpu::copy_items::run,
+};
+
 /// Every kernel.
-pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, DQN_TRAIN, RNG_TEST];
+pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, DQN_TRAIN, RNG_TEST, COPY_ITEMS];

@@ -128,6 +128,13 @@ pub struct Metric {
     pub value: fn(&Outcome) -> Option<f64>,
 }
 
+/// Metrics are the same when their keys are: the table lists each key once.
+impl PartialEq for Metric {
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key
+    }
+}
+
 impl Metric {
     /// The Markdown header for `a`.
     pub fn header(&self, a: Algorithm) -> &'static str {
@@ -365,6 +372,15 @@ impl Serialize for Fields<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut map = s.serialize_map(None)?;
         self.outcome.write_entries(&mut map, self.keep)?;
+        map.end()
+    }
+}
+
+/// Every field, in table order (records and rows choose theirs with [`Outcome::fields`]).
+impl Serialize for Outcome {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(None)?;
+        self.write_entries(&mut map, |_| true)?;
         map.end()
     }
 }

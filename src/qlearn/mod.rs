@@ -9,7 +9,7 @@
 
 mod train;
 
-pub use train::restore;
+pub use train::{rescaled, restore};
 
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::episode_start;

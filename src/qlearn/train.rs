@@ -178,6 +178,56 @@ impl QBatch {
             .collect())
     }
 
+    /// Population-based training's exploit step: agent `dst` becomes a copy of agent `src` for
+    /// every `(src, dst)` of `pairs` — its Q-table (on the device), its running alpha, gamma,
+    /// epsilon and last return, and its settings — keeping its own seed, stream, clock and history
+    /// (episodes, goals, convergence). Call it at a boundary; no agent is both a source and a
+    /// destination.
+    pub fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        self.kernel.copy_tables(pairs)?;
+        let mut states = self.kernel.states()?;
+        let mut agents = self.agents.clone();
+        for &(src, dst) in pairs {
+            let (from, a) = (states[src], agents[src]);
+            let to = &mut states[dst];
+            (to.alpha, to.gamma, to.epsilon, to.prev_ret) =
+                (from.alpha, from.gamma, from.epsilon, from.prev_ret);
+            agents[dst] = AgentParams { seed: agents[dst].seed, stream: agents[dst].stream, ..a };
+        }
+        self.kernel.write_states(&states)?;
+        self.set_params(agents)
+    }
+
+    /// New settings for some agents (population-based training's explore step): `(agent, params)`
+    /// pairs, each `params` made from the agent's new settings. The running alpha, gamma and
+    /// epsilon move by the ratio of the new setting to the old (to the new value when the old
+    /// one is 0).
+    pub fn set_agents(&mut self, changes: &[(usize, AgentParams)]) -> Result<()> {
+        let mut states = self.kernel.states()?;
+        let mut agents = self.agents.clone();
+        for &(i, new) in changes {
+            let (old, s) = (agents[i], &mut states[i]);
+            s.alpha = rescaled(s.alpha, old.alpha, new.alpha).clamp(f32::MIN_POSITIVE, 1.0);
+            s.gamma = rescaled(s.gamma, old.gamma, new.gamma).clamp(0.0, 1.0);
+            s.epsilon = rescaled(s.epsilon, old.epsilon, new.epsilon).clamp(0.0, 1.0);
+            agents[i] = new;
+        }
+        self.kernel.write_states(&states)?;
+        self.set_params(agents)
+    }
+
+    /// Replaces every agent's whole-budget parameters, keeping the current boundary's budgets.
+    fn set_params(&mut self, agents: Vec<AgentParams>) -> Result<()> {
+        let running: Vec<AgentParams> = agents
+            .iter()
+            .zip(&self.running)
+            .map(|(a, r)| AgentParams { episodes: a.episodes.min(r.episodes), ..*a })
+            .collect();
+        self.kernel.write_agents(&running)?;
+        (self.agents, self.running) = (agents, running);
+        Ok(())
+    }
+
     /// The result of training so far: every agent's row and the batch's totals; `wall_seconds`
     /// and `interrupted` as the last advance reported them.
     pub fn result(&self, advanced: &Advanced) -> Result<TrainResult> {
@@ -224,6 +274,17 @@ impl QBatch {
     ) -> Result<TrainResult> {
         let advanced = self.advance(u32::MAX, steps_per_dispatch, stop, progress)?;
         self.result(&advanced)
+    }
+}
+
+/// `running` moved by the ratio `new / old` of a setting (to `new` when `old` is 0).
+pub fn rescaled(running: f32, old: f32, new: f32) -> f32 {
+    if old == new {
+        running
+    } else if old == 0.0 {
+        new
+    } else {
+        (running as f64 * (new as f64 / old as f64)) as f32
     }
 }
 

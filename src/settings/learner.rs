@@ -92,6 +92,31 @@ impl Settings {
         self.common().check_every()
     }
 
+    /// These settings with `key` set to `value` (a spec's TOML value); an error names the key.
+    pub fn with(&self, key: &str, value: &toml::Value) -> Result<Settings> {
+        let mut json = serde_json::to_value(self).map_err(|e| Error::invalid(key, e.to_string()))?;
+        json[key] = serde_json::to_value(value).map_err(|e| Error::setting(key, e.to_string()))?;
+        Ok(match self {
+            Settings::Q(_) => {
+                Settings::Q(serde_json::from_value(json).map_err(|e| Error::setting(key, e.to_string()))?)
+            }
+            Settings::Dqn(_) => {
+                Settings::Dqn(serde_json::from_value(json).map_err(|e| Error::setting(key, e.to_string()))?)
+            }
+        })
+    }
+
+    /// Runs with equal keys can restore each other's saved state: their batch key and the
+    /// layout of an agent's state (DQN: width, replay and optimiser).
+    pub fn layout_key(&self) -> String {
+        match self {
+            Settings::Q(s) => s.batch_key(),
+            Settings::Dqn(s) => {
+                format!("{}|{}|{}|{}|{}", s.batch_key(), s.hidden, s.buffer, s.holdout, s.optimizer)
+            }
+        }
+    }
+
     /// Host bytes one run of these settings needs on a maze of `cells` cells.
     pub fn bytes_per_agent(&self, cells: u32) -> u64 {
         self.common().bytes_per_agent(cells)
@@ -255,6 +280,14 @@ pub trait Learner: Sized {
 
     /// The result of training so far, as `train` reports it.
     fn result(&self, mazes: &Mazes<'_>, advanced: &Advanced) -> Result<TrainResult>;
+
+    /// Population-based training's exploit step: agent `dst` becomes a copy of agent `src` (its
+    /// table or networks, on the device, and its settings) for every `(src, dst)` of `pairs`.
+    fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()>;
+
+    /// Population-based training's explore step: each `(agent, run)` trains on from here with
+    /// `run`'s settings (its seed and stream unchanged).
+    fn set_settings(&mut self, changes: &[(usize, Run<'_, Self::Settings>)]) -> Result<()>;
 }
 
 impl Learner for QBatch {
@@ -303,6 +336,16 @@ impl Learner for QBatch {
     fn result(&self, _mazes: &Mazes<'_>, advanced: &Advanced) -> Result<TrainResult> {
         QBatch::result(self, advanced)
     }
+
+    fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        QBatch::copy_agents(self, pairs)
+    }
+
+    fn set_settings(&mut self, changes: &[(usize, Run<'_, QSettings>)]) -> Result<()> {
+        let params: Vec<_> =
+            changes.iter().map(|(i, r)| (*i, r.settings.agent_params(r.seed, r.stream, 0))).collect();
+        QBatch::set_agents(self, &params)
+    }
 }
 
 impl Learner for DqnBatch {
@@ -350,6 +393,21 @@ impl Learner for DqnBatch {
 
     fn result(&self, mazes: &Mazes<'_>, advanced: &Advanced) -> Result<TrainResult> {
         DqnBatch::result(self, mazes.train, mazes.eval, advanced)
+    }
+
+    fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+        DqnBatch::copy_agents(self, pairs)
+    }
+
+    fn set_settings(&mut self, changes: &[(usize, Run<'_, DqnSettings>)]) -> Result<()> {
+        let agents = &self.layout().agents;
+        let params: Vec<_> = changes
+            .iter()
+            .map(|(i, r)| {
+                (*i, r.settings.agent_params(r.seed, r.stream, agents[*i].maze, agents[*i].maze_count))
+            })
+            .collect();
+        DqnBatch::set_agents(self, &params)
     }
 }
 

@@ -10,6 +10,7 @@
 //! the kernel table's binding order ([`CpuArgs`]), so one executor drives both devices.
 
 pub mod common;
+pub mod copy_items;
 pub mod dqn_train;
 pub mod env_step;
 pub mod q_learn;

@@ -15,7 +15,8 @@ use std::sync::Arc;
 
 use super::GpuContext;
 use crate::error::{Error, Result};
-use crate::kernels::table::{Access, Kernel};
+use crate::kernels::layout::CopyParams;
+use crate::kernels::table::{Access, Kernel, COPY_ITEMS};
 
 /// How one binding's host words split into chunks.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -225,6 +226,57 @@ impl Chunked {
             layout: &self.pipeline.get_bind_group_layout(0),
             entries: &entries,
         })
+    }
+
+    /// Copies item `src`'s words of binding `b` onto item `dst`'s for every pair (see
+    /// [`crate::kernels::Exec::copy_items`]): the `copy_items` kernel on the chunk's own buffer
+    /// when both items are in one chunk, a read, copy and write through the host otherwise.
+    pub fn copy_items(&mut self, b: usize, pairs: &[(usize, usize)]) -> Result<()> {
+        let Part::Items(offsets) = &self.parts[b] else {
+            return Err(Error::invalid("copy", format!("binding {b} does not hold whole items")));
+        };
+        let offsets = offsets.clone();
+        crate::kernels::cpu::copy_items::ops(&offsets, pairs, 0)?;
+        let chunk_of = |i: usize| self.chunks.iter().position(|c| (c.first..c.first + c.n).contains(&i));
+        let (inside, across): (Vec<_>, Vec<_>) =
+            pairs.iter().partition(|&&(s, d)| chunk_of(s) == chunk_of(d));
+        let pipeline = self.ctx.pipeline(&COPY_ITEMS)?;
+        for (c, chunk) in self.chunks.iter().enumerate() {
+            let mine: Vec<(usize, usize)> =
+                inside.iter().copied().filter(|&(s, _)| chunk_of(s) == Some(c)).collect();
+            let ops = crate::kernels::cpu::copy_items::ops(&offsets, &mine, offsets[chunk.first])?;
+            let Some(last) = ops.last() else { continue };
+            let words = last[3] + last[2];
+            let label = COPY_ITEMS.label();
+            let params =
+                CopyParams { n_ops: ops.len() as u32, words, row_width: self.ctx.grid(words).2, _pad0: 0 };
+            let uniform = self.ctx.uniform_buffer(&label, std::mem::size_of::<CopyParams>() as u64);
+            self.ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+            let ops_buf =
+                self.ctx.storage_buffer(&format!("{label}.ops"), bytemuck::cast_slice(&ops), false)?;
+            let data = match (&chunk.own[b], &self.shared[b]) {
+                (Some((buf, _)), _) | (None, Some(buf)) => buf,
+                (None, None) => unreachable!("every storage binding has a buffer"),
+            };
+            let bind = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(&label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: ops_buf.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: data.as_entire_binding() },
+                ],
+            });
+            self.ctx.dispatch(&pipeline, &bind, words, &label);
+        }
+        self.ctx.check()?;
+        if !across.is_empty() {
+            let mut words = self.read(b)?;
+            let ops = crate::kernels::cpu::copy_items::ops(&offsets, &across, 0)?;
+            crate::kernels::cpu::copy_items::copy_ops(&ops, &mut words);
+            self.write(b, &words)?;
+        }
+        Ok(())
     }
 
     /// The GPU context.
