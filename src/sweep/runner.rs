@@ -9,22 +9,21 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use super::drive::{records, train_ids, Drive, RunReport};
+use super::schedule::Schedule;
 use super::shard::Shard;
-use super::spec::{run_seed, Spec};
-use super::store::{self, Curve, IdSet, Manifest, RunRecord, RunsWriter, Timing};
+use super::spec::Spec;
+use super::store::{self, IdSet, Manifest, RunsWriter};
 use crate::dqn::DqnBatch;
 use crate::error::{Error, Result};
 use crate::io::lock::FolderLock;
-use crate::kernels::{self, Device, DeviceRequest};
+use crate::kernels::{self, DeviceRequest};
 use crate::learn::Algorithm;
-use crate::learn::Outcome;
-use crate::progress::{rate, Bar};
+use crate::progress::Bar;
 use crate::qlearn::QBatch;
-use crate::settings::learner::typed;
-use crate::settings::{Learner, LearnerSettings, Mazes, Run};
 
 /// Runs per batch when `--batch` is not given, on the CPU path (rayon spreads them over the cores;
 /// a smaller batch loses less to a crash and waits less for its slowest run).
@@ -51,25 +50,6 @@ pub struct RunOptions {
     pub batch: Option<usize>,
     /// Show a progress bar on stderr (drawn only when stderr is a terminal).
     pub progress: bool,
-}
-
-/// What a `sweep run` did.
-#[derive(Clone, Debug)]
-pub struct RunReport {
-    /// Runs this folder is meant to hold (its shard of the sweep).
-    pub expected: u32,
-    /// Found already done in the folder.
-    pub done_before: u32,
-    /// Trained and written now.
-    pub trained: u32,
-    /// Batches trained and written now.
-    pub batches: usize,
-    /// Stopped by `stop` before the end (a batch cut short was not written; finished ones were).
-    pub interrupted: bool,
-    /// Wall seconds of the whole call, checks and folder setup included.
-    pub seconds: f64,
-    /// The device kind trained on (`cpu` or `gpu`); empty when nothing was left to train.
-    pub backend: String,
 }
 
 /// Names a fresh sweep may find in its folder: the lock, temporary files of an interrupted write
@@ -259,6 +239,7 @@ pub fn run_sweep(
         return Err(Error::setting("batch", "must be at least 1"));
     }
     crate::io::check_dir(&opts.out)?;
+    check_shard(spec, opts.shard)?;
     let selected = kernels::select(opts.backend)?;
     let (manifest, done, _lock) = prepare(spec, opts, log)?;
     let expected = manifest.expected_count();
@@ -289,112 +270,72 @@ pub fn run_sweep(
     let per_run = spec.configs.iter().map(|c| c.settings.bytes_per_agent(cells)).max().unwrap_or(1);
     // Half the available memory at most, so the host keeps room for everything else.
     let fit = kernels::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
-    let batches = Batches::new(spec, &manifest, &done, cap.min(fit));
-    let mut writer = RunsWriter::open(&opts.out)?;
     let bar = if opts.progress { Bar::new(expected as u64, "runs") } else { Bar::hidden() };
-    let t_runs = Instant::now();
-    let mut done = done_before as f64;
-    for ids in batches {
-        // Ctrl-C between batches (a short batch may end before the flag is read inside it): every
-        // finished batch is on disk; the next is not started.
-        if stop.load(Ordering::Relaxed) {
-            report.interrupted = true;
-            break;
-        }
-        let mut draw = |frac: f64| {
-            let now = done + frac * ids.len() as f64;
-            bar.set(now as u64, &rate(now - done_before as f64, t_runs.elapsed().as_secs_f64(), "runs"));
-        };
-        let records = match train_batch(spec, &device, &ids, stop, &mut draw)? {
-            Some(r) => r,
-            None => {
-                report.interrupted = true;
-                break;
-            }
-        };
-        writer.append(&records)?;
-        report.trained += ids.len() as u32;
-        report.batches += 1;
-        done += ids.len() as f64;
+    let mut drive = Drive {
+        spec,
+        device: &device,
+        dir: &opts.out,
+        size: cap.min(fit),
+        stop,
+        writer: RunsWriter::open(&opts.out)?,
+        bar,
+        t_runs: Instant::now(),
+        report: &mut report,
+        log,
+    };
+    match &spec.schedule {
+        Schedule::Full => full(&mut drive, &manifest, &done)?,
+        Schedule::Halving(h) => super::halving::run(&mut drive, &manifest, &done, h)?,
+        Schedule::Pbt(p) => match spec.algorithm {
+            Algorithm::Q => super::pbt::run::<QBatch>(&mut drive, &manifest, &done, p)?,
+            Algorithm::Dqn => super::pbt::run::<DqnBatch>(&mut drive, &manifest, &done, p)?,
+        },
     }
-    bar.clear();
+    drive.bar.clear();
     report.seconds = t0.elapsed().as_secs_f64();
     Ok(report)
 }
 
-/// Trains one batch; `None` when `stop` cut it short.
-fn train_batch(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Vec<RunRecord>>> {
-    match spec.algorithm {
-        Algorithm::Q => train_runs::<QBatch>(spec, device, ids, stop, progress),
-        Algorithm::Dqn => train_runs::<DqnBatch>(spec, device, ids, stop, progress),
+/// A halving sweep ranks all its configurations together, so it is one shard; a PBT sweep's
+/// shards hold whole populations (repeats), so their count divides `repeats`.
+fn check_shard(spec: &Spec, shard: Shard) -> Result<()> {
+    match &spec.schedule {
+        Schedule::Halving(_) if shard != Shard::ALL => Err(Error::invalid(
+            "--shard",
+            "a halving sweep ranks all its configurations together, so it runs as one shard; drop --shard",
+        )),
+        Schedule::Pbt(_) if spec.repeats % shard.count != 0 => Err(Error::invalid(
+            "--shard",
+            format!(
+                "a pbt sweep's shards hold whole populations (repeats), so the shard count must divide repeats \
+                 ({}); {} does not",
+                spec.repeats, shard.count
+            ),
+        )),
+        _ => Ok(()),
     }
 }
 
-/// Trains runs `ids` (one batch of learner `L`) to the end of their budget, returning their records.
-fn train_runs<L: Learner>(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Vec<RunRecord>>> {
-    let settings = typed::<L>(ids.iter().map(|&id| spec.settings(id)))?;
-    let maze = &spec.mazes[settings[0].maze()];
-    let runs: Vec<Run<'_, L::Settings>> = ids
-        .iter()
-        .zip(&settings)
-        .map(|(&id, s)| Run { settings: *s, seed: run_seed(spec.seed, id), stream: id })
-        .collect();
-    let mazes = Mazes { train: std::slice::from_ref(&maze.maze), set: &maze.set, eval: &[] };
-    let mut batch = L::build(device, &mazes, &runs, &[])?;
-    let advanced = batch.advance(u32::MAX, stop, &mut |p| {
-        progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64)
-    })?;
-    if advanced.interrupted {
-        return Ok(None);
+/// The full schedule: every run still missing, in batches, to the end of its budget.
+fn full(drive: &mut Drive<'_>, manifest: &Manifest, done: &IdSet) -> Result<()> {
+    let spec = drive.spec;
+    for ids in Batches::new(spec, manifest, done, drive.size) {
+        // Ctrl-C between batches (a short batch may end before the flag is read inside it): every
+        // finished batch is on disk; the next is not started.
+        if drive.stopped() {
+            break;
+        }
+        let n = ids.len();
+        let trained = {
+            let d = &*drive;
+            train_ids(spec, d.device, &ids, &[], u32::MAX, false, d.stop, &mut |share| d.draw(n, share))?
+        };
+        let Some(t) = trained else {
+            drive.interrupted();
+            break;
+        };
+        drive.append(&records(spec, &ids, t, |_| None))?;
+        drive.batch_done();
     }
-    let outcomes = batch.outcomes(&mazes)?;
-    let curves = batch.curve_points()?;
-    let d = batch.device();
-    let timing = Timing {
-        backend: d.kind().into(),
-        adapter: d.name(),
-        software_adapter: d.is_software(),
-        batch_runs: ids.len() as u32,
-        batch_seconds: advanced.wall_seconds,
-    };
-    let with_loss = L::ALGORITHM == Algorithm::Dqn;
-    Ok(Some(
-        ids.iter()
-            .zip(outcomes)
-            .zip(curves)
-            .map(|((&id, outcome), curve)| {
-                let points = curve.iter().map(|p| (p.episode, p.steps, p.loss));
-                let curve = Curve::thin(outcome.episodes, points, with_loss);
-                record(spec, id, outcome, curve, timing.clone())
-            })
-            .collect(),
-    ))
-}
-
-/// Run `id`'s record: the fields that come from the spec alone, with what it did.
-fn record(spec: &Spec, id: u32, outcome: Outcome, curve: Curve, timing: Timing) -> RunRecord {
-    let run = spec.run(id);
-    RunRecord {
-        id,
-        config: run.config,
-        case: spec.configs[run.config as usize].case,
-        repeat: run.repeat,
-        seed: run.seed,
-        settings: spec.settings(id).clone(),
-        outcome,
-        curve,
-        timing,
-    }
+    Ok(())
 }

@@ -12,6 +12,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use super::sample::{Dist, Sample};
+use super::schedule::Schedule;
 use crate::error::{printable, Error, Result};
 use crate::kernels::MazeSet;
 use crate::learn::Algorithm;
@@ -77,6 +79,10 @@ pub struct Spec {
     pub repeats: u32,
     /// The configurations in expansion order (cases, then the grid, see the module docs).
     pub configs: Vec<Config>,
+    /// The spec's `[sample]` section, when it draws configurations.
+    pub sample: Option<Sample>,
+    /// The spec's `[schedule]` ([`Schedule::Full`] without one).
+    pub schedule: Schedule,
     /// By the `maze` setting's value.
     pub mazes: BTreeMap<String, SpecMaze>,
     /// The file as written (copied into the output folder).
@@ -112,6 +118,8 @@ struct RawSpec {
     #[serde(default)]
     grid: toml::Table,
     cases: Option<toml::Value>,
+    sample: Option<toml::Table>,
+    schedule: Option<toml::Table>,
 }
 
 /// One grid axis: each value is a table of settings (one setting for a plain axis, several for a
@@ -170,11 +178,15 @@ impl Spec {
             None => vec![],
             Some(v) => cases(algorithm, v)?,
         };
-        check_disjoint(&raw.fixed, &axes, &cases)?;
+        let sample = raw.sample.as_ref().map(|t| Sample::parse(algorithm, t)).transpose()?;
+        let schedule = Schedule::parse(algorithm, raw.schedule.as_ref())?;
+        check_disjoint(&raw.fixed, &axes, &cases, sample.as_ref())?;
         let mut n_configs = cases.len().max(1) as u64;
         for a in &axes {
             n_configs = n_configs.saturating_mul(a.values.len() as u64);
         }
+        let points = sample.as_ref().map_or(1, |s| s.count);
+        n_configs = n_configs.saturating_mul(points as u64);
         if n_configs > MAX_CONFIGS {
             return Err(Error::invalid(
                 "grid",
@@ -202,15 +214,20 @@ impl Spec {
         for case in &case_list {
             let mut point = vec![0usize; axes.len()];
             loop {
-                configs.push(config(algorithm, &raw.fixed, &axes, &point, *case, configs.len())?);
+                for i in 0..points {
+                    let drawn = sample.as_ref().map(|s| (i, s.point(raw.seed, i)));
+                    let at = configs.len();
+                    configs.push(config(algorithm, &raw.fixed, &axes, &point, *case, drawn.as_ref(), at)?);
+                }
                 if !advance(&mut point, &axes) {
                     break;
                 }
             }
         }
+        check_schedule(&schedule, sample.as_ref(), &configs)?;
         let (mazes, hash) = if with_mazes {
             let mazes = load_mazes(&configs)?;
-            let hash = digest(algorithm, &raw, &configs, &mazes);
+            let hash = digest(algorithm, &raw, &configs, &mazes, &schedule);
             (mazes, hash)
         } else {
             (BTreeMap::new(), String::new())
@@ -221,6 +238,8 @@ impl Spec {
             seed: raw.seed,
             repeats: raw.repeats,
             configs,
+            sample,
+            schedule,
             mazes,
             text: text.to_string(),
             hash,
@@ -268,10 +287,15 @@ fn config(
     axes: &[Axis],
     point: &[usize],
     case: Option<(u32, &toml::Table)>,
+    drawn: Option<&(u32, toml::Table)>,
     index: usize,
 ) -> Result<Config> {
     let mut table = fixed.clone();
     let mut label = Vec::new();
+    if let Some((i, values)) = drawn {
+        table.extend(values.iter().map(|(k, v)| (k.clone(), v.clone())));
+        label.push(format!("sample point {i}"));
+    }
     for (axis, &i) in axes.iter().zip(point) {
         table.extend(axis.values[i].iter().map(|(k, v)| (k.clone(), v.clone())));
         label.push(match axis.values[i].get(&axis.name) {
@@ -538,7 +562,12 @@ fn check_printable(table: &toml::Table, at: &str) -> Result<()> {
 }
 
 /// A setting may come from one place only: [fixed], one grid axis, or the cases.
-fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> Result<()> {
+fn check_disjoint(
+    fixed: &toml::Table,
+    axes: &[Axis],
+    cases: &[toml::Table],
+    sample: Option<&Sample>,
+) -> Result<()> {
     let mut owner: BTreeMap<String, String> = BTreeMap::new();
     let mut claim = |key: &str, by: String| -> Result<()> {
         match owner.get(key) {
@@ -562,6 +591,81 @@ fn check_disjoint(fixed: &toml::Table, axes: &[Axis], cases: &[toml::Table]) -> 
     }
     for k in cases.iter().flat_map(|t| t.keys()) {
         claim(k, "[cases]".into())?;
+    }
+    for s in sample.iter().flat_map(|s| &s.settings) {
+        claim(&s.key, "[sample]".into())?;
+    }
+    Ok(())
+}
+
+/// The checks a halving or PBT schedule needs of the configurations: one budget for all, a
+/// greedy-path check at every boundary (a batch pauses only at checks, see
+/// [`crate::qlearn::QBatch::advance`]), and for PBT sampled settings that a running agent can
+/// change (not its batch or its saved state's layout) and a population of at least two.
+fn check_schedule(schedule: &Schedule, sample: Option<&Sample>, configs: &[Config]) -> Result<()> {
+    if *schedule == Schedule::Full {
+        return Ok(());
+    }
+    let kind = schedule.name();
+    let budget = configs[0].settings.budget();
+    if let Some(c) = configs.iter().position(|c| c.settings.budget() != budget) {
+        return Err(Error::invalid(
+            "schedule",
+            format!(
+                "a {kind} schedule needs one budget for every configuration, but configuration {c} has {} \
+                 episodes and configuration 0 has {budget}",
+                configs[c].settings.budget()
+            ),
+        ));
+    }
+    for b in schedule.boundaries(budget).into_iter().filter(|&b| b < budget) {
+        if let Some(c) =
+            configs.iter().position(|c| c.settings.check_every() == 0 || b % c.settings.check_every() != 0)
+        {
+            return Err(Error::invalid(
+                "check_every",
+                format!(
+                    "{} (configuration {c}) does not check the greedy path at episode {b}, a boundary of the {kind} \
+                     schedule; make every boundary a multiple of check_every",
+                    configs[c].settings.check_every()
+                ),
+            ));
+        }
+    }
+    if let Schedule::Pbt(_) = schedule {
+        let Some(sample) = sample else {
+            return Err(Error::invalid(
+                "schedule",
+                "a pbt schedule perturbs sampled settings: add a [sample] section",
+            ));
+        };
+        if configs.len() < 2 {
+            return Err(Error::invalid("sample.count", "a pbt population needs at least two configurations"));
+        }
+        let base = &configs[0].settings;
+        for s in &sample.settings {
+            let other = match &s.dist {
+                Dist::Choices(list) => {
+                    list.iter().find_map(|v| base.with(&s.key, v).ok().filter(|o| o != base))
+                }
+                Dist::Range { low, high, int, .. } => {
+                    let v =
+                        |x: f64| if *int { toml::Value::Integer(x as i64) } else { toml::Value::Float(x) };
+                    [*low, *high]
+                        .into_iter()
+                        .find_map(|x| base.with(&s.key, &v(x)).ok().filter(|o| o != base))
+                }
+            };
+            if let Some(other) = other {
+                if other.layout_key() != base.layout_key() {
+                    return Err(Error::invalid(
+                        format!("sample.{}", s.key),
+                        "changes what a batch shares or how an agent's state is laid out, so a pbt member cannot \
+                         change it while training; fix it, or use a halving schedule",
+                    ));
+                }
+            }
+        }
     }
     Ok(())
 }
@@ -605,15 +709,20 @@ fn digest(
     raw: &RawSpec,
     configs: &[Config],
     mazes: &BTreeMap<String, SpecMaze>,
+    schedule: &Schedule,
 ) -> String {
     let settings: Vec<(Option<u32>, &Settings)> = configs.iter().map(|c| (c.case, &c.settings)).collect();
     let cells: Vec<(&String, String)> = mazes.iter().map(|(k, m)| (k, m.maze.to_digits())).collect();
-    let identity = serde_json::json!({
+    let mut identity = serde_json::json!({
         "algorithm": algorithm.name(),
         "seed": raw.seed,
         "repeats": raw.repeats,
         "configs": settings,
         "mazes": cells,
     });
+    // A full sweep's hash is what it was before schedules existed, so its folders still resume.
+    if *schedule != Schedule::Full {
+        identity["schedule"] = serde_json::to_value(&raw.schedule).unwrap_or_default();
+    }
     fnv1a(identity.to_string().as_bytes())
 }

@@ -26,4 +26,5 @@ mod q_parity;
 mod rng;
 mod sweep;
 mod sweep_scale;
+mod sweep_search;
 mod sweep_trust;

@@ -71,6 +71,7 @@ fn synthetic(spec: &Spec, id: u32) -> RunRecord {
             batch_runs: 256,
             batch_seconds: 0.5,
         },
+        schedule: None,
     }
 }
 

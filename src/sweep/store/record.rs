@@ -14,6 +14,7 @@ use super::Manifest;
 use crate::error::{Error, Result};
 use crate::learn::{Algorithm, Metric, Outcome, Place};
 use crate::settings::Settings;
+use crate::sweep::schedule::RunSchedule;
 use crate::sweep::spec::{Config, Spec};
 
 /// A learning curve, thinned for runs.jsonl: the mean over windows of `every` episodes (window i
@@ -105,6 +106,8 @@ pub struct RunRecord {
     pub curve: Curve,
     /// JSON key `timing`: the machine-dependent times and device; leave it out when comparing.
     pub timing: Timing,
+    /// JSON key `schedule` (halving and PBT sweeps only): where the run stopped, its lineage.
+    pub schedule: Option<RunSchedule>,
 }
 
 impl RunRecord {
@@ -207,7 +210,8 @@ impl Serialize for TimingView<'_> {
 }
 
 /// A record as a line of runs.jsonl: `id`, `config`, `repeat`, `seed`, `spec` (the folder's spec
-/// hash), `config_hash` (its configuration's [`config_hash`]), `metrics`, `curve`, `timing`.
+/// hash), `config_hash` (its configuration's [`config_hash`]), `metrics`, `curve`, `timing` and,
+/// in halving and PBT sweeps, `schedule`.
 #[derive(Clone, Copy, Debug)]
 pub struct Line<'a> {
     /// The run.
@@ -233,6 +237,9 @@ impl Serialize for Line<'_> {
         map.serialize_entry("metrics", &r.outcome.fields(&keep))?;
         map.serialize_entry("curve", &r.curve)?;
         map.serialize_entry("timing", &TimingView(r))?;
+        if let Some(sch) = &r.schedule {
+            map.serialize_entry("schedule", sch)?;
+        }
         map.end()
     }
 }
@@ -251,6 +258,7 @@ pub struct RawRun {
     outcome: Outcome,
     curve: Curve,
     timing: Timing,
+    schedule: Option<RunSchedule>,
 }
 
 impl RawRun {
@@ -279,6 +287,8 @@ struct LineV2 {
     #[serde(default)]
     curve: Curve,
     timing: RawTiming,
+    #[serde(default)]
+    schedule: Option<RunSchedule>,
 }
 
 /// A line of [`FORMAT_V1`] as read.
@@ -295,6 +305,8 @@ struct LineV1 {
     #[serde(default)]
     curve: Curve,
     timing: RawTiming,
+    #[serde(default)]
+    schedule: Option<RunSchedule>,
 }
 
 /// A line's `timing` object: [`Timing`]'s fields and the outcome's [`Place::Timing`] fields.
@@ -420,6 +432,7 @@ pub fn parse_line(line: &[u8], compact: bool) -> serde_json::Result<RawRun> {
             outcome: joined(&l.metrics, &l.timing.outcome),
             curve: l.curve,
             timing: l.timing.timing,
+            schedule: l.schedule,
         })
     } else {
         let l: LineV1 = serde_json::from_slice(line)?;
@@ -433,6 +446,7 @@ pub fn parse_line(line: &[u8], compact: bool) -> serde_json::Result<RawRun> {
             outcome: joined(&l.metrics, &l.timing.outcome),
             curve: l.curve,
             timing: l.timing.timing,
+            schedule: l.schedule,
         })
     }
 }
@@ -560,6 +574,7 @@ impl<'a> Checker<'a> {
             outcome: raw.outcome,
             curve: raw.curve,
             timing: raw.timing,
+            schedule: raw.schedule,
         })
     }
 }
