@@ -3,6 +3,8 @@
 # sweep on every field but timing (lines sorted by id):
 #   - kill -9 at $KILLS (default 20) random moments, each followed by --resume (odd trials kill the
 #     resume too, at another random moment, before the final resume);
+#   - the same for a halving and a PBT sweep ($SEARCH_KILLS each, default 8), whose runs go on
+#     from state files saved at each rung or interval;
 #   - SIGINT: exit 130, then --resume;
 #   - a full disk: a small tmpfs in a private mount namespace (unshare -m, needs root): a clear
 #     error, then the same --resume after the tmpfs grows;
@@ -71,13 +73,13 @@ canon "$D/ref" > "$D/ref.canon"
 [ "$(wc -l < "$D/ref.canon")" = 32 ] || fail "the reference sweep does not hold 32 runs"
 say "reference: 32 runs in $ms ms"
 
-# Starts the sweep into $1 in the background, kills it with signal $2 after a random delay below
-# the reference run's time, and returns its exit status.
+# Starts the sweep of spec $3 (default $SPEC) into $1 in the background, kills it with signal $2
+# after a random delay below $4 ms (default: the reference run's time), and returns its exit status.
 interrupt() {
-  local out=$1 sig=$2 pid delay rc
-  "$MAZERL" sweep run "$SPEC" --out "$out" --batch 2 --resume 2>>"$D/log" &
+  local out=$1 sig=$2 spec=${3:-$SPEC} t=${4:-$ms} pid delay rc
+  "$MAZERL" sweep run "$spec" --out "$out" --batch 2 --resume 2>>"$D/log" &
   pid=$!
-  delay=$(awk -v ms="$ms" -v r="$RANDOM" 'BEGIN { printf "%.3f", r / 32768 * ms / 1000 }')
+  delay=$(awk -v ms="$t" -v r="$RANDOM" 'BEGIN { printf "%.3f", r / 32768 * ms / 1000 }')
   sleep "$delay"
   kill "-$sig" "$pid" 2>/dev/null || true
   rc=0; wait "$pid" 2>/dev/null || rc=$?
@@ -95,6 +97,41 @@ for i in $(seq 1 "$KILLS"); do
 done
 [ "$killed" -ge $((KILLS / 2)) ] || fail "only $killed of $KILLS kills hit a running sweep; slow the spec"
 say "kill -9: $KILLS trials ($killed killed mid-run), each resumed to the uninterrupted result"
+
+# Halving and PBT keep their agents in state files between boundaries: a kill at any moment,
+# then --resume, must end with the records of the uninterrupted sweep and no state left behind.
+SEARCH_KILLS=${SEARCH_KILLS:-8}
+for kind in halving pbt; do
+  S=$D/$kind.toml
+  {
+    printf 'algorithm = "q"\nname = "%s"\nseed = 23\nrepeats = 2\n' "$kind"
+    printf '[fixed]\nmaze = "%s"\nepisodes = 150\nmax_steps = 2000\n' "$D/maze.txt"
+    printf '[sample]\ncount = 16\nalpha = { low = 0.1, high = 1.0 }\nepsilon = { low = 0.01, high = 0.5, log = true }\n'
+    if [ "$kind" = halving ]; then
+      printf '[schedule]\nkind = "halving"\nrungs = [30, 80]\nkeep = 0.5\n'
+    else
+      printf '[schedule]\nkind = "pbt"\ninterval = 30\nquantile = 0.25\n'
+    fi
+  } > "$S"
+  t0=$(date +%s%N)
+  "$MAZERL" sweep run "$S" --out "$D/$kind-ref" --batch 2 2>>"$D/log" || fail "$kind reference sweep"
+  t=$(( ($(date +%s%N) - t0) / 1000000 ))
+  canon "$D/$kind-ref" > "$D/$kind-ref.canon"
+  [ "$(wc -l < "$D/$kind-ref.canon")" = 32 ] || fail "the $kind reference sweep does not hold 32 runs"
+  killed=0
+  for i in $(seq 1 "$SEARCH_KILLS"); do
+    out=$D/$kind-kill-$i
+    rc=$(interrupt "$out" KILL "$S" "$t")
+    [ "$rc" = 137 ] && killed=$((killed + 1))
+    [ $((i % 2)) = 1 ] && interrupt "$out" KILL "$S" "$t" >/dev/null
+    "$MAZERL" sweep run "$S" --out "$out" --batch 3 --resume 2>>"$D/log" || fail "$kind: resume after kill $i"
+    canon "$out" > "$out.canon"
+    cmp -s "$out.canon" "$D/$kind-ref.canon" || fail "$kind kill -9 trial $i: differs from the uninterrupted sweep"
+    [ ! -e "$out/state" ] || fail "$kind kill -9 trial $i: $out/state left behind"
+  done
+  [ "$killed" -ge $((SEARCH_KILLS / 2)) ] || fail "$kind: only $killed of $SEARCH_KILLS kills hit a running sweep"
+  say "kill -9 of a $kind sweep: $SEARCH_KILLS trials ($killed killed mid-run, reference $t ms), each resumed to the uninterrupted result"
+done
 
 out=$D/sigint
 "$MAZERL" sweep run "$SPEC" --out "$out" --batch 2 2>>"$D/log" &

@@ -29,7 +29,7 @@ use super::spec::{run_seed, Spec};
 use super::state::{self, Entry, Header, Index, STATE_DIR};
 use super::store::{IdSet, Manifest};
 use crate::error::{Error, Result};
-use crate::learn::Saved;
+use crate::learn::{Outcome, Saved};
 use crate::rng;
 use crate::settings::learner::typed;
 use crate::settings::{Learner, Run, Settings};
@@ -39,11 +39,35 @@ pub const PBT_DRAW: u32 = 0x5042_5400;
 
 /// What a population's state file keeps beside its members' saved states.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 struct Members {
     /// Each member's settings now, in configuration order.
     settings: Vec<Settings>,
     /// Each member's lineage so far.
     lineage: Vec<Vec<Step>>,
+    /// Agent-steps the population has taken so far: its members' own steps, not those they copied.
+    spent: u64,
+    /// Each member's step count after the last boundary's copies (empty before the first).
+    steps_then: Vec<u32>,
+    /// The first boundary at which a member held a shortest path, and `spent` then.
+    first_shortest: Option<(u32, u64)>,
+}
+
+impl Members {
+    /// Counts the steps the members took up to boundary `b`, whose outcomes are `outcomes`, and
+    /// notes whether one holds a shortest path there.
+    fn count(&mut self, b: u32, outcomes: &[Outcome]) {
+        self.steps_then.resize(outcomes.len(), 0);
+        for (then, o) in self.steps_then.iter_mut().zip(outcomes) {
+            self.spent += u64::from(o.steps.saturating_sub(*then));
+            *then = o.steps;
+        }
+        let holds =
+            outcomes.iter().any(|o| o.final_path_len.is_some() && o.final_path_len == o.shortest_path);
+        if holds && self.first_shortest.is_none() {
+            self.first_shortest = Some((b, self.spent));
+        }
+    }
 }
 
 /// The unit draw `j` of member `m` of population `pop` at boundary `b`.
@@ -175,7 +199,7 @@ fn population_batch<L: Learner>(
         } else {
             let settings: Vec<Settings> =
                 (0..c_n).map(|c| spec.configs[c as usize].settings.clone()).collect();
-            members.push(Members { settings, lineage: vec![Vec::new(); c_n as usize] });
+            members.push(Members { settings, lineage: vec![Vec::new(); c_n as usize], ..Members::default() });
             saved.extend((0..c_n).map(|_| None));
         }
     }
@@ -197,6 +221,16 @@ fn population_batch<L: Learner>(
         }
         wall += advanced.wall_seconds;
         let (outcomes, curves, mut timing) = measure(spec, &batch, &ids, advanced.wall_seconds)?;
+        for (k, m) in members.iter_mut().enumerate() {
+            m.count(b, &outcomes[k * c_n as usize..(k + 1) * c_n as usize]);
+        }
+        let holding = members.iter().filter(|m| m.first_shortest.is_some()).count();
+        (drive.log)(&format!(
+            "pbt: episode {b} of {}: {} agent-steps in {} population(s) of {c_n}; {holding} have held a shortest path",
+            bounds.last().expect("a budget"),
+            members.iter().map(|m| m.spent).sum::<u64>(),
+            pops.len(),
+        ));
         if b == *bounds.last().expect("a budget") {
             timing.batch_seconds = wall;
             let mut records = Vec::new();
@@ -207,7 +241,12 @@ fn population_batch<L: Learner>(
                         continue;
                     }
                     let lineage = std::mem::take(&mut members[k].lineage[c as usize]);
-                    let schedule = RunSchedule { lineage, ..RunSchedule::default() };
+                    let schedule = RunSchedule {
+                        lineage,
+                        population_steps: Some(members[k].spent),
+                        first_shortest: members[k].first_shortest,
+                        ..RunSchedule::default()
+                    };
                     records.push(record(
                         spec,
                         id,
@@ -238,6 +277,7 @@ fn population_batch<L: Learner>(
                 let pick =
                     rng::below(rng::hash(spec.seed, pop, b, PBT_DRAW.wrapping_add(m * 1024)), q as u32);
                 let w = top[pick as usize].0;
+                members[k].steps_then[m as usize] = outcomes[base + w as usize].steps;
                 pairs.push((base + w as usize, base + m as usize));
                 let new = explore(spec, sample, p, &members[k].settings[w as usize], pop, b, m);
                 members[k].lineage[m as usize].push(Step {

@@ -117,8 +117,10 @@ fn pbt(spec: &Spec, records: &[RunRecord], metric: &Metric, dir: &Path) -> Resul
     let mut md = format!(
         "\n## Population-based training\n\nEach repeat is one population of {} members. The best member of \
          each at the end by `{}` ({} is better), its sampled settings then, and the times it copied another \
-         member:\n\n| population | member (config) | settings at the end | copies | {} | final path |\n\
-         |---:|---:|---|---:|---:|---:|\n",
+         member, and what the population spent: its agent-steps in all and when a member first held a \
+         shortest path (episode and agent-steps then):\n\n| population | member (config) | settings at the end \
+         | copies | {} | final path | agent-steps | first on a shortest path |\n\
+         |---:|---:|---|---:|---:|---:|---:|---:|\n",
         spec.configs.len(),
         metric.key,
         metric.direction.map_or("lower", |d| d.name()),
@@ -133,12 +135,16 @@ fn pbt(spec: &Spec, records: &[RunRecord], metric: &Metric, dir: &Path) -> Resul
         let r = members[i as usize];
         let end = history(r).pop().map(|(_, s)| s).unwrap_or_default();
         let copies = r.schedule.as_ref().map_or(0, |s| s.lineage.len());
+        let spent = r.schedule.as_ref().and_then(|s| s.population_steps);
+        let first = r.schedule.as_ref().and_then(|s| s.first_shortest);
         md.push_str(&format!(
-            "| {pop} | {} | {} | {copies} | {} | {} |\n",
+            "| {pop} | {} | {} | {copies} | {} | {} | {} | {} |\n",
             r.config,
             sampled_text(spec.sample.as_ref(), &end),
             show(v, metric),
-            r.outcome.final_path_len.map_or("–".into(), |l| l.to_string())
+            r.outcome.final_path_len.map_or("–".into(), |l| l.to_string()),
+            spent.map_or("–".into(), |s| s.to_string()),
+            first.map_or("never".into(), |(e, s)| format!("episode {e}, {s} agent-steps")),
         ));
         best_overall.push((r.id, v));
     }

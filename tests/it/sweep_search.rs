@@ -416,3 +416,55 @@ fn copy_items_matches_its_mirror(device: &Device) {
     assert!(e.contains("both copied from and copied onto"), "{e}");
 }
 test_device!(copy_items_kernel_matches_its_mirror, copy_items_matches_its_mirror);
+
+#[test]
+fn shipped_search_examples_parse_to_what_their_comments_say() {
+    use mazerl::sweep::schedule::Schedule;
+    let load = |name: &str| {
+        Spec::load(Path::new(&crate::sweep::manifest_path(&format!("examples/{name}")))).unwrap()
+    };
+    let s = load("sampled-q.toml");
+    assert_eq!((s.configs.len(), s.total_runs()), (4096, 204_800));
+    let h = load("halving-q.toml");
+    assert!(matches!(&h.schedule, Schedule::Halving(x) if x.rungs == [50, 150, 400]));
+    assert_eq!(h.configs.len(), 4096);
+    let p = load("pbt-q.toml");
+    assert!(matches!(&p.schedule, Schedule::Pbt(x) if x.interval == 25));
+    assert_eq!((p.configs.len(), p.repeats), (256, 4));
+    let d = load("sampled-dqn.toml");
+    assert_eq!((d.configs.len(), d.total_runs()), (64, 128));
+    let widths: BTreeSet<u32> = d.configs.iter().map(|c| c.settings.as_dqn().unwrap().hidden).collect();
+    assert!(widths.iter().all(|w| (5..=30).contains(w)) && widths.len() > 10, "{widths:?}");
+}
+
+#[test]
+fn pbt_records_say_what_each_population_spent() {
+    let dir = tmp("pbt-spent");
+    let spec = pbt_spec(&dir);
+    run(&spec, &dir.join("out"), 64, Shard::ALL, DeviceRequest::Cpu);
+    let recs = records(&dir.join("out"));
+    let mut by_pop: BTreeMap<u64, Vec<&serde_json::Value>> = BTreeMap::new();
+    for r in &recs {
+        by_pop.entry(r["repeat"].as_u64().unwrap()).or_default().push(r);
+    }
+    for (pop, members) in by_pop {
+        let spent: BTreeSet<u64> =
+            members.iter().map(|r| r["schedule"]["population_steps"].as_u64().unwrap()).collect();
+        assert_eq!(spent.len(), 1, "population {pop}: members disagree on its agent-steps: {spent:?}");
+        let spent = *spent.first().unwrap();
+        let steps: Vec<u64> = members.iter().map(|r| r["metrics"]["steps"].as_u64().unwrap()).collect();
+        // Every step of a member's history (copied history included) was taken by some member of
+        // the population and counted once there.
+        assert!(spent >= *steps.iter().max().unwrap(), "population {pop}: {spent} < {steps:?}");
+        let first = &members[0]["schedule"]["first_shortest"];
+        let holds = members.iter().any(|r| r["metrics"]["final_path_len"] == r["metrics"]["shortest_path"]);
+        if holds {
+            let (e, s) = (first[0].as_u64().unwrap(), first[1].as_u64().unwrap());
+            assert!(
+                e >= 1 && s <= spent,
+                "population {pop}: first on a shortest path {first}, spent {spent}"
+            );
+        }
+        assert!(members.iter().all(|r| &r["schedule"]["first_shortest"] == first));
+    }
+}
