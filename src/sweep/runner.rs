@@ -254,6 +254,10 @@ pub fn run_sweep(
         backend: String::new(),
     };
     if done_before == expected {
+        if spec.schedule != Schedule::Full {
+            // A halving or PBT sweep killed after its last records, before its state was removed.
+            super::state::remove(&opts.out.join(super::state::STATE_DIR))?;
+        }
         return Ok(report);
     }
     log(&selected.reason);
@@ -268,8 +272,8 @@ pub fn run_sweep(
     });
     let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1) as u32;
     let per_run = spec.configs.iter().map(|c| c.settings.bytes_per_agent(cells)).max().unwrap_or(1);
-    // Half the available memory at most, so the host keeps room for everything else.
-    let fit = kernels::mem::available_memory().map_or(usize::MAX, |a| (a / 2 / per_run).max(1) as usize);
+    // The rule the learners' host-memory check applies, so no batch of this size is refused.
+    let fit = kernels::mem::items_that_fit(per_run, 0).map_or(usize::MAX, |n| n.max(1) as usize);
     let bar = if opts.progress { Bar::new(expected as u64, "runs") } else { Bar::hidden() };
     let mut drive = Drive {
         spec,

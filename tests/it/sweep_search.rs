@@ -44,6 +44,19 @@ fn run(
     run_sweep(&spec, &opts, &AtomicBool::new(false), &mut |_| {}).unwrap()
 }
 
+fn run_resume(spec: &Path, out: &Path) -> mazerl::sweep::RunReport {
+    let spec = Spec::load(spec).unwrap();
+    let opts = RunOptions {
+        out: out.into(),
+        backend: DeviceRequest::Cpu,
+        resume: true,
+        shard: Shard::ALL,
+        batch: None,
+        progress: false,
+    };
+    run_sweep(&spec, &opts, &AtomicBool::new(false), &mut |_| {}).unwrap()
+}
+
 fn records(dir: &Path) -> Vec<serde_json::Value> {
     let mut v: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("runs.jsonl"))
         .unwrap()
@@ -231,6 +244,13 @@ fn halving_keeps_the_best_share_of_each_rung() {
     let at = |rung: u64| recs.iter().filter(|r| r["schedule"]["rung"].as_u64() == Some(rung)).count();
     assert_eq!((at(8), at(20), at(40)), (16, 8, 8), "16 configurations, half go on from each rung");
     assert!(!dir.join("halving/state").exists(), "the state folder is removed at the end");
+    // A kill after the last records and before the state was removed: the resume, with nothing
+    // left to train, removes it.
+    std::fs::create_dir_all(dir.join("halving/state/halving/rung-1")).unwrap();
+    std::fs::write(dir.join("halving/state/halving/rung-1/b0000000000-2.st"), b"left").unwrap();
+    let again = run_resume(&spec, &dir.join("halving"));
+    assert_eq!(again.trained, 0);
+    assert!(!dir.join("halving/state").exists(), "a resume with nothing to do removes the state left");
     // Rung 8's survivors are the best half by mean steps over episodes 0..8, which a full sweep of
     // 8 episodes measures exactly (a batch pauses at a rung with the bits of a run that ends there).
     let short = sampled_q(&dir, "", 16, 2, 8);
