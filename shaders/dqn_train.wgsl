@@ -16,8 +16,8 @@
 // activation over its inputs, a gradient entry over the samples from zero in sample order. No
 // float atomics, no tree reductions, so results do not depend on scheduling or on how items fall
 // to threads. Per gradient step at h = 10, batch 64, double DQN: 11 barriers and a chain of about
-// 330 dependent multiply-adds per thread (the kernel before, sample after sample: 709 and 5,440;
-// docs/performance.md has the count at other widths).
+// 275 dependent multiply-adds per thread (the kernel before, sample after sample: 709 and about
+// 5,600); tools/dqn_chain.py counts them at any width, docs/performance.md has the table.
 //
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
