@@ -7,9 +7,9 @@
 //! [`table5`] runs that experiment: for each width `h` of [`FitOptions::widths`], the section 3.2
 //! network `input -> h ReLU -> h ReLU -> 4 linear`, MSE loss, is fitted to Q-value targets by
 //! 2000 full-batch updates, and [`FitResult`] reports R, R^2, MSE, the time, and where the
-//! network's greedy policy walks. Everything below was measured on the shipped paper maze
-//! (`mazes/paper-61x21.txt`) with a release build on a 2-core Intel Xeon VM (KVM, AVX2/AVX-512,
-//! built for x86-64-v3 as `.cargo/config.toml` says).
+//! network's greedy policy walks. What the defaults below were chosen on (R and greedy policies
+//! per encoding, width, learning rate and optimiser over ten seeds, the fits' times, how the
+//! results compare with the paper's) is in `docs/performance.md`, "Table 5's supervised fit".
 //!
 //! # Data
 //!
@@ -32,50 +32,24 @@
 //!
 //! # Input encoding ([`Encoding`]): one-hot by default
 //!
-//! Measured over seeds 0-9, Adam lr 0.003 (`fit::tests::seeds`, below):
-//!
-//! | width | one-hot R mean (min) | greedy optimal | coords R mean (min) | greedy optimal |
-//! |---|---|---|---|---|
-//! | 5  | 0.95659 (0.90045) | 59.5% | 0.99211 (0.98651) | 57.5% |
-//! | 10 | 0.99049 (0.97630) | 68.1% | 0.99638 (0.99452) | 56.8% |
-//! | 15 | 0.99887-0.99902   | 80-82% | 0.99703-0.99707  | 59-60% |
-//! | 20 | 0.99969-0.99970   | 91-92% | 0.99756-0.99760  | 60-61% |
-//! | 30 | 0.99998 (0.99996) | 99.3% | 0.99817 (0.99773) | 63.5% |
-//!
-//! ("greedy optimal": share of cells whose first-max action is optimal.) Normalised `(row, col)`
-//! is *not* the harder regression here: on this maze V* correlates 0.947 with `gamma^manhattan`
-//! to the goal (a BFS distance is the Manhattan one plus 8.3 steps on average), so even 5 neurons
-//! fit the value ramp to R 0.99, and no width resolves the 2% action gaps (Q* of the best action
-//! is `V`, of the others `gamma V` or `gamma^2 V`): ~60% optimal actions at every width, and no
-//! coords network's walk reaches the goal. One-hot gives each cell a free layer-1 vector, but a
-//! cell whose `h` first-layer units are all negative is dead (no gradient ever reaches its row),
-//! which at 5 units happens to ~3% of cells at initialisation alone: one-hot R rises with width
-//! (0.957 at 5, 0.990 at 10, > 0.9999 at 25-30) and so does the policy. One-hot is also the
+//! One-hot gives each cell a free layer-1 vector, so a network can represent any value per cell;
+//! a cell whose `h` first-layer units are all negative is dead (no gradient ever reaches its row).
+//! Normalised `(row, col)` is the other encoding: on the paper maze V* follows the Manhattan
+//! distance to the goal closely, so coordinates fit the value ramp well even at small widths but
+//! do not resolve the small gaps between the actions' Q* (the best action's is `V`, the others'
+//! `gamma V` or `gamma^2 V`), which the greedy walk from the start depends on. One-hot is also the
 //! mazerl DQN's default, so the two Table 5 readings compare like with like.
-//!
-//! The greedy walk from the start needs 93 right decisions where V* is smallest (0.98^92 = 0.16)
-//! and the action gaps are ~0.003, near the fit's error: over the 90 default networks of seeds
-//! 0-9 only width 30 reaches the goal (4 of 10 seeds, always in 93 moves).
 //!
 //! # Optimiser ([`Optimizer`]): full-batch Adam, lr 0.003
 //!
 //! MATLAB's default `trainlm` (Levenberg-Marquardt) forms `J^T J` for the `4N x P` Jacobian
 //! every iteration. With coordinates (`P = h^2 + 8h + 4`, 1144 at width 30) the nine networks
 //! need `sum 4N P^2 = 9.3e9` multiply-adds per iteration, `1.9e13` for 2000 (plus `1.7e12` for
-//! the Cholesky solves): ~870 s on both cores at the 11.6 G multiply-adds/s per core these
-//! kernels reach, and > 100 s even at the cores' AVX2 FMA peak with a symmetric `J^T J`, against
-//! a 6 s budget. One-hot (`P = 23344`
-//! at width 30) would need a 2.2 GB `J^T J` per network and `1e16` multiply-adds. So the fit is
-//! first-order and full-batch. Adam (one of the Deep Learning Toolbox's `trainNetwork` solvers;
-//! one iteration is one epoch when the batch is the whole set): lr 0.001 / 0.003 / 0.01 / 0.03 gave
-//! one-hot mean R 0.948 / 0.957 / 0.941 / 0.934 at width 5 and 0.99991 / 0.99998 / 0.99996 /
-//! 0.99910 at width 30 (10 seeds), so 0.003. [`Optimizer::Rprop`] (MATLAB's `trainrp`, no
-//! learning rate) fits a little worse at small widths (mean R 0.887 at width 5, min 0.664) and
-//! reaches the goal more often at width 30 (6 of 10 seeds); same speed.
-//!
-//! Incidentally, the paper's times grow about linearly with width (0.8-1.3 s per neuron, 6 s at
-//! 5 to 40 s at 30), where LM's `J^T J` would grow 275-fold from 5 to 30 neurons; here time grows
-//! ~10-fold (the `h^2` products plus per-sample work).
+//! the Cholesky solves), against the paper's budget of seconds; one-hot (`P = 23344` at width 30)
+//! would need a 2.2 GB `J^T J` per network and `1e16` multiply-adds. So the fit is first-order and
+//! full-batch: Adam (one of the Deep Learning Toolbox's `trainNetwork` solvers; one iteration is
+//! one epoch when the batch is the whole set) at lr 0.003, or [`Optimizer::Rprop`] (MATLAB's
+//! `trainrp`, no learning rate).
 //!
 //! # Initialisation and determinism
 //!
@@ -86,25 +60,14 @@
 //! fixed order and no fused multiply-adds, so the same seed gives the same bits on any thread
 //! count (tested in 1- and 2-thread pools).
 //!
-//! # Speed
+//! # Layout
 //!
-//! The nine default networks take 0.80-0.90 s in total on the 2-core VM when it is otherwise idle
-//! (1.49-1.60 s on one thread; widths 5 / 30 about 0.04 / 0.34-0.44 s each; 1.5-2.9 s while
-//! other builds share the machine), measured with `cargo test --release --lib
-//! fit::tests::timing -- --ignored --nocapture`. Activations are stored feature-major
-//! (`[unit][sample]`, samples padded to 16) so every inner loop runs over samples whatever the
-//! width: register blocks of 4 units x 16 samples accumulate across the whole sum (as
-//! `cpu::dqn_train` does), and weight gradients transpose one operand so that they are the same
-//! broadcast-times-vector products. Rayon spreads the networks, widest first.
-//!
-//! # Against the paper
-//!
-//! With Q* targets every measured configuration fits better than the paper's R (0.620-0.902), and
-//! R does not peak at 10 neurons. One configuration lands in the paper's range: one-hot with
-//! MATLAB's 30% holdout gives R ("All") 0.613 at width 5 and 0.65-0.77 at 10-30 (means over 10
-//! seeds), because held-out one-hot rows are never trained (their R is ~0) while the fitted cells
-//! reach R > 0.99; with coordinates the held-out cells interpolate (R 0.990-0.997). That is
-//! consistent with the paper's numbers but does not show that the paper did this.
+//! Activations are stored feature-major (`[unit][sample]`, samples padded to 16) so every inner
+//! loop runs over samples whatever the width: register blocks of 4 units x 16 samples accumulate
+//! across the whole sum (as `cpu::dqn_train` does), and weight gradients transpose one operand so
+//! that they are the same broadcast-times-vector products. Rayon spreads the networks, widest
+//! first. `cargo test --release --lib fit::tests::timing -- --ignored --nocapture` times the nine
+//! default networks.
 
 mod net;
 

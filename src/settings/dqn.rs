@@ -1,7 +1,7 @@
 //! The settings of one DQN run: every `mazerl train dqn` option that shapes a network's training
 //! (field `foo_bar` is flag `--foo-bar` and spec key `foo_bar`), its default, its check, and the
 //! kernel parameters it makes. The defaults are the documented configuration of the paper
-//! reproduction (the README's DQN section and `docs/dqn.md` say how they were chosen).
+//! reproduction (`docs/learners.md`'s DQN section and `docs/dqn.md` say how they were chosen).
 
 use clap::Args;
 use serde::{Deserialize, Serialize};
