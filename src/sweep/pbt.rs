@@ -45,10 +45,9 @@ struct Members {
     settings: Vec<Settings>,
     /// Each member's lineage so far.
     lineage: Vec<Vec<Step>>,
-    /// Agent-steps the population has taken so far: its members' own steps, not those they copied.
+    /// Agent-steps the population has taken so far: the sum of its members' step counts (a copy
+    /// moves a learner's state, never its counters).
     spent: u64,
-    /// Each member's step count after the last boundary's copies (empty before the first).
-    steps_then: Vec<u32>,
     /// The first boundary at which a member held a shortest path, and `spent` then.
     first_shortest: Option<(u32, u64)>,
 }
@@ -57,11 +56,7 @@ impl Members {
     /// Counts the steps the members took up to boundary `b`, whose outcomes are `outcomes`, and
     /// notes whether one holds a shortest path there.
     fn count(&mut self, b: u32, outcomes: &[Outcome]) {
-        self.steps_then.resize(outcomes.len(), 0);
-        for (then, o) in self.steps_then.iter_mut().zip(outcomes) {
-            self.spent += u64::from(o.steps.saturating_sub(*then));
-            *then = o.steps;
-        }
+        self.spent = outcomes.iter().map(|o| u64::from(o.steps)).sum();
         let holds =
             outcomes.iter().any(|o| o.final_path_len.is_some() && o.final_path_len == o.shortest_path);
         if holds && self.first_shortest.is_none() {
@@ -277,7 +272,6 @@ fn population_batch<L: Learner>(
                 let pick =
                     rng::below(rng::hash(spec.seed, pop, b, PBT_DRAW.wrapping_add(m * 1024)), q as u32);
                 let w = top[pick as usize].0;
-                members[k].steps_then[m as usize] = outcomes[base + w as usize].steps;
                 pairs.push((base + w as usize, base + m as usize));
                 let new = explore(spec, sample, p, &members[k].settings[w as usize], pop, b, m);
                 members[k].lineage[m as usize].push(Step {

@@ -258,8 +258,8 @@ pub struct RunSchedule {
     /// PBT: every boundary at which this member copied another, oldest first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub lineage: Vec<Step>,
-    /// PBT: agent-steps the member's population took in all (its members' own steps, not the
-    /// history they copied).
+    /// PBT: agent-steps the member's population took in all (the sum of its members' steps; a
+    /// copy moves a learner's state, never its counters).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub population_steps: Option<u64>,
     /// PBT: the first boundary at which a member of the population held a shortest path, and the

@@ -449,7 +449,7 @@ fn shipped_search_examples_parse_to_what_their_comments_say() {
     assert!(matches!(&h.schedule, Schedule::Halving(x) if x.rungs == [50, 150, 400]));
     assert_eq!(h.configs.len(), 4096);
     let p = load("pbt-q.toml");
-    assert!(matches!(&p.schedule, Schedule::Pbt(x) if x.interval == 25));
+    assert!(matches!(&p.schedule, Schedule::Pbt(x) if x.interval == 100 && x.quantile == 0.125));
     assert_eq!((p.configs.len(), p.repeats), (256, 4));
     let d = load("sampled-dqn.toml");
     assert_eq!((d.configs.len(), d.total_runs()), (64, 128));
@@ -472,10 +472,10 @@ fn pbt_records_say_what_each_population_spent() {
             members.iter().map(|r| r["schedule"]["population_steps"].as_u64().unwrap()).collect();
         assert_eq!(spent.len(), 1, "population {pop}: members disagree on its agent-steps: {spent:?}");
         let spent = *spent.first().unwrap();
-        let steps: Vec<u64> = members.iter().map(|r| r["metrics"]["steps"].as_u64().unwrap()).collect();
-        // Every step of a member's history (copied history included) was taken by some member of
-        // the population and counted once there.
-        assert!(spent >= *steps.iter().max().unwrap(), "population {pop}: {spent} < {steps:?}");
+        // A copy moves a learner's state, not its step counter: the population took the sum of its
+        // members' steps.
+        let steps: u64 = members.iter().map(|r| r["metrics"]["steps"].as_u64().unwrap()).sum();
+        assert_eq!(spent, steps, "population {pop}");
         let first = &members[0]["schedule"]["first_shortest"];
         let holds = members.iter().any(|r| r["metrics"]["final_path_len"] == r["metrics"]["shortest_path"]);
         if holds {
