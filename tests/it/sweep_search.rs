@@ -488,3 +488,93 @@ fn pbt_records_say_what_each_population_spent() {
         assert!(members.iter().all(|r| &r["schedule"]["first_shortest"] == first));
     }
 }
+
+fn dqn_search_spec(dir: &Path, schedule: &str) -> PathBuf {
+    let maze = maze_file(dir, 7, 2);
+    write(
+        dir,
+        &format!("dqn-{}.toml", mazerl::sweep::spec::fnv1a(schedule.as_bytes())),
+        &format!(
+            r#"
+algorithm = "dqn"
+seed = 5
+repeats = 2
+[fixed]
+maze = "{maze}"
+hidden = 6
+iterations = 40
+max_steps = 40
+buffer = 256
+holdout = 16
+learn_start = 32
+batch_size = 16
+check_every = 10
+[sample]
+count = 4
+lr = {{ low = 0.0001, high = 0.01, log = true }}
+gamma = {{ low = 0.8, high = 0.99 }}
+{schedule}
+"#,
+            maze = maze.display()
+        ),
+    )
+}
+
+/// DQN halving and PBT through the same Learner: the copy of networks with their optimiser
+/// moments (PBT) and the pause at a rung (halving) give the same bits on every device and batch
+/// size, and halving's survivors train on from their own networks.
+fn dqn_schedules_are_the_same_everywhere(device: &Device) {
+    let dir = tmp(&format!("dqn-search-{}", device.kind()));
+    let backend = if device.gpu_context().is_some() { DeviceRequest::Gpu } else { DeviceRequest::Cpu };
+    let pbt = dqn_search_spec(
+        &dir,
+        "[schedule]\nkind = \"pbt\"\ninterval = 10\nquantile = 0.25\nmetric = \"mean_steps\"",
+    );
+    run(&pbt, &dir.join("pbt-here"), 64, Shard::ALL, backend);
+    run(&pbt, &dir.join("pbt-cpu"), 3, Shard::ALL, DeviceRequest::Cpu);
+    assert_eq!(
+        canonical(&dir.join("pbt-here")),
+        canonical(&dir.join("pbt-cpu")),
+        "device or batch size changed DQN PBT"
+    );
+    let recs = records(&dir.join("pbt-cpu"));
+    let copies: usize = recs.iter().map(|r| r["schedule"]["lineage"].as_array().map_or(0, Vec::len)).sum();
+    // 3 boundaries below the budget, 1 of 4 members copies at each, in each of 2 populations.
+    assert_eq!(copies, 3 * 2);
+    let halving = dqn_search_spec(
+        &dir,
+        "[schedule]\nkind = \"halving\"\nrungs = [10, 20]\nkeep = 0.5\nmetric = \"mean_steps\"",
+    );
+    run(&halving, &dir.join("h-here"), 64, Shard::ALL, backend);
+    run(&halving, &dir.join("h-cpu"), 3, Shard::ALL, DeviceRequest::Cpu);
+    assert_eq!(
+        canonical(&dir.join("h-here")),
+        canonical(&dir.join("h-cpu")),
+        "device or batch size changed DQN halving"
+    );
+    let full = dqn_search_spec(&dir, "");
+    run(&full, &dir.join("full"), 64, Shard::ALL, DeviceRequest::Cpu);
+    let full_recs = records(&dir.join("full"));
+    let h = records(&dir.join("h-cpu"));
+    let last: Vec<&serde_json::Value> =
+        h.iter().filter(|r| r["schedule"]["rung"].as_u64() == Some(40)).collect();
+    assert_eq!(last.len(), 2, "4 configurations, 2 after rung 10, 1 after rung 20: its 2 repeats");
+    for r in last {
+        let twin = full_recs.iter().find(|t| t["id"] == r["id"]).unwrap();
+        // Every metric but the two over the window since the last boundary (rung 20 here, the
+        // start there).
+        let mut a = r["metrics"].as_object().unwrap().clone();
+        let mut b = twin["metrics"].as_object().unwrap().clone();
+        for m in [&mut a, &mut b] {
+            m.remove("mean_steps");
+            m.remove("mean_return");
+        }
+        assert_eq!(a, b, "a survivor's network trains on from its own state");
+        assert_eq!(r["curve"], twin["curve"]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+test_device!(
+    dqn_halving_and_pbt_give_the_same_bits_on_every_device_and_batch_size,
+    dqn_schedules_are_the_same_everywhere
+);
