@@ -1,12 +1,13 @@
 //! Sweeps: a TOML spec of configurations x repeats, expanded into runs with stable ids and seeds,
 //! packed into batches, trained, and streamed to `runs.jsonl` so a crash loses at most the batch in
-//! flight; resume, shards for clusters, merge and per-configuration summaries. See
+//! flight; resume, shards for clusters, merge, per-configuration summaries and a Parquet export. See
 //! `docs/sweeps.md` (format) and `docs/cluster.md` (Slurm, Kubernetes).
 //!
 //! Both learners: `algorithm = "q"` (settings in [`crate::settings::QSettings`]) and `"dqn"`
 //! ([`crate::settings::DqnSettings`]).
 
 mod drive;
+pub mod export;
 pub mod halving;
 pub mod merge;
 pub mod pbt;

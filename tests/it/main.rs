@@ -25,6 +25,7 @@ mod q_learning;
 mod q_parity;
 mod rng;
 mod sweep;
+mod sweep_export;
 mod sweep_scale;
 mod sweep_search;
 mod sweep_trust;

@@ -162,7 +162,7 @@ fn paper_dqn_example_is_table_5s_nine_widths() {
 }
 
 /// A DQN spec on the 5x5 maze: 2 widths x 2 learning rates x 2 repeats = 8 runs, learning fast.
-fn tiny_dqn_spec(dir: &Path) -> PathBuf {
+pub(crate) fn tiny_dqn_spec(dir: &Path) -> PathBuf {
     let text = format!(
         r#"
 algorithm = "dqn"

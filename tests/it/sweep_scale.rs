@@ -1,6 +1,6 @@
-//! Issue 29: sweeps of millions of runs. `summary`, resume and `merge` read runs.jsonl in one
-//! pass with memory that does not grow with the runs (measured in a child process's VmHWM on
-//! synthetic folders of 20,000 and 200,000 runs), a merge sorted through many chunks equals one
+//! Issue 29: sweeps of millions of runs. `summary`, resume, `merge` and `export` read runs.jsonl
+//! in one pass with memory that does not grow with the runs (measured in a child process's VmHWM
+//! on synthetic folders of 20,000 and 200,000 runs), a merge sorted through many chunks equals one
 //! sorted in memory, a merge killed with SIGKILL leaves a folder every command refuses (or a
 //! whole one), and folders of the first format (settings in every line) are still read.
 
@@ -18,7 +18,7 @@ use mazerl::sweep::store::{self, Curve, Manifest, RunRecord, RunsWriter, Timing}
 use mazerl::sweep::{run_sweep, RunOptions, Shard, Spec};
 
 /// A Q-learning spec of `configs` configurations (an alpha grid) x `repeats` on the 5x5 maze.
-fn scale_spec(dir: &Path, configs: u32, repeats: u32) -> PathBuf {
+pub(crate) fn scale_spec(dir: &Path, configs: u32, repeats: u32) -> PathBuf {
     let alphas: Vec<String> = (1..=configs).map(|i| format!("{}", i as f64 / configs as f64)).collect();
     let text = format!(
         "algorithm = \"q\"\nname = \"scale\"\nseed = 3\nrepeats = {repeats}\n[fixed]\nmaze = \"{}\"\n\
@@ -76,7 +76,7 @@ fn synthetic(spec: &Spec, id: u32) -> RunRecord {
 }
 
 /// A sweep folder of `spec`'s runs in `shard` with synthetic results, written as `sweep run` does.
-fn synthetic_folder(spec: &Spec, dir: &Path, shard: Option<Shard>) {
+pub(crate) fn synthetic_folder(spec: &Spec, dir: &Path, shard: Option<Shard>) {
     let manifest = Manifest::new(spec, shard);
     store::write_header(dir, &manifest, spec).unwrap();
     let mut w = RunsWriter::open(dir).unwrap();
@@ -110,6 +110,12 @@ fn memory_probe() {
             };
             let r = run_sweep(&spec, &opts, &AtomicBool::new(false), &mut |_| {}).unwrap();
             println!("FOUND={}", r.done_before);
+        }
+        "export" => {
+            // Row groups of 4096 rows, so both sizes fill some (the default is 65,536).
+            let r = mazerl::sweep::export::export_parquet_with(Path::new(args[1]), Path::new(args[2]), 4096)
+                .unwrap();
+            println!("FOUND={}", r.rows);
         }
         "merge" => {
             let dirs: Vec<PathBuf> = args[2..].iter().map(PathBuf::from).collect();
@@ -160,22 +166,28 @@ fn memory_stays_flat_from_20k_to_200k_runs() {
         let merge = probe(&["merge", p(&merged), p(&s0), p(&s1)]);
         let summary = probe(&["summary", p(&merged)]);
         let resume = probe(&["resume", p(&spec_path), p(&merged)]);
-        for (what, (found, _)) in [("summary", summary), ("resume", resume), ("merge", merge)] {
+        let parquet = dir.join(format!("e{n}.parquet"));
+        let export = probe(&["export", p(&merged), p(&parquet)]);
+        for (what, (found, _)) in
+            [("summary", summary), ("resume", resume), ("merge", merge), ("export", export)]
+        {
             assert_eq!(found, n, "{what} of {n} runs");
         }
-        peaks.push((n, summary.1, resume.1, merge.1));
+        peaks.push((n, summary.1, resume.1, merge.1, export.1));
         for d in [&s0, &s1, &merged] {
             let _ = std::fs::remove_dir_all(d);
         }
+        let _ = std::fs::remove_file(&parquet);
     }
-    let [(n0, s0, r0, m0), (n1, s1, r1, m1)] = [peaks[0], peaks[1]];
+    let [(n0, s0, r0, m0, e0), (n1, s1, r1, m1, e1)] = [peaks[0], peaks[1]];
     let table = format!(
-        "peak kB at {n0} and {n1} runs: summary {s0} -> {s1}, resume {r0} -> {r1}, merge {m0} -> {m1}"
+        "peak kB at {n0} and {n1} runs: summary {s0} -> {s1}, resume {r0} -> {r1}, merge {m0} -> {m1}, \
+         export {e0} -> {e1}"
     );
     eprintln!("{table}");
     // Ten times the runs: at most a few MB more (a merge's sort buffer fills up to its 16 MiB),
     // where holding the runs would take hundreds.
-    for (a, b) in [(s0, s1), (r0, r1), (m0, m1)] {
+    for (a, b) in [(s0, s1), (r0, r1), (m0, m1), (e0, e1)] {
         assert!(b < a + 24 * 1024, "{table}");
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -255,6 +267,10 @@ fn a_merge_killed_midway_leaves_a_folder_every_command_refuses() {
         let (code, text) = mazerl(&["sweep", "merge", p(&out), p(&s0), p(&s1)]);
         assert_ne!(code, 0, "{text}");
         assert!(text.contains("MERGE_IN_PROGRESS"), "{text}");
+        let parquet = dir.join("killed.parquet");
+        let (code, text) = mazerl(&["sweep", "export", p(&out), "--parquet", p(&parquet)]);
+        assert_ne!(code, 0, "{text}");
+        assert!(text.contains("MERGE_IN_PROGRESS") && !parquet.exists(), "{text}");
         if refused == 1 {
             // As the message says: remove it and merge again.
             std::fs::remove_dir_all(&out).unwrap();
@@ -270,7 +286,7 @@ fn a_merge_killed_midway_leaves_a_folder_every_command_refuses() {
 
 /// Copies the checked-in folder of the first format (`tests/data/sweep-v1`, written by mazerl
 /// before the compact records) to `to`.
-fn format_1_folder(to: &Path) {
+pub(crate) fn format_1_folder(to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for f in ["spec.toml", "manifest.json", "runs.jsonl"] {
         std::fs::copy(manifest_path(&format!("tests/data/sweep-v1/{f}")), to.join(f)).unwrap();

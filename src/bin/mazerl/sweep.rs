@@ -1,5 +1,5 @@
-//! `mazerl sweep run|summary|merge`: TOML sweeps with resume and shards, their statistics, and
-//! joining shard folders.
+//! `mazerl sweep run|summary|export|merge`: TOML sweeps with resume and shards, their statistics,
+//! a Parquet table of their runs, and joining shard folders.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -19,6 +19,15 @@ pub enum SweepCmd {
     Summary {
         /// A sweep output folder.
         dir: PathBuf,
+    },
+    /// Every run of a sweep folder as one Parquet table (one row per run: its settings, metrics,
+    /// timing and curve as typed columns), for pandas, polars or DuckDB.
+    Export {
+        /// A sweep output folder.
+        dir: PathBuf,
+        /// The Parquet file to write (replaced whole when the export succeeds).
+        #[arg(long)]
+        parquet: PathBuf,
     },
     /// Join the output folders of one sweep's shards into a new folder OUT.
     Merge {
@@ -73,6 +82,17 @@ pub fn run(cmd: SweepCmd) -> Result<()> {
                     "note: {}/runs.jsonl ends in a torn line (a crash mid-write); it was left out, and \
                      `mazerl sweep run SPEC --out {} --resume` trains that run again",
                     dir.display(),
+                    dir.display()
+                );
+            }
+            Ok(())
+        }
+        SweepCmd::Export { dir, parquet } => {
+            let r = mazerl::sweep::export::export_parquet(&dir, &parquet)?;
+            eprintln!("wrote {} runs x {} columns to {}", r.rows, r.columns, parquet.display());
+            if r.torn {
+                eprintln!(
+                    "note: {}/runs.jsonl ends in a torn line (a crash mid-write); it was left out",
                     dir.display()
                 );
             }
