@@ -9,6 +9,7 @@
 #   - a full disk: a small tmpfs in a private mount namespace (unshare -m, needs root): a clear
 #     error, then the same --resume after the tmpfs grows;
 #   - two concurrent writers on one folder: the second is refused, naming the first one's pid;
+#   - kill -9 during `sweep merge`: the folder is whole or refused in one line, never short;
 #   - SIGINT between batches (runs of one dispatch each): exit 130 before the next batch, then
 #     --resume to the uninterrupted result;
 #   - every file output of every command into a FIFO whose reader was started first
@@ -197,6 +198,51 @@ canon "$out" > "$out.canon"
 canon "$D/short-ref" > "$D/short-ref.canon"
 cmp -s "$out.canon" "$D/short-ref.canon" || fail "SIGINT between batches: differs from the uninterrupted sweep"
 say "SIGINT between batches: exit 130 with $kept of 2000 runs kept, resumed to the uninterrupted result"
+
+# kill -9 during a merge: two shards of 40,000 one-episode runs merged, killed at $MERGE_KILLS
+# random moments within the uninterrupted merge's time. Each killed folder must be whole (the
+# last file was on disk) or refused by `sweep summary` in one line, never summarised short.
+MSPEC=$D/merge.toml
+cat > "$MSPEC" <<EOF
+algorithm = "q"
+name = "merge-kill"
+seed = 9
+repeats = 20000
+[fixed]
+maze = "$D/maze.txt"
+episodes = 1
+max_steps = 5
+[grid]
+alpha = [0.5, 0.9]
+EOF
+for k in 0 1; do
+  "$MAZERL" sweep run "$MSPEC" --out "$D/mshard-$k" --shard "$k/2" --batch 4096 2>>"$D/log" || fail "merge shard $k"
+done
+t0=$(date +%s%N)
+"$MAZERL" sweep merge "$D/mref" "$D/mshard-0" "$D/mshard-1" 2>>"$D/log" || fail "reference merge"
+mms=$(( ($(date +%s%N) - t0) / 1000000 ))
+MERGE_KILLS=${MERGE_KILLS:-6}
+refused=0
+for i in $(seq 1 "$MERGE_KILLS"); do
+  out=$D/mkill-$i
+  "$MAZERL" sweep merge "$out" "$D/mshard-0" "$D/mshard-1" 2>>"$D/log" &
+  pid=$!
+  sleep "$(awk -v ms="$mms" -v r="$RANDOM" 'BEGIN { printf "%.3f", r / 32768 * ms / 1000 }')"
+  kill -KILL "$pid" 2>/dev/null || true
+  rc=0; wait "$pid" 2>/dev/null || rc=$?
+  src=0; msg=$("$MAZERL" sweep summary "$out" 2>&1) || src=$?
+  if [ "$src" = 0 ]; then
+    # Whole (the kill may land after the last file is on disk, before the process ends).
+    grep -q "40000 of 40000 runs" <<<"$msg" || fail "merge kill $i (exit $rc) summarised short: $msg"
+    cmp -s "$out/runs.jsonl" "$D/mref/runs.jsonl" || fail "merge kill $i (exit $rc): runs.jsonl differs from the whole merge"
+  else
+    [ "$(grep -c . <<<"$msg")" = 1 ] || fail "merge kill $i: not one line: $msg"
+    grep -q "MERGE_IN_PROGRESS\|manifest.json" <<<"$msg" || fail "merge kill $i: $msg"
+    refused=$((refused + 1))
+  fi
+done
+[ "$refused" -ge 1 ] || fail "every one of $MERGE_KILLS merges finished before its kill; kill sooner"
+say "kill -9 during merge: $MERGE_KILLS trials within a $mms ms merge, $refused refused in one line, the rest whole"
 
 # Every file output of every command into a FIFO whose reader (started first) reads until end of
 # file: it must get what a regular file gets, and the command must not hang.
