@@ -11,6 +11,9 @@
 //! `curve_every` and the curve as lists of Float64 (`curve_steps`; for DQN also `curve_loss`). A
 //! metric or timing field named like a setting (Q-learning's `episodes`, the episodes a run
 //! completed beside the budget) is prefixed with its part of the record: `metrics.episodes`.
+//! A sweep with a `[schedule]` (halving, PBT) adds the record's `schedule` last: `rung` (UInt32),
+//! `lineage` (the PBT steps as JSON text), `population_steps` (UInt64), `first_shortest_episode`
+//! and `first_shortest_steps`; null where the record has none.
 //!
 //! The types come from the structs themselves: each field is serialized once through a serializer
 //! that records which primitive it is ([`Kind`]), with values chosen by deserializing the
@@ -21,6 +24,7 @@ use std::sync::Arc;
 
 use arrow_array::builder::{
     ArrayBuilder, BooleanBuilder, Float32Builder, Float64Builder, ListBuilder, StringBuilder, UInt32Builder,
+    UInt64Builder,
 };
 use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
@@ -31,6 +35,7 @@ use serde::de::DeserializeOwned;
 use serde::ser::{Impossible, SerializeMap, SerializeStruct};
 use serde::{Serialize, Serializer};
 
+use super::schedule::Schedule;
 use super::store::{self, RunRecord, Runs, Timing};
 use crate::error::{Error, Result};
 use crate::learn::{Algorithm, Metric, Outcome, Place, METRICS};
@@ -57,6 +62,8 @@ pub enum Kind {
     Bool,
     /// `u32` (and smaller unsigned integers).
     U32,
+    /// `u64` (a PBT population's agent-steps).
+    U64,
     /// `f32`.
     F32,
     /// `f64`.
@@ -72,6 +79,7 @@ impl Kind {
         match self {
             Kind::Bool => DataType::Boolean,
             Kind::U32 => DataType::UInt32,
+            Kind::U64 => DataType::UInt64,
             Kind::F32 => DataType::Float32,
             Kind::F64 => DataType::Float64,
             Kind::Str => DataType::Utf8,
@@ -551,10 +559,10 @@ fn timing_columns() -> Vec<Column> {
         .collect()
 }
 
-/// The table's columns for runs of `a`, in order, each named once (see the module docs).
-pub fn columns(a: Algorithm) -> Vec<Column> {
-    let parts = Parts::of(a);
-    parts.all()
+/// The table's columns for runs of `a`, in order, each named once (see the module docs);
+/// `scheduled`: the sweep has a `[schedule]` (halving or PBT), whose columns close the table.
+pub fn columns(a: Algorithm, scheduled: bool) -> Vec<Column> {
+    Parts::of(a, scheduled).all()
 }
 
 /// The columns of each part of a record.
@@ -565,10 +573,11 @@ struct Parts {
     timing: Vec<Column>,
     timed: Vec<Column>,
     curve: Vec<Column>,
+    schedule: Vec<Column>,
 }
 
 impl Parts {
-    fn of(a: Algorithm) -> Self {
+    fn of(a: Algorithm, scheduled: bool) -> Self {
         let col = |name: &str, kind, nullable| Column { name: name.into(), key: name.into(), kind, nullable };
         let run = vec![
             col("id", Kind::U32, false),
@@ -600,11 +609,22 @@ impl Parts {
         if a == Algorithm::Dqn {
             curve.push(col("curve_loss", Kind::F64List, true));
         }
-        Self { run, settings, metrics, timing, timed, curve }
+        let schedule = if scheduled {
+            vec![
+                col("rung", Kind::U32, true),
+                col("lineage", Kind::Str, true),
+                col("population_steps", Kind::U64, true),
+                col("first_shortest_episode", Kind::U32, true),
+                col("first_shortest_steps", Kind::U64, true),
+            ]
+        } else {
+            Vec::new()
+        };
+        Self { run, settings, metrics, timing, timed, curve, schedule }
     }
 
     fn all(&self) -> Vec<Column> {
-        [&self.run, &self.settings, &self.metrics, &self.timing, &self.timed, &self.curve]
+        [&self.run, &self.settings, &self.metrics, &self.timing, &self.timed, &self.curve, &self.schedule]
             .into_iter()
             .flatten()
             .cloned()
@@ -616,6 +636,7 @@ impl Parts {
 enum Builder {
     Bool(BooleanBuilder),
     U32(UInt32Builder),
+    U64(UInt64Builder),
     F32(Float32Builder),
     F64(Float64Builder),
     Str(StringBuilder),
@@ -627,6 +648,7 @@ impl Builder {
         match c.kind {
             Kind::Bool => Builder::Bool(BooleanBuilder::new()),
             Kind::U32 => Builder::U32(UInt32Builder::new()),
+            Kind::U64 => Builder::U64(UInt64Builder::new()),
             Kind::F32 => Builder::F32(Float32Builder::new()),
             Kind::F64 => Builder::F64(Float64Builder::new()),
             Kind::Str => Builder::Str(StringBuilder::new()),
@@ -638,6 +660,7 @@ impl Builder {
         match self {
             Builder::Bool(b) => b.append_null(),
             Builder::U32(b) => b.append_null(),
+            Builder::U64(b) => b.append_null(),
             Builder::F32(b) => b.append_null(),
             Builder::F64(b) => b.append_null(),
             Builder::Str(b) => b.append_null(),
@@ -647,6 +670,18 @@ impl Builder {
 
     fn u32(&mut self, v: Option<u32>) {
         if let Builder::U32(b) = self {
+            b.append_option(v);
+        }
+    }
+
+    fn u64(&mut self, v: Option<u64>) {
+        if let Builder::U64(b) = self {
+            b.append_option(v);
+        }
+    }
+
+    fn str(&mut self, v: Option<&str>) {
+        if let Builder::Str(b) = self {
             b.append_option(v);
         }
     }
@@ -667,6 +702,7 @@ impl Builder {
         match self {
             Builder::Bool(b) => Arc::new(b.finish()),
             Builder::U32(b) => Arc::new(b.finish()),
+            Builder::U64(b) => Arc::new(b.finish()),
             Builder::F32(b) => Arc::new(b.finish()),
             Builder::F64(b) => Arc::new(b.finish()),
             Builder::Str(b) => Arc::new(b.finish()),
@@ -678,6 +714,7 @@ impl Builder {
         match self {
             Builder::Bool(b) => b.len(),
             Builder::U32(b) => b.len(),
+            Builder::U64(b) => b.len(),
             Builder::F32(b) => b.len(),
             Builder::F64(b) => b.len(),
             Builder::Str(b) => b.len(),
@@ -702,8 +739,8 @@ struct Table {
 }
 
 impl Table {
-    fn new(a: Algorithm) -> Self {
-        let parts = Parts::of(a);
+    fn new(a: Algorithm, scheduled: bool) -> Self {
+        let parts = Parts::of(a, scheduled);
         let columns = parts.all();
         let builders = columns.iter().map(Builder::new).collect();
         Self { parts, columns, builders, algorithm: a }
@@ -738,11 +775,22 @@ impl Table {
         r.timing.serialize(Row::Append(timing))?;
         let keep = |m: &Metric| m.recorded(a, Place::Timing);
         r.outcome.fields(&keep).serialize(Row::Append(timed))?;
-        let curve = std::mem::take(&mut builders);
+        let (curve, schedule) = std::mem::take(&mut builders).split_at_mut(self.parts.curve.len());
         curve[0].u32(Some(r.curve.every));
         curve[1].list(Some(&r.curve.steps));
         if let Some(b) = curve.get_mut(2) {
             b.list(r.curve.loss.as_deref());
+        }
+        if let [rung, lineage, population_steps, first_episode, first_steps] = schedule {
+            let s = r.schedule.as_ref();
+            rung.u32(s.and_then(|s| s.rung));
+            let steps = s.map(|s| &s.lineage).filter(|l| !l.is_empty());
+            let text =
+                steps.map(|l| serde_json::to_string(l).map_err(|e| Mismatch(e.to_string()))).transpose()?;
+            lineage.str(text.as_deref());
+            population_steps.u64(s.and_then(|s| s.population_steps));
+            first_episode.u32(s.and_then(|s| s.first_shortest).map(|f| f.0));
+            first_steps.u64(s.and_then(|s| s.first_shortest).map(|f| f.1));
         }
         // Every column took one value: a field missing from the record, or one of another
         // type, would otherwise shift the rest of the row.
@@ -779,7 +827,7 @@ pub fn export_parquet_with(dir: &Path, file: &Path, block_rows: usize) -> Result
     }
     crate::io::check_output(file)?;
     let (manifest, spec) = store::open_folder(dir)?;
-    let mut table = Table::new(spec.algorithm);
+    let mut table = Table::new(spec.algorithm, spec.schedule != Schedule::Full);
     let schema = schema(&table.parts);
     let columns = schema.fields().len();
     let props = WriterProperties::builder()
@@ -834,7 +882,7 @@ mod tests {
                 Algorithm::Q => serde_json::to_value(QSettings::default()).unwrap(),
                 Algorithm::Dqn => serde_json::to_value(DqnSettings::default()).unwrap(),
             };
-            let parts = Parts::of(a);
+            let parts = Parts::of(a, false);
             assert_eq!(parts.settings.len(), defaults.as_object().unwrap().len(), "{a:?}");
             for c in &parts.settings {
                 let v = &defaults[&c.key];
@@ -850,7 +898,7 @@ mod tests {
             names.dedup();
             assert_eq!(names.len(), n, "{a:?}: a column name twice");
         }
-        let q = columns(Algorithm::Q);
+        let q = columns(Algorithm::Q, false);
         let kind = |name: &str| q.iter().find(|c| c.name == name).map(|c| (c.kind, c.nullable));
         assert_eq!(kind("epsilon_decay"), Some((Kind::F32, true)));
         assert_eq!(kind("epsilon_linear"), Some((Kind::U32, true)));
@@ -860,8 +908,14 @@ mod tests {
         assert_eq!(kind("converged_seconds"), Some((Kind::F64, true)));
         assert_eq!(kind("curve_steps"), Some((Kind::F64List, false)));
         assert_eq!(kind("curve_loss"), None);
-        let dqn = columns(Algorithm::Dqn);
+        let dqn = columns(Algorithm::Dqn, true);
         assert!(dqn.iter().any(|c| c.name == "curve_loss" && c.kind == Kind::F64List && c.nullable));
         assert!(dqn.iter().any(|c| c.name == "updates" && c.kind == Kind::U32));
+        let last: Vec<&str> = dqn[dqn.len() - 5..].iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(
+            last,
+            ["rung", "lineage", "population_steps", "first_shortest_episode", "first_shortest_steps"]
+        );
+        assert!(!q.iter().any(|c| c.name == "rung"));
     }
 }

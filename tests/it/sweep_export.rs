@@ -1,5 +1,5 @@
 //! `sweep export DIR --parquet FILE` (issue 29 item 3): the Parquet table read back with the
-//! parquet crate equals the JSON records cell by cell (Q-learning with cases, DQN), a large folder
+//! parquet crate equals the JSON records cell by cell (Q-learning with cases, DQN, halving and PBT), a large folder
 //! is written in row groups, a folder of the first format exports as its conversion does, and bad
 //! input (a missing folder, a FIFO, a torn last line, a record of another spec) gets one line and
 //! loses nothing. The same comparison from pyarrow is in
@@ -9,7 +9,7 @@ use std::fs::File;
 use std::path::Path;
 
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float32Type, Float64Type, UInt32Type};
+use arrow_array::types::{Float32Type, Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{Array, RecordBatch};
 use arrow_schema::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -17,6 +17,7 @@ use serde_json::{Map, Value};
 
 use super::sweep::{lib_run, mazerl, p, tiny_dqn_spec, tiny_spec, tmp};
 use super::sweep_scale::{format_1_folder, scale_spec, synthetic_folder};
+use super::sweep_search::{pbt_spec, sampled_q};
 use mazerl::sweep::export::export_parquet_with;
 use mazerl::sweep::{Shard, Spec};
 
@@ -30,8 +31,10 @@ fn read_parquet(file: &Path) -> (Vec<RecordBatch>, Vec<i64>) {
 
 /// Each run of `dir` as one flat JSON object keyed like the table's columns: the line's own
 /// fields, its configuration's case and settings from configs.jsonl, `metrics`, `timing` and
-/// `curve` flattened (`curve_every`, `curve_steps`, `curve_loss`), in the order of runs.jsonl.
-fn flat_records(dir: &Path) -> Vec<Map<String, Value>> {
+/// `curve` flattened (`curve_every`, `curve_steps`, `curve_loss`) and, when `scheduled`, the
+/// `schedule` object's fields (null where absent), in the order of
+/// runs.jsonl.
+fn flat_records(dir: &Path, scheduled: bool) -> Vec<Map<String, Value>> {
     let configs: Vec<Value> = std::fs::read_to_string(dir.join("configs.jsonl"))
         .unwrap()
         .lines()
@@ -59,6 +62,14 @@ fn flat_records(dir: &Path) -> Vec<Map<String, Value>> {
             for (k, c) in v["curve"].as_object().unwrap() {
                 row.insert(format!("curve_{k}"), c.clone());
             }
+            if scheduled {
+                let s = &v["schedule"];
+                row.insert("rung".into(), s["rung"].clone());
+                row.insert("lineage".into(), s["lineage"].clone());
+                row.insert("population_steps".into(), s["population_steps"].clone());
+                row.insert("first_shortest_episode".into(), s["first_shortest"][0].clone());
+                row.insert("first_shortest_steps".into(), s["first_shortest"][1].clone());
+            }
             row
         })
         .collect()
@@ -71,9 +82,14 @@ fn cell_is(a: &dyn Array, i: usize, v: &Value) -> bool {
     }
     match a.data_type() {
         DataType::UInt32 => v.as_u64() == Some(a.as_primitive::<UInt32Type>().value(i) as u64),
+        DataType::UInt64 => v.as_u64() == Some(a.as_primitive::<UInt64Type>().value(i)),
         DataType::Float32 => v.as_f64().map(|x| x as f32) == Some(a.as_primitive::<Float32Type>().value(i)),
         DataType::Float64 => v.as_f64() == Some(a.as_primitive::<Float64Type>().value(i)),
         DataType::Boolean => v.as_bool() == Some(a.as_boolean().value(i)),
+        // JSON text (`lineage`) is compared as the JSON it holds.
+        DataType::Utf8 if !v.is_string() => {
+            serde_json::from_str::<Value>(a.as_string::<i32>().value(i)).is_ok_and(|cell| cell == *v)
+        }
         DataType::Utf8 => v.as_str() == Some(a.as_string::<i32>().value(i)),
         DataType::List(_) => {
             let items = a.as_list::<i32>().value(i);
@@ -87,8 +103,8 @@ fn cell_is(a: &dyn Array, i: usize, v: &Value) -> bool {
 /// Asserts that `file` holds the runs of `dir`, row for line, with a column for every field of
 /// every record and no other, and returns the table's column names.
 fn assert_table_is_the_records(dir: &Path, file: &Path) -> Vec<String> {
-    let records = flat_records(dir);
     let (batches, _) = read_parquet(file);
+    let records = flat_records(dir, batches[0].schema().field_with_name("rung").is_ok());
     let schema = batches[0].schema();
     let names: Vec<String> = schema.fields().iter().map(|f| f.name().clone()).collect();
     let mut keys: Vec<&String> = records[0].keys().collect();
@@ -164,6 +180,28 @@ fn q_and_dqn_exports_equal_the_json_records_cell_by_cell() {
 }
 
 #[test]
+fn halving_and_pbt_exports_carry_each_records_schedule() {
+    let dir = tmp("export-schedule");
+    let halving = "[schedule]\nkind = \"halving\"\nrungs = [8, 20]\nkeep = 0.5\nmetric = \"mean_steps\"";
+    for (name, spec) in [("halving", sampled_q(&dir, halving, 8, 2, 30)), ("pbt", pbt_spec(&dir))] {
+        let out = dir.join(name);
+        lib_run(&spec, &out, 64, Shard::ALL, false);
+        let file = dir.join(format!("{name}.parquet"));
+        let (code, text) = mazerl(&["sweep", "export", p(&out), "--parquet", p(&file)]);
+        assert_eq!(code, 0, "{text}");
+        assert_table_is_the_records(&out, &file);
+        let (batches, _) = read_parquet(&file);
+        let filled = |col: &str| batches.iter().map(|b| b[col].len() - b[col].null_count()).sum::<usize>();
+        if name == "halving" {
+            assert_eq!(filled("rung"), 16, "every halving record has its rung");
+        } else {
+            assert!(filled("lineage") > 0 && filled("population_steps") == 32, "{name}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_folder_of_the_first_format_exports_the_same_table_as_its_conversion() {
     let dir = tmp("export-format-1");
     let (old, new) = (dir.join("old"), dir.join("new"));
@@ -194,7 +232,8 @@ fn a_large_folder_is_written_in_row_groups_in_its_line_order() {
     assert_eq!(groups, [4096, 4096, 1808]);
     let ids: Vec<u32> =
         batches.iter().flat_map(|b| b["id"].as_primitive::<UInt32Type>().values().to_vec()).collect();
-    let lines: Vec<u32> = flat_records(&out).iter().map(|r| r["id"].as_u64().unwrap() as u32).collect();
+    let lines: Vec<u32> =
+        flat_records(&out, false).iter().map(|r| r["id"].as_u64().unwrap() as u32).collect();
     assert_eq!(ids, lines);
     assert_table_is_the_records(&out, &file);
     let _ = std::fs::remove_dir_all(&dir);

@@ -175,7 +175,7 @@ fn bad_samples_and_schedules_are_errors_naming_the_key() {
     assert!(e.contains("invalid sample.hidden") && e.contains("cannot change it"), "{e}");
 }
 
-fn sampled_q(dir: &Path, schedule: &str, count: u32, repeats: u32, episodes: u32) -> PathBuf {
+pub(crate) fn sampled_q(dir: &Path, schedule: &str, count: u32, repeats: u32, episodes: u32) -> PathBuf {
     let name = format!(
         "search-{}-{count}-{repeats}-{episodes}.toml",
         mazerl::sweep::spec::fnv1a(schedule.as_bytes())
@@ -294,7 +294,7 @@ fn halving_keeps_the_best_share_of_each_rung() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn pbt_spec(dir: &Path) -> PathBuf {
+pub(crate) fn pbt_spec(dir: &Path) -> PathBuf {
     let schedule =
         "[schedule]\nkind = \"pbt\"\ninterval = 10\nquantile = 0.25\nperturb = [0.8, 1.25]\nresample = 0.25";
     sampled_q(dir, schedule, 8, 4, 50)
