@@ -16,7 +16,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::kernels::layout::{EPS_ADAPTIVE, EPS_DECAY, EPS_FIXED, EPS_LINEAR, EPS_NONE, NEVER};
+use crate::kernels::layout::{
+    AgentState, DqnAgentState, EPS_ADAPTIVE, EPS_DECAY, EPS_FIXED, EPS_LINEAR, EPS_NONE, NEVER,
+};
 
 /// How epsilon changes during training.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -167,14 +169,32 @@ pub struct Dispatched<S> {
     pub wall_seconds: f64,
 }
 
-/// Runs `run(k)` (k steps of every agent, returning the states) until `count` says every agent is
-/// done or `stop` is set. `count` gives (episodes done, agents done, steps) of a state vector.
+/// What the dispatch loop reads of an agent's state: episodes completed, whether it is done, and
+/// the steps it has taken.
+pub trait Counters {
+    /// `(episodes, done, clock)`.
+    fn counters(&self) -> (u32, bool, u32);
+}
+
+impl Counters for AgentState {
+    fn counters(&self) -> (u32, bool, u32) {
+        (self.episodes, self.done != 0, self.clock)
+    }
+}
+
+impl Counters for DqnAgentState {
+    fn counters(&self) -> (u32, bool, u32) {
+        (self.episodes, self.done != 0, self.clock)
+    }
+}
+
+/// Runs `run(k)` (k steps of every agent, returning the states) until every agent is done or
+/// `stop` is set.
 /// With `steps_per_dispatch` 0, `k` starts at `k_start` and adapts so a dispatch takes ~0.2 s
 /// (long enough to amortise launch and readback, short enough for a live progress bar and a
 /// prompt stop), never below `k_min`.
-pub fn dispatch_loop<S>(
+pub fn dispatch_loop<S: Counters>(
     mut run: impl FnMut(u32) -> Result<Vec<S>>,
-    count: impl Fn(&[S]) -> (u64, usize, u64),
     episodes_total: u64,
     steps_per_dispatch: u32,
     (k_start, k_min): (u32, u32),
@@ -191,7 +211,12 @@ pub fn dispatch_loop<S>(
         clock += k as u64;
         let seconds = t0.elapsed().as_secs_f64();
         marks.push((clock, seconds));
-        let (episodes_done, agents_done, steps) = count(&states);
+        let (mut episodes_done, mut agents_done, mut steps) = (0u64, 0usize, 0u64);
+        for (episodes, done, clock) in states.iter().map(Counters::counters) {
+            episodes_done += u64::from(episodes);
+            agents_done += usize::from(done);
+            steps += u64::from(clock);
+        }
         progress(&Snapshot {
             episodes_done,
             episodes_total,

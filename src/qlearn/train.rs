@@ -68,13 +68,6 @@ impl QBatch {
                 self.kernel.run(k)?;
                 self.kernel.states()
             },
-            |st: &[AgentState]| {
-                (
-                    st.iter().map(|s| s.episodes as u64).sum(),
-                    st.iter().filter(|s| s.done != 0).count(),
-                    st.iter().map(|s| s.clock as u64).sum(),
-                )
-            },
             episodes_total,
             steps_per_dispatch,
             (256, 64),
