@@ -7,6 +7,7 @@ use super::cpu::copy_items::ops;
 use super::exec::{params_block, Exec};
 use super::gpu::Part;
 use super::layout::CopyParams;
+use super::table::bind::{self, copy_items::Named};
 use super::table::COPY_ITEMS;
 use super::Device;
 use crate::error::Result;
@@ -22,12 +23,12 @@ pub fn copy_items(
     let n = (data.len() as u64 / item_words.max(1)) as usize;
     let ops = ops(&(0..=n as u64).map(|i| i * item_words).collect::<Vec<_>>(), pairs, 0)?;
     let words = ops.last().map_or(0, |o| o[3] + o[2]);
-    let host = vec![params_block::<CopyParams>(), bytemuck::cast_slice(&ops).to_vec(), data];
+    let host = Named { params: params_block::<CopyParams>(), ops: bytemuck::cast_slice(&ops).to_vec(), data };
     let mut exec = Exec::new(
         device,
         &COPY_ITEMS,
-        host,
-        vec![Part::Shared, Part::Shared, Part::Shared],
+        host.into_vec(),
+        Named { params: Part::Shared, ops: Part::Shared, data: Part::Shared }.into_vec(),
         &[],
         words as usize,
         usize::MAX,
@@ -36,5 +37,5 @@ pub fn copy_items(
         let p = CopyParams { n_ops: ops.len() as u32, words, row_width: span.row_width, _pad0: 0 };
         bytemuck::cast_slice(&[p]).to_vec()
     })?;
-    exec.read(2)
+    exec.read(bind::copy_items::data)
 }

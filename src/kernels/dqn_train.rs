@@ -16,6 +16,9 @@ use super::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, DQN_ROWS, DQN_THREADS, ENC_ONEHOT, FLAG_DOUBLE_Q,
 };
 use super::q_learn::longest_walk;
+use super::table::bind::dqn_train::{
+    agents as AGENTS, curve as CURVE, net as NET, replay as REPLAY, state as STATE, Named,
+};
 use super::table::{Kernel, DQN_TRAIN, DQN_TRAIN_MIRROR, WORKGROUP};
 use super::{Device, MazeSet};
 use crate::error::{Error, Result};
@@ -25,12 +28,6 @@ pub const MAX_STEPS_PER_DISPATCH: u32 = 256;
 
 /// Loop iterations a software-adapter dispatch may plan for (llvmpipe stops at about 65535).
 const SOFTWARE_LOOP_BUDGET: u64 = 30_000;
-
-const AGENTS: usize = 5;
-const STATE: usize = 6;
-const NET: usize = 7;
-const REPLAY: usize = 8;
-const CURVE: usize = 9;
 
 /// What the kernel's buffers hold at the start, built on the host.
 #[derive(Clone, Debug)]
@@ -170,32 +167,33 @@ impl DqnTrain {
         };
         let net_off = offsets(&|ap| net_region_len(&p, ap) as u64);
         let replay_off = offsets(&|ap| REPLAY_WORDS as u64 * (ap.capacity + ap.holdout) as u64);
-        let host = vec![
-            params_block::<DqnParams>(),
+        let host = Named {
+            params: params_block::<DqnParams>(),
             // Moved, not copied: networks and replay memories are most of a batch's memory.
-            words(data.set.descs),
-            data.set.trans,
-            data.set.open,
-            words(data.feat),
-            words(data.agents),
-            words(data.state),
-            words(data.net),
-            data.replay,
-            words(data.curve),
-        ];
+            descs: words(data.set.descs),
+            trans: data.set.trans,
+            open_cells: data.set.open,
+            feat: words(data.feat),
+            agents: words(data.agents),
+            state: words(data.state),
+            net: words(data.net),
+            replay: data.replay,
+            curve: words(data.curve),
+        };
         let words = |w: usize| Part::stride(w as u64 / 4, n);
-        let parts = vec![
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            words(std::mem::size_of::<DqnAgentParams>()),
-            words(std::mem::size_of::<DqnAgentState>()),
-            Part::Items(net_off),
-            Part::Items(replay_off),
-            Part::stride(p.curve_len as u64 * 4, n),
-        ];
+        let parts = Named {
+            params: Part::Shared,
+            descs: Part::Shared,
+            trans: Part::Shared,
+            open_cells: Part::Shared,
+            feat: Part::Shared,
+            agents: words(std::mem::size_of::<DqnAgentParams>()),
+            state: words(std::mem::size_of::<DqnAgentState>()),
+            net: Part::Items(net_off),
+            replay: Part::Items(replay_off),
+            curve: Part::stride(p.curve_len as u64 * 4, n),
+        };
+        let (host, parts) = (host.into_vec(), parts.into_vec());
         let word = |bytes: usize| bytes / 4;
         let rebase = [
             Rebase {

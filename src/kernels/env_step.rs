@@ -11,6 +11,7 @@
 use super::exec::{params_block, Exec};
 use super::gpu::Part;
 use super::layout::{EnvParams, N_FIELDS, PARAM_ENV_SEEDS, PARAM_SUPPLIED_ACTIONS};
+use super::table::bind::env_step::{actions as ACTIONS, env_seed as ENV_SEED, state as STATE, Named};
 use super::table::ENV_STEP;
 use super::{Device, MazeSet};
 use crate::error::Result;
@@ -18,10 +19,6 @@ use crate::error::Result;
 /// Steps per GPU dispatch at most: keeps each submission short (drivers kill very long ones) while
 /// staying large enough that launch costs vanish.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 1024;
-
-const ACTIONS: usize = 4;
-const STATE: usize = 5;
-const ENV_SEED: usize = 6;
 
 /// The env_step kernel's buffers on a device.
 #[derive(Debug)]
@@ -43,24 +40,25 @@ impl EnvStep {
         params: EnvParams,
         max_chunk: usize,
     ) -> Result<Self> {
-        let host = vec![
-            params_block::<EnvParams>(),
-            bytemuck::cast_slice(&set.descs).to_vec(),
-            set.trans.clone(),
-            set.open.clone(),
-            Vec::new(),
+        let host = Named {
+            params: params_block::<EnvParams>(),
+            descs: bytemuck::cast_slice(&set.descs).to_vec(),
+            trans: set.trans.clone(),
+            open_cells: set.open.clone(),
+            actions: Vec::new(),
             state,
-            vec![0; n],
-        ];
-        let parts = vec![
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            Part::Fields(0),
-            Part::Fields(N_FIELDS),
-            Part::Fields(1),
-        ];
+            env_seed: vec![0; n],
+        };
+        let parts = Named {
+            params: Part::Shared,
+            descs: Part::Shared,
+            trans: Part::Shared,
+            open_cells: Part::Shared,
+            actions: Part::Fields(0),
+            state: Part::Fields(N_FIELDS),
+            env_seed: Part::Fields(1),
+        };
+        let (host, parts) = (host.into_vec(), parts.into_vec());
         Ok(Self { exec: Exec::new(device, &ENV_STEP, host, parts, &[], n, max_chunk)?, params })
     }
 

@@ -230,6 +230,7 @@ mod tests {
     use super::*;
     use crate::kernels::gpu::Part;
     use crate::kernels::layout::{AgentState, RngTestParams};
+    use crate::kernels::table::bind::rng_test::{self, Named};
     use crate::kernels::table::RNG_TEST;
 
     /// A batch's buffers go into the kernel and come out of it moved, not copied (a large batch's
@@ -247,18 +248,18 @@ mod tests {
 
         let out = vec![7u32; 2 * 1000];
         let at = out.as_ptr() as usize;
-        let host = vec![params_block::<RngTestParams>(), out];
+        let host = Named { params: params_block::<RngTestParams>(), out };
         let exec = Exec::new(
             &Device::Cpu,
             &RNG_TEST,
-            host,
-            vec![Part::Shared, Part::Fields(2)],
+            host.into_vec(),
+            Named { params: Part::Shared, out: Part::Fields(2) }.into_vec(),
             &[],
             1000,
             usize::MAX,
         )
         .unwrap();
-        let out: Vec<[u32; 2]> = exec.into_binding(1).unwrap();
+        let out: Vec<[u32; 2]> = exec.into_binding(rng_test::out).unwrap();
         assert_eq!((out.as_ptr() as usize, out.len(), out[999]), (at, 1000, [7, 7]));
     }
 }

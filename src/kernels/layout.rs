@@ -2,20 +2,26 @@
 //! only, no vec3 in storage, no implicit padding, size pinned) and every device constant and code
 //! (transition-table bits, step flags, mode bits, schedule and optimiser codes, RNG draw slots).
 //!
-//! This file and `shaders/common/layout.wgsl` are one pair: the structs match field for field,
-//! and [`DEVICE_CONSTANTS`] lists every constant with its value, which a test compares with the
-//! constants naga reads from the WGSL, both ways (a WGSL constant without a twin here fails).
+//! This file and `shaders/common/layout.wgsl` are one pair: the structs match field for field
+//! (naga checks the offsets), and the device constants are declared only here: [`wgsl_constants`]
+//! writes them as WGSL, and every kernel's source starts with that block.
 // SYNC: shaders/common/layout.wgsl
 
 use bytemuck::{Pod, Zeroable};
 
 /// Declares device constants (each a `pub const NAME: u32`) and [`DEVICE_CONSTANTS`], the table of
-/// all of them that the layout test compares with `shaders/common/layout.wgsl`.
+/// all of them, which [`wgsl_constants`] writes as WGSL for the kernels.
 macro_rules! device_consts {
     ($($(#[$doc:meta])* $name:ident = $value:expr;)*) => {
         $($(#[$doc])* pub const $name: u32 = $value;)*
         /// Every device constant by its WGSL name, with its value.
         pub const DEVICE_CONSTANTS: &[(&str, u32)] = &[$((stringify!($name), $name)),*];
+
+        /// Every device constant as a WGSL declaration (`const ENTRY_CELL: u32 = 16777215u;`),
+        /// the block [`Kernel::source`](super::table::Kernel::source) puts first in every kernel.
+        pub fn wgsl_constants() -> String {
+            DEVICE_CONSTANTS.iter().map(|(name, value)| format!("const {name}: u32 = {value}u;\n")).collect()
+        }
     };
 }
 

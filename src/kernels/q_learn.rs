@@ -9,6 +9,7 @@
 use super::exec::{params_block, words, Exec};
 use super::gpu::Part;
 use super::layout::{AgentParams, AgentState, QParams};
+use super::table::bind::q_learn::{agents as AGENTS, curve as CURVE, q_table as Q, state as STATE, Named};
 use super::table::Q_LEARN;
 use super::{Device, MazeSet};
 use crate::error::Result;
@@ -19,11 +20,6 @@ use crate::error::Result;
 /// dispatches trip driver watchdogs elsewhere; larger `run` requests are split. At 65536 agents a
 /// 4096-step dispatch is still 2.7e8 agent-steps, so the split costs nothing measurable.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
-
-const AGENTS: usize = 4;
-const STATE: usize = 6;
-const Q: usize = 7;
-const CURVE: usize = 8;
 
 /// What the kernel's buffers hold at the start, built on the host.
 #[derive(Clone, Debug)]
@@ -70,29 +66,30 @@ impl QLearn {
             _ => MAX_STEPS_PER_DISPATCH,
         };
         // Moved, not copied: the Q-tables are most of a large batch's memory.
-        let host = vec![
-            params_block::<QParams>(),
-            words(data.set.descs),
-            data.set.trans,
-            data.set.open,
-            words(data.agents),
-            words(data.recip),
-            words(data.state),
-            words(data.q),
-            words(data.curve),
-        ];
+        let host = Named {
+            params: params_block::<QParams>(),
+            descs: words(data.set.descs),
+            trans: data.set.trans,
+            open_cells: data.set.open,
+            agents: words(data.agents),
+            recip: words(data.recip),
+            state: words(data.state),
+            q_table: words(data.q),
+            curve: words(data.curve),
+        };
         let stride = |w: u64| Part::stride(w, n);
-        let parts = vec![
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            Part::Shared,
-            stride(16),
-            Part::Shared,
-            stride(16),
-            stride(cells * 4),
-            stride(curve_len * 2),
-        ];
+        let parts = Named {
+            params: Part::Shared,
+            descs: Part::Shared,
+            trans: Part::Shared,
+            open_cells: Part::Shared,
+            agents: stride(16),
+            recip: Part::Shared,
+            state: stride(16),
+            q_table: stride(cells * 4),
+            curve: stride(curve_len * 2),
+        };
+        let (host, parts) = (host.into_vec(), parts.into_vec());
         let exec = Exec::new(device, &Q_LEARN, host, parts, &[], n, max_chunk)?;
         Ok(Self { exec, params: data.params, steps_cap })
     }

@@ -4,6 +4,7 @@
 use super::exec::{params_block, Exec};
 use super::gpu::Part;
 use super::layout::RngTestParams;
+use super::table::bind::rng_test::{self, Named};
 use super::table::RNG_TEST;
 use super::Device;
 use crate::error::Result;
@@ -19,12 +20,12 @@ pub fn rng_test(
     draws: u32,
     n: u32,
 ) -> Result<Vec<u32>> {
-    let host = vec![params_block::<RngTestParams>(), vec![u32::MAX; 2 * count as usize]];
+    let host = Named { params: params_block::<RngTestParams>(), out: vec![u32::MAX; 2 * count as usize] };
     let mut exec = Exec::new(
         device,
         &RNG_TEST,
-        host,
-        vec![Part::Shared, Part::Fields(2)],
+        host.into_vec(),
+        Named { params: Part::Shared, out: Part::Fields(2) }.into_vec(),
         &[],
         count as usize,
         usize::MAX,
@@ -42,5 +43,5 @@ pub fn rng_test(
         };
         bytemuck::cast_slice(&[p]).to_vec()
     })?;
-    exec.read(1)
+    exec.read(rng_test::out)
 }

@@ -69,14 +69,80 @@ pub struct Binding {
     pub access: Access,
 }
 
-const fn uniform(name: &'static str) -> Binding {
-    Binding { name, access: Access::Uniform }
+/// Declares every kernel once: `NAME = name { imports, threads_per_item, bindings }` makes the
+/// [`Kernel`] `NAME` (its source `shaders/<name>.wgsl`, its mirror `cpu::<name>::run`), its place in
+/// [`KERNELS`], and `bind::<name>`: the table's list of bindings (`BINDINGS`), an index per binding
+/// named as in the WGSL (`bind::q_learn::state`, what the host wrapper reads and writes) and
+/// `Named<T>`, one `T` per binding by name: the host buffers and their parts built by name
+/// (`into_vec` puts them in binding order) and a mirror's buffers taken apart by name (`of`).
+macro_rules! kernels {
+    ($(
+        $(#[$doc:meta])*
+        $konst:ident = $kernel:ident {
+            imports: [$($import:literal),* $(,)?],
+            threads_per_item: $threads:expr,
+            bindings: { $($name:ident: $access:ident),* $(,)? } $(,)?
+        }
+    )*) => {
+        /// Every kernel's bindings by name, one module per kernel.
+        pub mod bind {$(
+            #[allow(non_upper_case_globals)]
+            #[doc = concat!("The bindings of `shaders/", stringify!($kernel), ".wgsl`, by name.")]
+            pub mod $kernel {
+                use super::super::{Access, Binding};
+                /// The kernel's bindings in binding order: the table's list.
+                pub const BINDINGS: &[Binding] =
+                    &[$(Binding { name: stringify!($name), access: Access::$access }),*];
+                binding_indices!(0usize; $($name)*);
+                pub use self::named::Named;
+                mod named {
+                    /// One value per binding, by name.
+                    #[derive(Clone, Debug, Default)]
+                    pub struct Named<T> {
+                        $(#[allow(missing_docs)] pub $name: T,)*
+                    }
+                    impl<T> Named<T> {
+                        /// The values in binding order.
+                        pub fn into_vec(self) -> Vec<T> {
+                            vec![$(self.$name),*]
+                        }
+                        /// `items`, one per binding in binding order, by name.
+                        pub fn of(items: &mut [T]) -> Named<&mut T> {
+                            let [$($name),*] = items else {
+                                panic!(concat!(stringify!($kernel), ": one buffer per binding"))
+                            };
+                            Named { $($name),* }
+                        }
+                    }
+                }
+            }
+        )*}
+
+        $(
+            $(#[$doc])*
+            pub const $konst: Kernel = Kernel {
+                name: stringify!($kernel),
+                imports: &[$($import),*],
+                body: include_str!(concat!("../../shaders/", stringify!($kernel), ".wgsl")),
+                bindings: bind::$kernel::BINDINGS,
+                threads_per_item: $threads,
+                cpu: cpu::$kernel::run,
+            };
+        )*
+
+        /// Every kernel.
+        pub const KERNELS: &[Kernel] = &[$($konst),*];
+    };
 }
-const fn read(name: &'static str) -> Binding {
-    Binding { name, access: Access::Read }
-}
-const fn read_write(name: &'static str) -> Binding {
-    Binding { name, access: Access::ReadWrite }
+
+/// `pub const <binding>: usize = <its index>;` for each binding in order.
+macro_rules! binding_indices {
+    ($i:expr;) => {};
+    ($i:expr; $head:ident $($tail:ident)*) => {
+        #[doc = concat!("The index of binding `", stringify!($head), "`.")]
+        pub const $head: usize = $i;
+        binding_indices!($i + 1; $($tail)*);
+    };
 }
 
 /// One compute kernel (entry point `main`).
@@ -103,9 +169,11 @@ impl std::fmt::Debug for Kernel {
 }
 
 impl Kernel {
-    /// The complete WGSL module: imports, then the body.
+    /// The complete WGSL module: the device constants (generated from `device_consts!`), the
+    /// imports, then the body.
     pub fn source(&self) -> String {
-        let mut src = String::new();
+        let mut src =
+            format!("// ---- device constants (src/kernels/layout.rs)\n{}", super::layout::wgsl_constants());
         for import in self.imports {
             let text = COMMON.iter().find(|c| c.wgsl == *import).map_or("", |c| c.text);
             src.push_str(&format!("// ---- {import}\n{text}\n"));
@@ -118,106 +186,65 @@ impl Kernel {
     pub fn label(&self) -> String {
         format!("mazerl.{}", self.name)
     }
-
-    /// The index of binding `name`.
-    pub fn binding(&self, name: &str) -> usize {
-        self.bindings.iter().position(|b| b.name == name).unwrap_or(usize::MAX)
-    }
 }
 
 /// Workgroup size of every kernel (keep equal to `@workgroup_size` in the shaders; a test checks).
 pub const WORKGROUP: u32 = 64;
 const _: () = assert!(super::layout::DQN_THREADS == WORKGROUP);
 
-/// Random-action (or supplied-action) environment stepping.
-pub const ENV_STEP: Kernel = Kernel {
-    name: "env_step",
-    imports: &["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl"],
-    body: include_str!("../../shaders/env_step.wgsl"),
-    bindings: &[
-        uniform("params"),
-        read("descs"),
-        read("trans"),
-        read("open_cells"),
-        read("actions"),
-        read_write("state"),
-        read("env_seed"),
-    ],
-    threads_per_item: 1,
-    cpu: cpu::env_step::run,
-};
+kernels! {
+    /// Random-action (or supplied-action) environment stepping.
+    ENV_STEP = env_step {
+        imports: ["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl"],
+        threads_per_item: 1,
+        bindings: {
+            params: Uniform, descs: Read, trans: Read, open_cells: Read, actions: Read,
+            state: ReadWrite, env_seed: Read,
+        },
+    }
 
-/// Tabular Q-learning, one invocation per agent.
-pub const Q_LEARN: Kernel = Kernel {
-    name: "q_learn",
-    imports: &[
-        "common/layout.wgsl",
-        "common/rng.wgsl",
-        "common/env.wgsl",
-        "common/policy.wgsl",
-        "common/qlearn.wgsl",
-    ],
-    body: include_str!("../../shaders/q_learn.wgsl"),
-    bindings: &[
-        uniform("params"),
-        read("descs"),
-        read("trans"),
-        read("open_cells"),
-        read("agents"),
-        read("recip"),
-        read_write("state"),
-        read_write("q_table"),
-        read_write("curve"),
-    ],
-    threads_per_item: 1,
-    cpu: cpu::q_learn::run,
-};
+    /// Tabular Q-learning, one invocation per agent.
+    Q_LEARN = q_learn {
+        imports: [
+            "common/layout.wgsl",
+            "common/rng.wgsl",
+            "common/env.wgsl",
+            "common/policy.wgsl",
+            "common/qlearn.wgsl",
+        ],
+        threads_per_item: 1,
+        bindings: {
+            params: Uniform, descs: Read, trans: Read, open_cells: Read, agents: Read, recip: Read,
+            state: ReadWrite, q_table: ReadWrite, curve: ReadWrite,
+        },
+    }
 
-/// DQN training, one workgroup per agent.
-pub const DQN_TRAIN: Kernel = Kernel {
-    name: "dqn_train",
-    imports: &["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl", "common/policy.wgsl"],
-    body: include_str!("../../shaders/dqn_train.wgsl"),
-    bindings: &[
-        uniform("params"),
-        read("descs"),
-        read("trans"),
-        read("open_cells"),
-        read("feat"),
-        read("agents"),
-        read_write("state"),
-        read_write("net"),
-        read_write("replay"),
-        read_write("curve"),
-    ],
-    threads_per_item: WORKGROUP,
-    cpu: cpu::dqn_train::run,
-};
+    /// DQN training, one workgroup per agent.
+    DQN_TRAIN = dqn_train {
+        imports: ["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl", "common/policy.wgsl"],
+        threads_per_item: WORKGROUP,
+        bindings: {
+            params: Uniform, descs: Read, trans: Read, open_cells: Read, feat: Read, agents: Read,
+            state: ReadWrite, net: ReadWrite, replay: ReadWrite, curve: ReadWrite,
+        },
+    }
+
+    /// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
+    RNG_TEST = rng_test {
+        imports: ["common/layout.wgsl", "common/rng.wgsl"],
+        threads_per_item: 1,
+        bindings: { params: Uniform, out: ReadWrite },
+    }
+
+    /// Whole items copied within one buffer: population-based training's exploit step, run on a
+    /// learner's own Q-table or network buffer (`Exec::copy_items`).
+    COPY_ITEMS = copy_items {
+        imports: ["common/layout.wgsl"],
+        threads_per_item: 1,
+        bindings: { params: Uniform, ops: Read, data: ReadWrite },
+    }
+}
 
 /// [`DQN_TRAIN`] with the plain mirror as its CPU side instead of the fast path: the reference
 /// the parity tests hold the GPU and the fast path to (`DqnTrain::reference`).
 pub const DQN_TRAIN_MIRROR: Kernel = Kernel { cpu: cpu::dqn_train::run_mirror, ..DQN_TRAIN };
-
-/// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
-pub const RNG_TEST: Kernel = Kernel {
-    name: "rng_test",
-    imports: &["common/layout.wgsl", "common/rng.wgsl"],
-    body: include_str!("../../shaders/rng_test.wgsl"),
-    bindings: &[uniform("params"), read_write("out")],
-    threads_per_item: 1,
-    cpu: cpu::rng_test::run,
-};
-
-/// Whole items copied within one buffer: population-based training's exploit step, run on a
-/// learner's own Q-table or network buffer (`Exec::copy_items`).
-pub const COPY_ITEMS: Kernel = Kernel {
-    name: "copy_items",
-    imports: &["common/layout.wgsl"],
-    body: include_str!("../../shaders/copy_items.wgsl"),
-    bindings: &[uniform("params"), read("ops"), read_write("data")],
-    threads_per_item: 1,
-    cpu: cpu::copy_items::run,
-};
-
-/// Every kernel.
-pub const KERNELS: &[Kernel] = &[ENV_STEP, Q_LEARN, DQN_TRAIN, RNG_TEST, COPY_ITEMS];

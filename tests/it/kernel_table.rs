@@ -194,22 +194,16 @@ fn wgsl_constants(src: &str) -> Vec<(String, u32)> {
 }
 
 #[test]
-fn device_constants_match_both_ways() {
-    let layout = COMMON.iter().find(|c| c.wgsl == "common/layout.wgsl").unwrap().text;
-    let wgsl = wgsl_constants(layout);
-    for (name, value) in &wgsl {
-        let rust = DEVICE_CONSTANTS.iter().find(|(n, _)| n == name);
-        assert_eq!(rust.map(|r| r.1), Some(*value), "WGSL constant {name} = {value} has no equal Rust twin");
+fn device_constants_are_generated_from_the_rust_table_only() {
+    // naga reads back exactly DEVICE_CONSTANTS from the generated block, names and values.
+    let wgsl = wgsl_constants(&mazerl::kernels::layout::wgsl_constants());
+    let rust: Vec<(String, u32)> = DEVICE_CONSTANTS.iter().map(|&(n, v)| (n.to_string(), v)).collect();
+    assert_eq!(wgsl, rust);
+    for kernel in KERNELS {
+        assert!(kernel.source().starts_with("// ---- device constants"), "{}", kernel.name);
     }
-    for (name, value) in DEVICE_CONSTANTS {
-        let w = wgsl.iter().find(|(n, _)| n == name);
-        assert_eq!(w.map(|w| w.1), Some(*value), "Rust constant {name} = {value} has no equal WGSL twin");
-    }
-    // Every other shader file declares no constant of its own.
+    // No shader file declares a constant of its own.
     for file in COMMON.iter().map(|c| (c.wgsl, c.text)).chain(KERNELS.iter().map(|k| (k.name, k.body))) {
-        if file.0 == "common/layout.wgsl" {
-            continue;
-        }
         for (i, line) in file.1.lines().enumerate() {
             let l = line.trim_start();
             assert!(!l.starts_with("const ") && !l.starts_with("override "), "{}:{}: {line}", file.0, i + 1);

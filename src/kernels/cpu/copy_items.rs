@@ -6,10 +6,11 @@
 use super::{params, CpuArgs};
 use crate::error::{Error, Result};
 use crate::kernels::layout::CopyParams;
+use crate::kernels::table::bind::copy_items::Named;
 
 /// The kernel table's entry point: the bindings of `shaders/copy_items.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, ops, data] = &mut a.bufs[..] else { unreachable!("copy_items has 3 bindings") };
+    let Named { params: p, ops, data } = Named::of(&mut a.bufs);
     let p: CopyParams = params(p);
     copy_items(&p, bytemuck::cast_slice(ops), data);
 }

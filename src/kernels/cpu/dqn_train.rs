@@ -32,6 +32,7 @@ mod fast;
 mod lanes;
 pub mod mirror;
 
+use crate::kernels::table::bind::dqn_train::Named;
 use rayon::prelude::*;
 
 pub use fast::{forward, greedy_walk, minibatch_grad, Scratch};
@@ -192,9 +193,8 @@ fn drive(
     a: &mut CpuArgs,
     steps: impl Fn(&mut DqnAgentState, &mut [f32], &mut [u32], &mut [[u32; 4]], &DqnCtx<'_>) + Sync,
 ) {
-    let [p, descs, trans, open, feat, agents, state, net, replay, curve] = &mut a.bufs[..] else {
-        unreachable!("dqn_train has 10 bindings")
-    };
+    let Named { params: p, descs, trans, open_cells: open, feat, agents, state, net, replay, curve } =
+        Named::of(&mut a.bufs);
     let p: DqnParams = params(p);
     let agents: &[DqnAgentParams] = bytemuck::cast_slice(agents);
     a.item_seconds.resize(agents.len(), 0.0);

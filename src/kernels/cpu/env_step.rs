@@ -10,6 +10,7 @@
 //! common case, so the results are bit-identical (the parity tests compare with the GPU).
 // SYNC: shaders/env_step.wgsl
 
+use crate::kernels::table::bind::env_step::Named;
 use rayon::prelude::*;
 use wide::{f32x8, u32x8};
 
@@ -51,9 +52,8 @@ struct Fields<'a> {
 
 /// The kernel table's entry point: the bindings of `shaders/env_step.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, descs, trans, open, actions, state, env_seed] = &mut a.bufs[..] else {
-        unreachable!("env_step has 7 bindings")
-    };
+    let Named { params: p, descs, trans, open_cells: open, actions, state, env_seed } =
+        Named::of(&mut a.bufs);
     let p: EnvParams = params(p);
     env_step(&p, bytemuck::cast_slice(descs), trans, open, actions, state, env_seed);
 }

@@ -5,6 +5,7 @@
 //! run of `k_steps`.
 // SYNC: shaders/q_learn.wgsl
 
+use crate::kernels::table::bind::q_learn::Named;
 use rayon::prelude::*;
 
 use wide::{f32x8, u32x8};
@@ -19,9 +20,8 @@ use crate::rng;
 
 /// The kernel table's entry point: the bindings of `shaders/q_learn.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, descs, trans, open, agents, recip, state, q, curve] = &mut a.bufs[..] else {
-        unreachable!("q_learn has 9 bindings")
-    };
+    let Named { params: p, descs, trans, open_cells: open, agents, recip, state, q_table: q, curve } =
+        Named::of(&mut a.bufs);
     let p: QParams = params(p);
     let tables = Tables { descs: bytemuck::cast_slice(descs), trans, open };
     q_learn(

@@ -3,11 +3,12 @@
 
 use super::{params, CpuArgs};
 use crate::kernels::layout::RngTestParams;
+use crate::kernels::table::bind::rng_test::Named;
 use crate::rng;
 
 /// The kernel table's entry point: the bindings of `shaders/rng_test.wgsl`, in order.
 pub fn run(a: &mut CpuArgs) {
-    let [p, out] = &mut a.bufs[..] else { unreachable!("rng_test has 2 bindings") };
+    let Named { params: p, out } = Named::of(&mut a.bufs);
     let p: RngTestParams = params(p);
     *out = rng_test(p.count, p.seed, p.counter, p.draws, p.n);
 }

@@ -16,6 +16,7 @@ use std::sync::Arc;
 use super::GpuContext;
 use crate::error::{Error, Result};
 use crate::kernels::layout::CopyParams;
+use crate::kernels::table::bind::copy_items as copy_bind;
 use crate::kernels::table::{Access, Kernel, COPY_ITEMS};
 
 /// How one binding's host words split into chunks.
@@ -241,6 +242,7 @@ impl Chunked {
         let (inside, across): (Vec<_>, Vec<_>) =
             pairs.iter().partition(|&&(s, d)| chunk_of(s) == chunk_of(d));
         let pipeline = self.ctx.pipeline(&COPY_ITEMS)?;
+        let at = |b: usize| b as u32;
         for (c, chunk) in self.chunks.iter().enumerate() {
             let mine: Vec<(usize, usize)> =
                 inside.iter().copied().filter(|&(s, _)| chunk_of(s) == Some(c)).collect();
@@ -262,9 +264,15 @@ impl Chunked {
                 label: Some(&label),
                 layout: &pipeline.get_bind_group_layout(0),
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: ops_buf.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 2, resource: data.as_entire_binding() },
+                    wgpu::BindGroupEntry {
+                        binding: at(copy_bind::params),
+                        resource: uniform.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: at(copy_bind::ops),
+                        resource: ops_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry { binding: at(copy_bind::data), resource: data.as_entire_binding() },
                 ],
             });
             self.ctx.dispatch(&pipeline, &bind, words, &label);
