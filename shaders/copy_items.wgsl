@@ -3,7 +3,7 @@
 // to word `dst` of `data`, and `first`, the op's first word when the ops are laid end to end.
 // Invocation w copies flat word w; no op's source overlaps another's destination (the host
 // checks), so the invocations are independent.
-// Prepended by the kernel table: common/layout.wgsl.
+// Prepended by the kernel table: the constants and structs of src/kernels/layout.rs.
 // SYNC: src/kernels/cpu/copy_items.rs
 
 @group(0) @binding(0) var<uniform> params: CopyParams;

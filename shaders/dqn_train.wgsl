@@ -22,8 +22,8 @@
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
 // broadcast; thread 0 alone writes the state, replay and curve.
-// Prepended by the kernel table (src/kernels/table.rs): common/layout.wgsl, common/rng.wgsl,
-// common/env.wgsl, common/policy.wgsl.
+// Prepended by the kernel table (src/kernels/table.rs): the constants and structs
+// of src/kernels/layout.rs, common/rng.wgsl, common/env.wgsl, common/policy.wgsl.
 
 @group(0) @binding(0) var<uniform> params: DqnParams;
 @group(0) @binding(1) var<storage, read> descs: array<MazeDesc>;

@@ -3,8 +3,8 @@
 // (actions[k * n_envs + i]). With PARAM_ENV_SEEDS each environment draws with its own seed
 // (env_seed[i]) on stream 0, so its draws do not depend on where it sits in the batch. The maze of
 // each environment's episode is its state's FIELD_MAZE (on a pool, drawn at each episode start).
-// Prepended by the kernel table (src/kernels/table.rs): common/layout.wgsl, common/rng.wgsl,
-// common/env.wgsl.
+// Prepended by the kernel table (src/kernels/table.rs): the constants and structs of
+// src/kernels/layout.rs, common/rng.wgsl, common/env.wgsl.
 // SYNC: src/kernels/cpu/env_step.rs
 
 @group(0) @binding(0) var<uniform> params: EnvParams;

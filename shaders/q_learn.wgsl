@@ -1,7 +1,7 @@
 // q_learn: one invocation per agent; up to k_steps Q-learning steps in a loop (fewer once the
 // agent's episode budget is spent). The agent's state is loaded once and stored once; its Q-table
 // and learning curve stay in device memory. Prepended by the kernel table (src/kernels/table.rs):
-// common/layout.wgsl, common/rng.wgsl, common/env.wgsl, common/policy.wgsl, common/qlearn.wgsl.
+// the layout block (src/kernels/layout.rs), common/rng.wgsl, common/env.wgsl, common/policy.wgsl, common/qlearn.wgsl.
 // SYNC: src/kernels/cpu/q_learn.rs
 
 @group(0) @binding(0) var<uniform> params: QParams;

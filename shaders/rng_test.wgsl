@@ -1,6 +1,7 @@
 // rng_test: out[i] = rng_hash(seed, stream0 + i / draws, counter, i % draws) and, in the second
 // half of `out`, rng_below(word, n) for the same word. Used only by the RNG parity test.
-// Prepended by the kernel table: common/layout.wgsl, common/rng.wgsl.
+// Prepended by the kernel table: the constants and structs of src/kernels/layout.rs,
+// common/rng.wgsl.
 // SYNC: src/kernels/cpu/rng_test.rs
 
 @group(0) @binding(0) var<uniform> params: RngTestParams;

@@ -14,7 +14,7 @@
 // SYNC: shaders/common/rng.wgsl
 
 /// Named `draw` slots, so independent quantities keyed by the same counter get independent bits.
-// SYNC: shaders/common/layout.wgsl (DRAW_* constants, through src/kernels/layout.rs)
+// DRAW_* of src/kernels/layout.rs, generated into every kernel, name these slots.
 pub mod draw {
     /// Random actions of the environment stepper: one word carries 16 two-bit actions.
     pub const ACTION: u32 = 0;

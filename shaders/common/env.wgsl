@@ -1,6 +1,6 @@
 // Environment rules, the mirror of src/kernels/cpu/common/env.rs (step_one, begin_episode,
 // pool_maze, episode_start, random_action).
-// Needs layout.wgsl and rng.wgsl, and the including kernel must declare the storage
+// Needs the layout block (src/kernels/layout.rs) and rng.wgsl, and the including kernel must declare the storage
 // bindings `descs: array<MazeDesc>`, `open_cells: array<u32>` and `trans: array<u32>` (the
 // MazeSet tables).
 // SYNC: src/kernels/cpu/common/env.rs

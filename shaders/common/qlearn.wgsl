@@ -1,7 +1,7 @@
 // The Q-learning step, the mirror of src/kernels/cpu/common/qlearn.rs (read its module docs and
 // src/kernels/cpu/common/policy.rs's for the rules, for
 // why no product is ever fused into an add (mulb), and why no step divides).
-// Needs layout.wgsl, rng.wgsl, env.wgsl and policy.wgsl, and the including kernel must declare
+// Needs the layout block, rng.wgsl, env.wgsl and policy.wgsl, and the including kernel must declare
 // params: QParams and the bindings trans, open_cells, q_table: array<vec4<f32>>,
 // curve: array<vec2<u32>>, recip: array<f32>.
 // SYNC: src/kernels/cpu/common/qlearn.rs

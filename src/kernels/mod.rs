@@ -3,9 +3,11 @@
 //! table pairing them ([`table`]), one executor for both devices ([`exec`]) and the [`Device`]
 //! that picks between them.
 //!
-//! Adding a kernel: `shaders/<name>.wgsl`, its mirror `cpu/<name>.rs` with a `run` entry point,
-//! an entry in [`table::KERNELS`] (bindings in order), its structs and constants in both layout
-//! files, and a wrapper `<name>.rs` that builds the buffers and parameter blocks; the tests then
+//! A kernel's interface is written in three places: `shaders/<name>.wgsl`, its entry in the
+//! table's `kernels!` (imports, threads, bindings in order; the [`table::Kernel`], the binding
+//! indices and `table::bind::<name>::Named` come from it) and its struct and constants in
+//! [`layout`] (generated into the WGSL). Its mirror `cpu/<name>.rs` (a `run` entry point) and its
+//! wrapper `<name>.rs` take bindings, structs and constants from those by name; the tests then
 //! check bindings, layouts, constants and parity.
 
 pub mod copy_items;

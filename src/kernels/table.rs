@@ -23,11 +23,6 @@ pub struct Common {
 /// Shared WGSL files, in the order kernels import them, each with its Rust twin.
 pub const COMMON: &[Common] = &[
     Common {
-        wgsl: "common/layout.wgsl",
-        text: include_str!("../../shaders/common/layout.wgsl"),
-        mirror: "src/kernels/layout.rs",
-    },
-    Common {
         wgsl: "common/rng.wgsl",
         text: include_str!("../../shaders/common/rng.wgsl"),
         mirror: "src/rng.rs",
@@ -169,11 +164,14 @@ impl std::fmt::Debug for Kernel {
 }
 
 impl Kernel {
-    /// The complete WGSL module: the device constants (generated from `device_consts!`), the
-    /// imports, then the body.
+    /// The complete WGSL module: the device constants and structs (generated from
+    /// `src/kernels/layout.rs`), the imports, then the body.
     pub fn source(&self) -> String {
-        let mut src =
-            format!("// ---- device constants (src/kernels/layout.rs)\n{}", super::layout::wgsl_constants());
+        let mut src = format!(
+            "// ---- device constants (src/kernels/layout.rs)\n{}\n// ---- structs (src/kernels/layout.rs)\n{}",
+            super::layout::wgsl_constants(),
+            super::layout::wgsl_structs()
+        );
         for import in self.imports {
             let text = COMMON.iter().find(|c| c.wgsl == *import).map_or("", |c| c.text);
             src.push_str(&format!("// ---- {import}\n{text}\n"));
@@ -195,7 +193,7 @@ const _: () = assert!(super::layout::DQN_THREADS == WORKGROUP);
 kernels! {
     /// Random-action (or supplied-action) environment stepping.
     ENV_STEP = env_step {
-        imports: ["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl"],
+        imports: ["common/rng.wgsl", "common/env.wgsl"],
         threads_per_item: 1,
         bindings: {
             params: Uniform, descs: Read, trans: Read, open_cells: Read, actions: Read,
@@ -206,7 +204,6 @@ kernels! {
     /// Tabular Q-learning, one invocation per agent.
     Q_LEARN = q_learn {
         imports: [
-            "common/layout.wgsl",
             "common/rng.wgsl",
             "common/env.wgsl",
             "common/policy.wgsl",
@@ -221,7 +218,7 @@ kernels! {
 
     /// DQN training, one workgroup per agent.
     DQN_TRAIN = dqn_train {
-        imports: ["common/layout.wgsl", "common/rng.wgsl", "common/env.wgsl", "common/policy.wgsl"],
+        imports: ["common/rng.wgsl", "common/env.wgsl", "common/policy.wgsl"],
         threads_per_item: WORKGROUP,
         bindings: {
             params: Uniform, descs: Read, trans: Read, open_cells: Read, feat: Read, agents: Read,
@@ -231,7 +228,7 @@ kernels! {
 
     /// A tiny kernel that writes `rng_hash` for a grid of keys: the RNG parity test and nothing else.
     RNG_TEST = rng_test {
-        imports: ["common/layout.wgsl", "common/rng.wgsl"],
+        imports: ["common/rng.wgsl"],
         threads_per_item: 1,
         bindings: { params: Uniform, out: ReadWrite },
     }
@@ -239,7 +236,7 @@ kernels! {
     /// Whole items copied within one buffer: population-based training's exploit step, run on a
     /// learner's own Q-table or network buffer (`Exec::copy_items`).
     COPY_ITEMS = copy_items {
-        imports: ["common/layout.wgsl"],
+        imports: [],
         threads_per_item: 1,
         bindings: { params: Uniform, ops: Read, data: ReadWrite },
     }
