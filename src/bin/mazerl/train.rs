@@ -164,8 +164,9 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     let result = batch.train(a.common.steps_per_dispatch, &stop, progress)?;
     shown.clear();
     if let Some(path) = &a.save_q {
-        // One maze: each agent's table is exactly height x width rows of 4.
-        let q = batch.q_tables()?;
+        // One maze: each agent's table is exactly height x width rows of 4. The batch is done
+        // with: its tables move out, no second copy of gigabytes of them.
+        let q = batch.into_q_tables()?;
         mazerl::io::npy::write(
             path,
             &[a.agents, maze.height(), maze.width(), 4],
