@@ -279,28 +279,16 @@ impl DqnBatch {
             r2_vstar_mean: mean(outcomes.iter().filter_map(|o| o.r2_vstar)),
             eval_success_mean: mean(outcomes.iter().filter_map(|o| o.eval_success)),
         };
-        let rows = outcomes
-            .into_iter()
-            .zip(curves)
-            .enumerate()
-            .map(|(i, (outcome, curve))| {
-                let a = &d.agents[i];
-                AgentRow {
-                    learner: Algorithm::Dqn,
-                    agent: i,
-                    seed: a.seed,
-                    stream: a.stream,
-                    shown: vec![
-                        ("hidden", Shown::U32(a.hidden)),
-                        ("gamma", Shown::F32(a.gamma)),
-                        ("lr", Shown::F32(a.lr)),
-                        ("batch_size", Shown::U32(a.batch)),
-                    ],
-                    outcome,
-                    curve,
-                }
-            })
-            .collect();
+        let rows = AgentRow::rows(Algorithm::Dqn, outcomes, curves, |i| {
+            let a = &d.agents[i];
+            let shown = vec![
+                ("hidden", Shown::U32(a.hidden)),
+                ("gamma", Shown::F32(a.gamma)),
+                ("lr", Shown::F32(a.lr)),
+                ("batch_size", Shown::U32(a.batch)),
+            ];
+            (a.seed, a.stream, shown)
+        });
         Ok(TrainResult::new(Algorithm::Dqn, self.device(), rows, wall, advanced.interrupted, Some(totals)))
     }
 

@@ -64,6 +64,27 @@ pub struct AgentRow {
     pub curve: Vec<CurvePoint>,
 }
 
+impl AgentRow {
+    /// One row per agent of a batch, in agent order: `outcomes[i]` and `curves[i]` with agent
+    /// `i`'s seed, stream and shown settings from `who(i)`.
+    pub fn rows(
+        learner: Algorithm,
+        outcomes: Vec<Outcome>,
+        curves: Vec<Vec<CurvePoint>>,
+        who: impl Fn(usize) -> (u32, u32, Vec<(&'static str, Shown)>),
+    ) -> Vec<AgentRow> {
+        outcomes
+            .into_iter()
+            .zip(curves)
+            .enumerate()
+            .map(|(agent, (outcome, curve))| {
+                let (seed, stream, shown) = who(agent);
+                AgentRow { learner, agent, seed, stream, shown, outcome, curve }
+            })
+            .collect()
+    }
+}
+
 /// A row as `summary.json` shows it: who the agent is, then its learner's outcome fields.
 impl Serialize for AgentRow {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {

@@ -226,27 +226,15 @@ impl QBatch {
     pub fn result(&self, advanced: &Advanced) -> Result<TrainResult> {
         let outcomes = self.outcomes()?;
         let curves = self.curve_points()?;
-        let rows = outcomes
-            .into_iter()
-            .zip(curves)
-            .enumerate()
-            .map(|(i, (outcome, curve))| {
-                let a = &self.agents[i];
-                AgentRow {
-                    learner: Algorithm::Q,
-                    agent: i,
-                    seed: a.seed,
-                    stream: a.stream,
-                    shown: vec![
-                        ("alpha", Shown::F32(a.alpha)),
-                        ("gamma", Shown::F32(a.gamma)),
-                        ("epsilon", Shown::F32(a.epsilon)),
-                    ],
-                    outcome,
-                    curve,
-                }
-            })
-            .collect();
+        let rows = AgentRow::rows(Algorithm::Q, outcomes, curves, |i| {
+            let a = &self.agents[i];
+            let shown = vec![
+                ("alpha", Shown::F32(a.alpha)),
+                ("gamma", Shown::F32(a.gamma)),
+                ("epsilon", Shown::F32(a.epsilon)),
+            ];
+            (a.seed, a.stream, shown)
+        });
         Ok(TrainResult::new(
             Algorithm::Q,
             self.device(),
