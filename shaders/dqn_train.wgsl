@@ -107,6 +107,13 @@ fn input_of(m: u32, cell: u32) -> u32 {
     return (m * params.cells + cell) * params.in_dim;
 }
 
+// The cell a stored transition's move led to (its record's first word: cell | action << 24) on
+// maze m: the record keeps the maze slot where the next cell would be, so it is read back from the
+// transition table.
+fn next_cell(m: u32, rec: u32) -> u32 {
+    return trans[descs[m].trans_offset + (rec & ENTRY_CELL) * 4u + ((rec >> 24u) & 3u)] & ENTRY_CELL;
+}
+
 // A product of four lanes and a scalar, each lane rounded on its own (mulb).
 fn mulb4(a: vec4<f32>, b: f32) -> vec4<f32> {
     return bitcast<vec4<f32>>(bitcast<vec4<u32>>(a * b) ^ vec4<u32>(params.zero));
@@ -280,7 +287,7 @@ fn td_chain(i: u32, ap: DqnAgentParams, ro: u32, bp: u32, sp: u32) {
     let idx = samp[i];
     let rec = replay[REPLAY_WORDS * (ro + idx)];
     let a = (rec >> 24u) & 3u;
-    pin[sp + i] = input_of(ap.maze + (rec >> 26u), rec & ENTRY_CELL);
+    pin[sp + i] = input_of(ap.maze + (replay[REPLAY_WORDS * (ro + idx) + 1u] & ENTRY_CELL), rec & ENTRY_CELL);
     var cur = idx;
     var y = 0.0;
     var disc = 1.0;
@@ -300,7 +307,8 @@ fn td_chain(i: u32, ap: DqnAgentParams, ro: u32, bp: u32, sp: u32) {
             && replay[REPLAY_WORDS * (ro + nxt) + 2u] == replay[REPLAY_WORDS * (ro + cur) + 2u] + 1u;
         if (!chained) {
             boot = true;
-            next = input_of(ap.maze + (replay[REPLAY_WORDS * (ro + cur)] >> 26u), entry & ENTRY_CELL);
+            let m = ap.maze + (entry & ENTRY_CELL);
+            next = input_of(m, next_cell(m, replay[REPLAY_WORDS * (ro + cur)]));
             break;
         }
         cur = nxt;
@@ -671,7 +679,7 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
                    params.reward_goal, goal);
     let t1 = (*s).t + 1u;
     let truncated = !goal && t1 >= ap.max_steps;
-    let rec = cell | (a << 24u) | (((*s).maze_cur - ap.maze) << 26u);
+    let rec = cell | (a << 24u);
     var slot: u32;
     if (ap.holdout > 0u && (*s).clock % params.holdout_every == params.holdout_every - 1u) {
         (*s).held = (*s).held + 1u;
@@ -682,7 +690,8 @@ fn dqn_step(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, ap:
     }
     if (lid == 0u) {
         replay[REPLAY_WORDS * (ro + slot)] = rec;
-        replay[REPLAY_WORDS * (ro + slot) + 1u] = entry | select(0u, ENTRY_LAST, truncated);
+        replay[REPLAY_WORDS * (ro + slot) + 1u] =
+            ((*s).maze_cur - ap.maze) | (entry & ~ENTRY_CELL) | select(0u, ENTRY_LAST, truncated);
         replay[REPLAY_WORDS * (ro + slot) + 2u] = (*s).clock;
     }
     (*s).ret = (*s).ret + r;

@@ -18,7 +18,9 @@ use crate::env::encoding::{feature_table, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::reward_of;
 use crate::kernels::cpu::common::policy::{argmax_first, max4};
-use crate::kernels::cpu::dqn_train::{forward, greedy_walk, input, Acts, DqnCtx, NetLayout, REPLAY_WORDS};
+use crate::kernels::cpu::dqn_train::{
+    forward, greedy_walk, input, next_cell, Acts, DqnCtx, NetLayout, REPLAY_WORDS,
+};
 use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, ENTRY_CELL, ENTRY_GOAL, FLAG_DOUBLE_Q, NEVER,
 };
@@ -134,12 +136,12 @@ impl<'a> Oracle<'a> {
         for i in 0..held {
             let rec = replay[REPLAY_WORDS * (base + i)];
             let entry = replay[REPLAY_WORDS * (base + i) + 1];
-            let maze = ap.maze + (rec >> 26);
+            let maze = ap.maze + (entry & ENTRY_CELL);
             let r = reward_of(entry, self.rewards.goal, self.rewards.step, self.rewards.wall);
             let y = if entry & ENTRY_GOAL != 0 {
                 r as f64
             } else {
-                let x = input(p, self.feat, maze, entry & ENTRY_CELL);
+                let x = input(p, self.feat, maze, next_cell(&cx.set, maze, rec));
                 forward(target, l, x, &mut acts);
                 let qt = acts.q;
                 let qn = if ap.flags & FLAG_DOUBLE_Q != 0 {

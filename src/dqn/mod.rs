@@ -49,8 +49,9 @@ use crate::learn::{CurveLayout, Window};
 use crate::maze::{Maze, Rewards};
 use crate::rng;
 
-/// Most mazes one agent trains on (the maze slot of a stored transition has 6 bits).
-pub const MAX_TRAIN_MAZES: usize = 64;
+/// Most mazes one agent trains on (the maze slot of a stored transition has 24 bits, as a pool
+/// has at most [`crate::maze::MAX_POOL`] mazes).
+pub const MAX_TRAIN_MAZES: usize = crate::kernels::layout::ENTRY_CELL as usize + 1;
 /// Longest n-step return.
 pub const MAX_N_STEP: u32 = 64;
 

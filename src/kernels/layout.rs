@@ -105,9 +105,11 @@ device_consts! {
     // -- DQN codes.
     /// Widest hidden layer: the GPU's workgroup size, one thread per neuron.
     HMAX = 64;
-    /// Words per stored transition: `cell | action << 24 | maze slot << 26`, the transition-table
-    /// entry of the move (with [`ENTRY_LAST`] when the episode was truncated there), and the
-    /// agent's step clock (n-step returns follow a transition only into the next clock's).
+    /// Words per stored transition: `cell | action << 24`; the maze slot (the maze's place in the
+    /// agent's training set, up to [`ENTRY_CELL`]) with the move's [`ENTRY_GOAL`] / [`ENTRY_BUMP`]
+    /// flags and [`ENTRY_LAST`] when the episode was truncated there (the next cell is not stored:
+    /// it is the transition table's entry of the cell, action and maze); and the agent's step
+    /// clock (n-step returns follow a transition only into the next clock's).
     REPLAY_WORDS = 3;
     /// State encoding: one input per cell.
     ENC_ONEHOT = 0;

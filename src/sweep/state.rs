@@ -4,7 +4,8 @@
 //! of runs: for each its id, its outcome and thinned curve at the boundary, and (when it may go on)
 //! its whole learner state ([`Saved`]). The folder is removed when the sweep ends.
 //!
-//! A file is a line `mazerl-state/1`, one line of JSON (the [`Header`]), then the runs' words,
+//! A file is a line `mazerl-state/2` (2: a DQN replay record keeps its maze slot where version 1
+//! kept the next cell), one line of JSON (the [`Header`]), then the runs' words,
 //! little-endian, one run after another.
 
 use std::fs::File;
@@ -20,7 +21,7 @@ use crate::learn::{Outcome, Saved};
 /// The state folder inside a sweep folder.
 pub const STATE_DIR: &str = "state";
 /// A state file's first line.
-const MAGIC: &str = "mazerl-state/1";
+const MAGIC: &str = "mazerl-state/2";
 
 /// One run as a state file keeps it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -91,6 +92,9 @@ pub fn read_header(path: &Path, spec_hash: &str) -> Result<(Header, u64)> {
     let mut magic = String::new();
     r.read_line(&mut magic).map_err(|e| Error::io(path, e))?;
     if magic.trim_end() != MAGIC {
+        if let Some(v) = magic.trim_end().strip_prefix("mazerl-state/") {
+            return Err(bad(&format!("was written by another mazerl (state format {v}; this one reads {MAGIC})")));
+        }
         return Err(bad("is not a mazerl state file"));
     }
     let mut line = Vec::new();

@@ -37,7 +37,8 @@ fn setup(cfg: &DqnSettings, seed: u32) -> (DqnTrainData, Vec<u32>, Vec<u32>) {
         let entry = data.set.trans[(desc.trans_offset + cell * 4 + a) as usize];
         goals += (entry & ENTRY_GOAL != 0) as u32;
         replay[w * i] = cell | a << 24;
-        replay[w * i + 1] = entry;
+        // Maze slot 0 and the move's flags (the next cell is read back from the table).
+        replay[w * i + 1] = entry & !ENTRY_CELL;
         // Consecutive clocks: n-step targets chain through them (the gradient does not care
         // that the cells do not connect).
         replay[w * i + 2] = i as u32;
@@ -49,7 +50,7 @@ fn setup(cfg: &DqnSettings, seed: u32) -> (DqnTrainData, Vec<u32>, Vec<u32>) {
 }
 
 fn entry_cells_valid(r: &[u32], w: usize) -> bool {
-    r.chunks(w).all(|t| (t[1] & ENTRY_CELL) < 35)
+    r.chunks(w).all(|t| (t[0] & ENTRY_CELL) < 35 && (t[1] & ENTRY_CELL) == 0)
 }
 
 fn check(enc: &str, loss: Loss, double_q: bool, n_step: u32) {

@@ -13,9 +13,11 @@
 use crate::common::{self, test_device};
 
 use mazerl::dqn::DqnBatch;
+use mazerl::env::ENTRY_CELL;
+use mazerl::kernels::cpu::dqn_train::REPLAY_WORDS;
 use mazerl::kernels::dqn_train::{DqnTrain, DqnTrainData};
 use mazerl::kernels::Device;
-use mazerl::maze::Maze;
+use mazerl::maze::{GenOptions, Maze};
 use mazerl::settings::dqn::{batch_data, DqnRun};
 use mazerl::settings::DqnSettings;
 
@@ -220,6 +222,30 @@ fn sgd_sensors(device: &Device) {
     parity(device, c);
 }
 test_device!(sgd_sensors_random_start_two_mazes, sgd_sensors);
+
+/// Agents training on 70 mazes in turn: maze slots past the 6 bits a stored transition once had
+/// (the slot is read back for every sample and bootstrap).
+fn sgd_seventy_mazes(device: &Device) {
+    let mazes = Maze::generate_pool(&GenOptions { braid: Some(1.0), ..GenOptions::new(5, 5, 4) }, 70).unwrap();
+    let d = data(
+        &mazes,
+        &settings(3, true),
+        |s| {
+            s.encoding = "sensors".into();
+            s.max_steps = 6;
+        },
+        9,
+    );
+    let mut cpu = DqnTrain::reference(d.clone()).unwrap();
+    run(|k| cpu.run(k), 700, 100);
+    let replay = cpu.replay().unwrap();
+    assert!(
+        replay.chunks(REPLAY_WORDS).any(|r| r[1] & ENTRY_CELL >= 64),
+        "no stored transition on a maze past the 64th: the run checks too little"
+    );
+    parity_of(device, d, "sensors", true, usize::MAX, 700);
+}
+test_device!(sgd_sensors_seventy_mazes_in_turn, sgd_seventy_mazes);
 
 fn adam_coords(device: &Device) {
     let c = Case {

@@ -39,7 +39,8 @@ pub use fast::{forward, greedy_walk, minibatch_grad, Scratch};
 
 use super::{params, CpuArgs, Tables};
 use crate::kernels::layout::{
-    DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT, OPT_ADAM, PARAM_ALTERNATE_START, PARAM_RANDOM_START,
+    DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT, ENTRY_CELL, OPT_ADAM, PARAM_ALTERNATE_START,
+    PARAM_RANDOM_START,
 };
 
 /// Widest hidden layer ([`crate::kernels::layout::HMAX`]), as an array length.
@@ -131,6 +132,16 @@ pub fn input<'a>(p: &DqnParams, feat: &'a [f32], maze: u32, cell: u32) -> Input<
         let at = (maze as usize * p.cells as usize + cell as usize) * d;
         Input::Dense(&feat[at..at + d])
     }
+}
+
+/// The cell that the stored transition with first word `rec` (`cell | action << 24`) moved to
+/// on maze `maze`: a record keeps its maze slot where the next cell would be (see
+/// [`crate::kernels::layout::REPLAY_WORDS`]), so the cell is read back from the transition table.
+// SYNC: shaders/dqn_train.wgsl (next_cell)
+#[inline(always)]
+pub fn next_cell(set: &Tables<'_>, maze: u32, rec: u32) -> u32 {
+    let at = set.descs[maze as usize].trans_offset + (rec & ENTRY_CELL) * 4 + ((rec >> 24) & 3);
+    set.trans[at as usize] & ENTRY_CELL
 }
 
 /// Whether episode `episode` starts on a random open cell: always with

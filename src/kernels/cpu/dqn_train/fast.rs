@@ -7,7 +7,7 @@
 use wide::f32x8;
 
 use super::lanes::*;
-use super::{input, Acts, DqnCtx, Input, NetLayout, NetOps, HMAX, REPLAY_WORDS};
+use super::{input, next_cell, Acts, DqnCtx, Input, NetLayout, NetOps, HMAX, REPLAY_WORDS};
 use crate::kernels::cpu::common::env::reward_of;
 use crate::kernels::cpu::common::policy::{argmax_first, max4, mulb, walk_len};
 use crate::kernels::layout::{
@@ -423,8 +423,8 @@ fn td_chain(replay: &[u32], cx: &DqnCtx<'_>, idx: usize) -> (f32, f32, Option<(u
             && entry & ENTRY_LAST == 0
             && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
         if !chained {
-            let maze = ap.maze + (replay[REPLAY_WORDS * cur] >> 26);
-            return (y, disc, Some((maze, entry & ENTRY_CELL)));
+            let maze = ap.maze + (entry & ENTRY_CELL);
+            return (y, disc, Some((maze, next_cell(&cx.set, maze, replay[REPLAY_WORDS * cur]))));
         }
         cur = nxt;
     }
@@ -464,7 +464,7 @@ pub fn minibatch_grad(net: &mut [f32], replay: &[u32], cx: &DqnCtx<'_>, sc: &mut
             sc.boot_inputs.push(bi);
             sc.boot_inputs.len() - 1
         });
-        sc.inputs.push((ap.maze + (rec >> 26), rec & ENTRY_CELL));
+        sc.inputs.push((ap.maze + (replay[REPLAY_WORDS * idx + 1] & ENTRY_CELL), rec & ENTRY_CELL));
         sc.act[i] = ((rec >> 24) & 3) as usize;
     }
     target_q(&net[pn..2 * pn], cx, sc);

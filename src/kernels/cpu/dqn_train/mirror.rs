@@ -10,7 +10,7 @@
 //! the fast path ([`super::Scratch`]) with the same bits, and both share the rest of the step.
 // SYNC: shaders/dqn_train.wgsl
 
-use super::{random_start, DqnCtx, NetOps, REPLAY_WORDS};
+use super::{next_cell, random_start, DqnCtx, NetOps, REPLAY_WORDS};
 use crate::kernels::cpu::common::env::{episode_start, reward_of};
 use crate::kernels::cpu::common::policy::{
     argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb,
@@ -310,7 +310,7 @@ fn td_chain(wg: &mut Workgroup, i: usize, cx: &DqnCtx<'_>, replay: &[u32], bp: u
     let idx = wg.samp[i] as usize;
     let rec = replay[REPLAY_WORDS * idx];
     let a = (rec >> 24) & 3;
-    wg.pin[sp + i] = input_of(cx, ap.maze + (rec >> 26), rec & ENTRY_CELL);
+    wg.pin[sp + i] = input_of(cx, ap.maze + (replay[REPLAY_WORDS * idx + 1] & ENTRY_CELL), rec & ENTRY_CELL);
     let mut cur = idx;
     let mut y = 0.0f32;
     let mut disc = 1.0f32;
@@ -330,7 +330,8 @@ fn td_chain(wg: &mut Workgroup, i: usize, cx: &DqnCtx<'_>, replay: &[u32], bp: u
             && replay[REPLAY_WORDS * nxt + 2] == replay[REPLAY_WORDS * cur + 2].wrapping_add(1);
         if !chained {
             boot = true;
-            next = input_of(cx, ap.maze + (replay[REPLAY_WORDS * cur] >> 26), entry & ENTRY_CELL);
+            let m = ap.maze + (entry & ENTRY_CELL);
+            next = input_of(cx, m, next_cell(&cx.set, m, replay[REPLAY_WORDS * cur]));
             break;
         }
         cur = nxt;
@@ -750,7 +751,7 @@ pub fn dqn_step<A: NetOps>(
     let r = reward_of(entry, p.reward_goal, p.reward_step, p.reward_wall);
     let t1 = s.t + 1;
     let truncated = !goal && t1 >= ap.max_steps;
-    let rec = cell | a << 24 | (s.maze_cur - ap.maze) << 26;
+    let rec = cell | a << 24;
     let slot = if ap.holdout > 0 && s.clock % p.holdout_every == p.holdout_every - 1 {
         s.held += 1;
         ap.capacity + (s.held - 1) % ap.holdout
@@ -760,7 +761,7 @@ pub fn dqn_step<A: NetOps>(
     };
     let at = REPLAY_WORDS * slot as usize;
     replay[at] = rec;
-    replay[at + 1] = entry | if truncated { ENTRY_LAST } else { 0 };
+    replay[at + 1] = (s.maze_cur - ap.maze) | (entry & !ENTRY_CELL) | if truncated { ENTRY_LAST } else { 0 };
     replay[at + 2] = s.clock;
     s.ret += r;
     s.t = t1;
