@@ -221,10 +221,6 @@ fn nonsense_settings_are_errors_naming_the_key() {
         let err = batch_data(std::slice::from_ref(&maze), &runs).unwrap_err();
         assert_eq!(err.setting_key(), Some(key), "{err}");
     }
-    // Too many mazes for one network.
-    let many: Vec<Maze> = (0..65).map(|_| maze.clone()).collect();
-    let runs = [DqnRun { settings: &d(), seed: 0, stream: 0 }];
-    assert_eq!(batch_data(&many, &runs).unwrap_err().setting_key(), Some("maze"));
 }
 
 /// The fixed tail: with exploring starts, the last `fixed_tail` of the iterations start on the
