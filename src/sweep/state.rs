@@ -93,7 +93,9 @@ pub fn read_header(path: &Path, spec_hash: &str) -> Result<(Header, u64)> {
     r.read_line(&mut magic).map_err(|e| Error::io(path, e))?;
     if magic.trim_end() != MAGIC {
         if let Some(v) = magic.trim_end().strip_prefix("mazerl-state/") {
-            return Err(bad(&format!("was written by another mazerl (state format {v}; this one reads {MAGIC})")));
+            return Err(bad(&format!(
+                "was written by another mazerl (state format {v}; this one reads {MAGIC})"
+            )));
         }
         return Err(bad("is not a mazerl state file"));
     }

@@ -226,7 +226,8 @@ test_device!(sgd_sensors_random_start_two_mazes, sgd_sensors);
 /// Agents training on 70 mazes in turn: maze slots past the 6 bits a stored transition once had
 /// (the slot is read back for every sample and bootstrap).
 fn sgd_seventy_mazes(device: &Device) {
-    let mazes = Maze::generate_pool(&GenOptions { braid: Some(1.0), ..GenOptions::new(5, 5, 4) }, 70).unwrap();
+    let mazes =
+        Maze::generate_pool(&GenOptions { braid: Some(1.0), ..GenOptions::new(5, 5, 4) }, 70).unwrap();
     let d = data(
         &mazes,
         &settings(3, true),
