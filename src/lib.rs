@@ -10,6 +10,7 @@ pub mod io;
 pub mod kernels;
 pub mod learn;
 pub mod maze;
+mod nn;
 pub mod paper;
 pub mod progress;
 pub mod qlearn;

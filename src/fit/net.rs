@@ -1,82 +1,36 @@
-//! The regression network of [`super`] and its full-batch training: `x -> h ReLU -> h ReLU -> 4`,
-//! activations stored feature-major (`[feature][sample]`, samples padded to a multiple of
-//! [`CHUNK`]) so that every inner loop runs over samples, whatever the width.
+//! The regression network of [`super`] and its full-batch training, `one-hot cell -> h ReLU -> h
+//! ReLU -> 4`, on the small-network core ([`crate::nn`]) as the DQN CPU path runs its minibatches:
+//! one row of lanes per sample, the layers as register-blocked products over all samples at once,
+//! and Adam in blocks of eight lanes. The parameters are laid out as a DQN network's
+//! ([`NetLayout`], input-major, one `W1` row per cell).
 //!
-//! Every sum runs in one fixed order (products of `k` in order, then lane partials reduced in a
-//! fixed tree), products and adds are never fused, and one network runs on one thread: the bits
-//! depend on the seed and the data only.
+//! Every sum runs in one fixed order (products of `k` in order; a bias gradient's samples in eight
+//! interleaved partial sums reduced in a fixed tree), products and adds are never fused, and one
+//! network runs on one thread: the bits depend on the seed and the data only.
 
-use super::{Encoding, Optimizer};
+use wide::f32x8;
+
+use crate::nn::lanes::{
+    copy_lanes, gemm, gemm_xt, lanes, padded, relu8, row_block, transpose_rows, Row, Rows, LANES,
+};
+use crate::nn::{update, NetLayout, PaddedNet, Step};
 use crate::rng;
 
-/// Samples per register block of [`lincomb`]: two 8-lane vectors.
-pub(super) const CHUNK: usize = 16;
-/// Lanes of the partial sums of [`row_sums`].
-const LANES: usize = 8;
-/// Widest hidden layer (and so the longest `k` loop of [`lincomb`]).
-pub(super) const HMAX: usize = 64;
-
-/// Offsets of the parameter blocks in the flat parameter vector.
-#[derive(Clone, Copy, Debug)]
-struct Layout {
-    /// Inputs: 2 for coordinates; the number of samples for one-hot.
-    d: usize,
-    h: usize,
-    /// Padded samples (one-hot `w1` is stored `[h][np]`).
-    np: usize,
-    onehot: bool,
-    w1: usize,
-    b1: usize,
-    w2: usize,
-    b2: usize,
-    w3: usize,
-    b3: usize,
-    len: usize,
-}
-
-impl Layout {
-    fn new(encoding: Encoding, n: usize, np: usize, h: usize) -> Self {
-        let onehot = encoding == Encoding::OneHot;
-        let d = if onehot { n } else { 2 };
-        let w1 = 0;
-        let b1 = w1 + if onehot { h * np } else { d * h };
-        let w2 = b1 + h;
-        let b2 = w2 + h * h;
-        let w3 = b2 + h;
-        let b3 = w3 + h * 4;
-        Self { d, h, np, onehot, w1, b1, w2, b2, w3, b3, len: b3 + 4 }
-    }
-
-    /// Trainable parameters (without the one-hot padding columns).
-    fn params(&self) -> usize {
-        self.d * self.h + self.h + self.h * self.h + self.h + self.h * 4 + 4
-    }
-}
-
-/// The training data, shared by all networks: inputs and targets feature-major, padded with zeros.
+/// The training data, shared by all networks.
 #[derive(Clone, Debug)]
 pub(super) struct Data {
-    pub encoding: Encoding,
-    /// Samples.
+    /// Samples (cells; the input of sample `s` is one-hot `s`).
     pub n: usize,
-    /// Samples padded to a multiple of [`CHUNK`].
-    pub np: usize,
-    /// `[2][np]` coordinates (empty for one-hot).
-    pub x: Vec<f32>,
-    /// `[4][np]` normalised targets.
-    pub t: Vec<f32>,
-    /// `[np]`: 1 on the samples the loss fits, 0 on held-out samples and on the padding.
-    pub fit: Vec<f32>,
-    /// Samples the loss fits (the 1s of `fit`).
-    pub n_fit: usize,
+    /// The normalised targets, one row per sample (lanes 0-3, the actions).
+    pub t: Rows,
 }
 
 /// What training one network produced.
 #[derive(Clone, Debug)]
 pub(super) struct Trained {
-    /// `[4][np]` normalised outputs of the final network.
-    pub out: Vec<f32>,
-    /// Normalised MSE over the fitted samples before the first and after the last update.
+    /// The final network's normalised outputs, one row per sample (lanes 0-3).
+    pub out: Rows,
+    /// Normalised MSE before the first and after the last update.
     pub loss_first: f64,
     pub loss_last: f64,
     pub params: usize,
@@ -85,466 +39,167 @@ pub(super) struct Trained {
     pub theta: Vec<f32>,
 }
 
-/// Activations. The pre-activations are not kept: `relu(z) > 0` exactly when `z > 0`, so the
-/// backward pass masks by the activations (a smaller working set: two networks share this
-/// machine's caches).
-struct Acts {
-    a1: Vec<f32>,
-    a2: Vec<f32>,
-    q: Vec<f32>,
+/// Per-sample rows of one pass: both hidden layers after ReLU (the backward pass masks by them:
+/// `relu(z) > 0` exactly when `z > 0`), the outputs, and the backward pass's errors and deltas.
+struct Passes {
+    a1: Rows,
+    a2: Rows,
+    q: Rows,
+    e: Rows,
+    d2: Rows,
+    d1: Rows,
 }
 
-/// Trains a width-`h` network on `data` for `iterations` full-batch updates and returns its
-/// outputs; weights are drawn from `hash(seed, stream, index, draw)`.
+/// Adam (beta1 0.9, beta2 0.999, eps 1e-8), full batch.
+const BETA1: f64 = 0.9;
+const BETA2: f64 = 0.999;
+const ADAM_EPS: f32 = 1e-8;
+
+/// Trains a width-`h` network on `data` for `iterations` full-batch Adam updates of step size
+/// `lr` and returns its outputs; weights are drawn from `hash(seed, stream, index, draw)`.
 pub(super) fn train(
     data: &Data,
     h: usize,
     iterations: u32,
-    optimizer: Optimizer,
     lr: f32,
     seed: u32,
     stream: u32,
     draw: u32,
 ) -> Trained {
-    let (n, np) = (data.n, data.np);
-    debug_assert!(data.n_fit > 0);
-    let l = Layout::new(data.encoding, n, np, h);
+    let n = data.n;
+    let l = NetLayout::new(n as u32, h as u32);
     let mut theta = init(&l, seed, stream, draw);
-    let mut grad = vec![0.0f32; l.len];
-    let mut opt = OptState::new(optimizer, l.len);
-    let mut acts = Acts { a1: vec![0.0; h * np], a2: vec![0.0; h * np], q: vec![0.0; 4 * np] };
-    let mut e = vec![0.0f32; 4 * np];
-    let mut d2 = vec![0.0f32; h * np];
-    let mut d1 = vec![0.0f32; h * np];
-    let mut bt = Vec::with_capacity(np * HMAX);
-    // d(mean of 4 n_fit squared errors)/d(output) = 2 (q - t) / (4 n_fit).
-    let scale = (2.0 / (4 * data.n_fit) as f64) as f32;
+    let (mut grad, mut m, mut v) = (vec![0.0f32; l.len], vec![0.0f32; l.len], vec![0.0f32; l.len]);
+    let rows = || vec![[0.0f32; crate::nn::HMAX]; n];
+    let mut ps = Passes { a1: rows(), a2: rows(), q: rows(), e: rows(), d2: rows(), d1: rows() };
+    let mut pn = PaddedNet::default();
+    // d(mean of 4 n squared errors)/d(output) = 2 (q - t) / (4 n).
+    let scale = (2.0 / (4 * n) as f64) as f32;
     let mut loss_first = f64::NAN;
     for it in 0..iterations {
-        forward(&theta, &l, data, &mut acts);
-        let loss = errors(&acts.q, data, scale, &mut e);
+        pn.load(&theta, &l, 0);
+        forward(&theta, &l, &pn, &mut ps);
+        let loss = errors(data, scale, &mut ps);
         if it == 0 {
             loss_first = loss;
         }
-        backward(&theta, &l, data, &acts, &e, &mut d2, &mut d1, &mut bt, &mut grad);
-        if l.onehot {
-            // The gradient of one-hot w1 ([h][np]) is d1 itself.
-            let (w1, rest) = theta.split_at_mut(l.b1);
-            opt.step(0, w1, &d1, lr, it);
-            opt.step(l.b1, rest, &grad[l.b1..], lr, it);
-        } else {
-            opt.step(0, &mut theta, &grad, lr, it);
-        }
+        backward(&l, &pn, &mut ps, &mut grad);
+        let t = f64::from(it) + 1.0;
+        // lr / (1 - beta1^t) and 1 / (1 - beta2^t), folded once per update.
+        let step = Step::adam(
+            (f64::from(lr) / (1.0 - BETA1.powf(t))) as f32,
+            (BETA1 as f32, (1.0 - BETA1) as f32),
+            (BETA2 as f32, (1.0 - BETA2) as f32),
+            ADAM_EPS,
+            (1.0 / (1.0 - BETA2.powf(t))) as f32,
+        );
+        update::<true, true>(&step, &mut theta, &grad, &mut m, &mut v, |g, _| g);
     }
-    forward(&theta, &l, data, &mut acts);
-    let loss_last = errors(&acts.q, data, scale, &mut e);
+    pn.load(&theta, &l, 0);
+    forward(&theta, &l, &pn, &mut ps);
+    let loss_last = errors(data, scale, &mut ps);
     if iterations == 0 {
         loss_first = loss_last;
     }
-    Trained { out: acts.q, loss_first, loss_last, params: l.params(), theta }
+    Trained { out: ps.q, loss_first, loss_last, params: l.len, theta }
 }
 
-/// Glorot-uniform weights (fan-in 1 for one-hot inputs: one input is active), zero biases. The
-/// counter of a weight is its index in the input-major layout `w1 [d][h], b1, w2 [h][h], b2,
-/// w3 [h][4], b3`, whatever the padding.
-fn init(l: &Layout, seed: u32, stream: u32, draw: u32) -> Vec<f32> {
-    let h = l.h;
+/// Glorot-uniform weights (fan-in 1 for the one-hot inputs: one input is active), zero biases. The
+/// counter of a weight is its index in the layout.
+fn init(l: &NetLayout, seed: u32, stream: u32, draw: u32) -> Vec<f32> {
     let mut th = vec![0.0f32; l.len];
     let glorot = |fan_in: usize, fan_out: usize| (6.0 / (fan_in + fan_out) as f64).sqrt();
-    let draw_w = |counter: usize, limit: f64| {
-        let u = rng::unit_f32(rng::hash(seed, stream, counter as u32, draw)) as f64;
-        ((2.0 * u - 1.0) * limit) as f32
-    };
-    // Logical offsets (input-major, unpadded) of w2 and w3.
-    let (lw2, lw3) = (l.d * h + h, l.d * h + h + h * h + h);
-    let lim1 = glorot(if l.onehot { 1 } else { l.d }, h);
-    for i in 0..l.d {
-        for j in 0..h {
-            let w = draw_w(i * h + j, lim1);
-            if l.onehot {
-                th[l.w1 + j * l.np + i] = w;
-            } else {
-                th[l.w1 + i * h + j] = w;
-            }
+    let mut fill = |range: std::ops::Range<usize>, limit: f64| {
+        for i in range {
+            let u = rng::unit_f32(rng::hash(seed, stream, i as u32, draw)) as f64;
+            th[i] = ((2.0 * u - 1.0) * limit) as f32;
         }
-    }
-    let lim2 = glorot(h, h);
-    for k in 0..h * h {
-        th[l.w2 + k] = draw_w(lw2 + k, lim2);
-    }
-    let lim3 = glorot(h, 4);
-    for k in 0..h * 4 {
-        th[l.w3 + k] = draw_w(lw3 + k, lim3);
-    }
+    };
+    fill(l.w1..l.b1, glorot(1, l.h));
+    fill(l.w2..l.b2, glorot(l.h, l.h));
+    fill(l.w3..l.b3, glorot(l.h, 4));
     th
 }
 
-fn forward(th: &[f32], l: &Layout, data: &Data, a: &mut Acts) {
-    let (h, np) = (l.h, l.np);
-    if l.onehot {
-        // z1[j][n] = b1[j] + w1[j][n]: input n is sample n's one-hot.
-        for j in 0..h {
-            let b = th[l.b1 + j];
-            let w = &th[l.w1 + j * np..l.w1 + (j + 1) * np];
-            for (z, &w) in a.a1[j * np..(j + 1) * np].iter_mut().zip(w) {
-                *z = b + w;
-            }
+/// The network's pass over every sample: `a1`, `a2` and `q` of `ps`.
+fn forward(th: &[f32], l: &NetLayout, pn: &PaddedNet, ps: &mut Passes) {
+    let (h, hp) = (l.h, padded(l.h));
+    // z1 = b1 + W1's row of the sample's cell.
+    for (s, a1) in ps.a1.iter_mut().enumerate() {
+        for j in (0..hp).step_by(LANES) {
+            let z = lanes(&pn.b1, j) + row_block(th, l.w1 + s * h, h, j);
+            a1[j..j + LANES].copy_from_slice(&relu8(z).to_array());
         }
-    } else {
-        lincomb(&mut a.a1, h, &th[l.w1..l.b1], 1, h, Some(&th[l.b1..l.w2]), &data.x, l.d, np);
     }
-    relu(&mut a.a1);
-    lincomb(&mut a.a2, h, &th[l.w2..l.b2], 1, h, Some(&th[l.b2..l.w3]), &a.a1, h, np);
-    relu(&mut a.a2);
-    lincomb(&mut a.q, 4, &th[l.w3..l.b3], 1, 4, Some(&th[l.b3..l.len]), &a.a2, h, np);
+    gemm::<true>(&pn.w2[..h], &ps.a1, &pn.b2, hp, &mut ps.a2);
+    gemm::<false>(&pn.w3[..h], &ps.a2, &pn.b3, LANES, &mut ps.q);
 }
 
-/// `e = scale (q - t)` on the fitted samples (0 on held-out ones and the padding); returns their
-/// mean squared error.
-fn errors(q: &[f32], data: &Data, scale: f32, e: &mut [f32]) -> f64 {
-    let (n, np) = (data.n, data.np);
+/// `e = scale (q - t)`; returns the mean squared error of `q`.
+fn errors(data: &Data, scale: f32, ps: &mut Passes) -> f64 {
     let mut sum = 0.0f64;
     for o in 0..4 {
-        let row = o * np..o * np + n;
-        let (q, t, e) = (&q[row.clone()], &data.t[row.clone()], &mut e[row]);
-        for (((e, &q), &t), &f) in e.iter_mut().zip(q).zip(t).zip(&data.fit) {
-            let d = (q - t) * f;
+        for ((e, q), t) in ps.e.iter_mut().zip(&ps.q).zip(&data.t) {
+            let d = q[o] - t[o];
             sum += f64::from(d) * f64::from(d);
-            *e = scale * d;
+            e[o] = scale * d;
         }
     }
-    sum / (4 * data.n_fit) as f64
+    sum / (4 * data.n) as f64
 }
 
-fn backward(
-    th: &[f32],
-    l: &Layout,
-    data: &Data,
-    a: &Acts,
-    e: &[f32],
-    d2: &mut [f32],
-    d1: &mut [f32],
-    bt: &mut Vec<f32>,
-    g: &mut [f32],
-) {
-    let (h, np) = (l.h, l.np);
-    // Output layer: w3[j][o] at j * 4 + o.
-    gram(&a.a2, h, e, 4, np, bt, &mut g[l.w3..l.b3]);
-    row_sums(e, np, &mut g[l.b3..l.len]);
-    // d2[j] = sum_o w3[j][o] e[o], then the ReLU's mask.
-    lincomb(d2, h, &th[l.w3..l.b3], 4, 1, None, e, 4, np);
-    mask(d2, &a.a2);
-    gram(&a.a1, h, d2, h, np, bt, &mut g[l.w2..l.b2]);
-    row_sums(d2, np, &mut g[l.b2..l.w3]);
-    // d1[k] = sum_j w2[k][j] d2[j].
-    lincomb(d1, h, &th[l.w2..l.b2], h, 1, None, d2, h, np);
-    mask(d1, &a.a1);
-    // (One-hot w1's gradient is d1 itself: `train` hands it to the optimiser.)
-    if !l.onehot {
-        gram(&data.x, l.d, d1, h, np, bt, &mut g[l.w1..l.b1]);
+/// The gradient of the loss into `g` (laid out by `l`) from the errors `ps.e`.
+fn backward(l: &NetLayout, pn: &PaddedNet, ps: &mut Passes, g: &mut [f32]) {
+    let (h, hp, n) = (l.h, padded(l.h), ps.e.len());
+    let every: Vec<usize> = (0..n).collect();
+    let mut t: Rows = vec![[0.0; crate::nn::HMAX]; h.max(4)];
+    let mut out: Rows = vec![[0.0; crate::nn::HMAX]; h];
+    // W3[k][o] = sum_s a2[s][k] e[s][o]; b3 the errors' sums.
+    gemm_xt(&ps.e, &ps.a2, &every, h, LANES, &mut out);
+    for (k, row) in out.iter().enumerate() {
+        copy_lanes(&mut g[l.w3 + 4 * k..l.w3 + 4 * k + 4], row);
     }
-    row_sums(d1, np, &mut g[l.b1..l.w2]);
+    copy_lanes(&mut g[l.b3..l.b3 + 4], &tree_sums(&ps.e, LANES));
+    // d2[s][k] = sum_o W3[k][o] e[s][o] (W3's columns: its rows transposed), where a2 > 0.
+    transpose_rows(&pn.w3, h, padded(h), LANES, &mut t[..4]);
+    gemm::<false>(&t[..4], &ps.e, &[0.0; crate::nn::HMAX], hp, &mut ps.d2);
+    mask(&mut ps.d2, &ps.a2, hp);
+    gemm_xt(&ps.d2, &ps.a1, &every, h, hp, &mut out);
+    for (k, row) in out.iter().enumerate() {
+        copy_lanes(&mut g[l.w2 + k * h..l.w2 + (k + 1) * h], row);
+    }
+    copy_lanes(&mut g[l.b2..l.b2 + h], &tree_sums(&ps.d2, hp));
+    // d1[s][k] = sum_j W2[k][j] d2[s][j], where a1 > 0: W1's gradient, row by row (one-hot).
+    transpose_rows(&pn.w2, h, hp, hp, &mut t[..h]);
+    gemm::<false>(&t[..h], &ps.d2, &[0.0; crate::nn::HMAX], hp, &mut ps.d1);
+    mask(&mut ps.d1, &ps.a1, hp);
+    for (s, row) in ps.d1.iter().enumerate() {
+        copy_lanes(&mut g[l.w1 + s * h..l.w1 + (s + 1) * h], row);
+    }
+    copy_lanes(&mut g[l.b1..l.b1 + h], &tree_sums(&ps.d1, hp));
 }
 
-/// ReLU in place, as `select(0, z, z > 0)` (so `-0` never leaks out).
-#[inline(always)]
-fn relu(z: &mut [f32]) {
-    for z in z.iter_mut() {
-        *z = if *z > 0.0 { *z } else { 0.0 };
-    }
-}
-
-/// `d *= (a > 0)`, the ReLU's derivative read off its output `a`.
-#[inline(always)]
-fn mask(d: &mut [f32], a: &[f32]) {
-    for (d, &a) in d.iter_mut().zip(a) {
-        *d = if a > 0.0 { *d } else { 0.0 };
-    }
-}
-
-/// `out[r][s] = bias[r] + sum_k coef[r * rs + k * ks] inp[k][s]` for `rows` rows of `np` samples,
-/// the sum in order of `k` (`kdim <= HMAX`). Blocks of 4 rows by [`CHUNK`] samples stay in registers
-/// across the whole `k` loop.
-fn lincomb(
-    out: &mut [f32],
-    rows: usize,
-    coef: &[f32],
-    rs: usize,
-    ks: usize,
-    bias: Option<&[f32]>,
-    inp: &[f32],
-    kdim: usize,
-    np: usize,
-) {
-    debug_assert!(kdim <= HMAX && np % CHUNK == 0);
-    let mut r = 0;
-    while r < rows {
-        let rb = (rows - r).min(4);
-        let out = &mut out[r * np..(r + rb) * np];
-        match rb {
-            4 => lincomb_block::<4>(out, r, coef, rs, ks, bias, inp, kdim, np),
-            3 => lincomb_block::<3>(out, r, coef, rs, ks, bias, inp, kdim, np),
-            2 => lincomb_block::<2>(out, r, coef, rs, ks, bias, inp, kdim, np),
-            _ => lincomb_block::<1>(out, r, coef, rs, ks, bias, inp, kdim, np),
-        }
-        r += rb;
-    }
-}
-
-#[inline(always)]
-fn lincomb_block<const RB: usize>(
-    out: &mut [f32],
-    r0: usize,
-    coef: &[f32],
-    rs: usize,
-    ks: usize,
-    bias: Option<&[f32]>,
-    inp: &[f32],
-    kdim: usize,
-    np: usize,
-) {
-    // This block's coefficients, gathered once: w[k][i] = coef[(r0 + i) rs + k ks].
-    let mut w = [[0.0f32; RB]; HMAX];
-    for (k, wk) in w.iter_mut().enumerate().take(kdim) {
-        for (i, wki) in wk.iter_mut().enumerate() {
-            *wki = coef[(r0 + i) * rs + k * ks];
-        }
-    }
-    let mut b = [0.0f32; RB];
-    if let Some(bias) = bias {
-        b.copy_from_slice(&bias[r0..r0 + RB]);
-    }
-    let inp = &inp[..kdim * np];
-    for c in (0..np).step_by(CHUNK) {
-        let mut acc = [[0.0f32; CHUNK]; RB];
-        for i in 0..RB {
-            acc[i] = [b[i]; CHUNK];
-        }
-        for (k, wk) in w.iter().enumerate().take(kdim) {
-            let x: &[f32; CHUNK] = inp[k * np + c..k * np + c + CHUNK].try_into().expect("CHUNK");
-            for i in 0..RB {
-                for s in 0..CHUNK {
-                    acc[i][s] += wk[i] * x[s];
-                }
-            }
-        }
-        for i in 0..RB {
-            out[i * np + c..i * np + c + CHUNK].copy_from_slice(&acc[i]);
+/// `d = d where a > 0, else 0`, the ReLU's derivative read off its output `a`, lanes `0..hp`.
+fn mask(d: &mut [Row], a: &[Row], hp: usize) {
+    for (d, a) in d.iter_mut().zip(a) {
+        for j in (0..hp).step_by(LANES) {
+            let keep = lanes(a, j).simd_gt(f32x8::ZERO).select(lanes(d, j), f32x8::ZERO);
+            d[j..j + LANES].copy_from_slice(&keep.to_array());
         }
     }
 }
 
-/// `out[r * cols + c] = sum_s a[r][s] b[c][s]` over `np` samples, each sum in order of `s`.
-/// `b` is first transposed into `bt` (`[np][cols rounded up to 8]`), so that the products are
-/// broadcasts of `a[r][s]` times vectors of `bt[s]`, like [`lincomb`]'s: blocks of 4 rows by 16
-/// (or 8) columns stay in registers across the whole `s` loop. (The dot-product form, lanes of `s`
-/// reduced at the end, is what LLVM's SLP vectoriser mangles into shuffles: measured 2.3x slower
-/// per product than `lincomb`.)
-fn gram(a: &[f32], rows: usize, b: &[f32], cols: usize, np: usize, bt: &mut Vec<f32>, out: &mut [f32]) {
-    let cp = cols.div_ceil(8) * 8;
-    bt.clear();
-    bt.resize(np * cp, 0.0);
-    // In 8 x 8 tiles (a scalar strided copy took a third of the kernel's time).
-    for s0 in (0..np).step_by(8) {
-        for c0 in (0..cols).step_by(8) {
-            let mut tile = [[0.0f32; 8]; 8];
-            for (ci, row) in tile.iter_mut().enumerate().take(cols - c0) {
-                let at = (c0 + ci) * np + s0;
-                row.copy_from_slice(&b[at..at + 8]);
-            }
-            for si in 0..8 {
-                let dst: &mut [f32; 8] =
-                    (&mut bt[(s0 + si) * cp + c0..(s0 + si) * cp + c0 + 8]).try_into().expect("8");
-                for ci in 0..8 {
-                    dst[ci] = tile[ci][si];
-                }
-            }
+/// `out[j] = sum_s rows[s][j]` for the lanes `j < hp`: sample `s` adds to the partial sum `s % 8`
+/// (in order), and the eight partials are reduced in a fixed tree.
+fn tree_sums(rows: &[Row], hp: usize) -> Row {
+    let mut out = [0.0; crate::nn::HMAX];
+    for j in (0..hp).step_by(LANES) {
+        let mut acc = [f32x8::ZERO; 8];
+        for (s, row) in rows.iter().enumerate() {
+            acc[s % 8] += lanes(row, j);
         }
+        let v = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+        out[j..j + LANES].copy_from_slice(&v.to_array());
     }
-    let mut r = 0;
-    while r < rows {
-        let rb = (rows - r).min(4);
-        let mut c = 0;
-        while c < cols {
-            let at = (r, c, cols, cp);
-            let wide = c + 16 <= cp;
-            match (rb, wide) {
-                (4, true) => gram_block::<4, 16>(a, bt, np, at, out),
-                (4, false) => gram_block::<4, 8>(a, bt, np, at, out),
-                (3, true) => gram_block::<3, 16>(a, bt, np, at, out),
-                (3, false) => gram_block::<3, 8>(a, bt, np, at, out),
-                (2, true) => gram_block::<2, 16>(a, bt, np, at, out),
-                (2, false) => gram_block::<2, 8>(a, bt, np, at, out),
-                (_, true) => gram_block::<1, 16>(a, bt, np, at, out),
-                (_, false) => gram_block::<1, 8>(a, bt, np, at, out),
-            }
-            c += if wide { 16 } else { 8 };
-        }
-        r += rb;
-    }
-}
-
-#[inline(always)]
-fn gram_block<const RB: usize, const W: usize>(
-    a: &[f32],
-    bt: &[f32],
-    np: usize,
-    (r0, c0, cols, cp): (usize, usize, usize, usize),
-    out: &mut [f32],
-) {
-    let ar: [&[f32]; RB] = std::array::from_fn(|i| &a[(r0 + i) * np..(r0 + i + 1) * np]);
-    let bt = &bt[..np * cp];
-    let mut acc = [[0.0f32; W]; RB];
-    for s in 0..np {
-        let y: &[f32; W] = bt[s * cp + c0..s * cp + c0 + W].try_into().expect("W");
-        for i in 0..RB {
-            let x = ar[i][s];
-            for l in 0..W {
-                acc[i][l] += x * y[l];
-            }
-        }
-    }
-    let w = W.min(cols - c0);
-    for i in 0..RB {
-        out[(r0 + i) * cols + c0..(r0 + i) * cols + c0 + w].copy_from_slice(&acc[i][..w]);
-    }
-}
-
-/// `out[r] = sum_s m[r][s]`, for as many rows as `out` has.
-fn row_sums(m: &[f32], np: usize, out: &mut [f32]) {
-    for (r, o) in out.iter_mut().enumerate() {
-        let mut acc = [0.0f32; LANES];
-        for chunk in m[r * np..(r + 1) * np].chunks_exact(LANES) {
-            for l in 0..LANES {
-                acc[l] += chunk[l];
-            }
-        }
-        *o = reduce(&acc);
-    }
-}
-
-/// The lanes' sum in a fixed tree.
-#[inline(always)]
-fn reduce(v: &[f32; LANES]) -> f32 {
-    ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
-}
-
-/// Optimiser state, one entry per parameter.
-enum OptState {
-    /// Full-batch Adam (beta1 0.9, beta2 0.999, eps 1e-8): first and second moments.
-    Adam { m: Vec<f32>, v: Vec<f32> },
-    /// MATLAB's `trainrp`: per-parameter steps and the previous gradient.
-    Rprop { delta: Vec<f32>, prev: Vec<f32> },
-}
-
-const BETA1: f64 = 0.9;
-const BETA2: f64 = 0.999;
-const ADAM_EPS: f32 = 1e-8;
-/// `trainrp`'s defaults: `delta0`, `delt_inc`, `delt_dec`, `deltamax`.
-const RP_DELTA0: f32 = 0.07;
-const RP_INC: f32 = 1.2;
-const RP_DEC: f32 = 0.5;
-const RP_MAX: f32 = 50.0;
-
-impl OptState {
-    fn new(optimizer: Optimizer, len: usize) -> Self {
-        match optimizer {
-            Optimizer::Adam => OptState::Adam { m: vec![0.0; len], v: vec![0.0; len] },
-            Optimizer::Rprop => OptState::Rprop { delta: vec![RP_DELTA0; len], prev: vec![0.0; len] },
-        }
-    }
-
-    /// Update `it` (0-based) of the parameters `th`, which start at index `from`.
-    fn step(&mut self, from: usize, th: &mut [f32], g: &[f32], lr: f32, it: u32) {
-        let at = from..from + th.len();
-        match self {
-            OptState::Adam { m, v } => {
-                let (m, v) = (&mut m[at.clone()], &mut v[at]);
-                let t = f64::from(it) + 1.0;
-                // lr / (1 - beta1^t) and 1 / (1 - beta2^t), folded once per update.
-                let step = (f64::from(lr) / (1.0 - BETA1.powf(t))) as f32;
-                let bc2 = (1.0 / (1.0 - BETA2.powf(t))) as f32;
-                let (b1, b2) = (BETA1 as f32, BETA2 as f32);
-                let (c1, c2) = ((1.0 - BETA1) as f32, (1.0 - BETA2) as f32);
-                for (((p, &g), m), v) in th.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                    *m = flush(b1 * *m + c1 * g);
-                    *v = flush(b2 * *v + c2 * (g * g));
-                    *p -= step * *m / ((*v * bc2).sqrt() + ADAM_EPS);
-                }
-            }
-            OptState::Rprop { delta, prev } => {
-                let (delta, prev) = (&mut delta[at.clone()], &mut prev[at]);
-                for (((p, &g), d), gp) in th.iter_mut().zip(g).zip(delta.iter_mut()).zip(prev.iter_mut()) {
-                    let gg = g * *gp;
-                    let f = if gg > 0.0 {
-                        RP_INC
-                    } else if gg < 0.0 {
-                        RP_DEC
-                    } else {
-                        1.0
-                    };
-                    *d = flush((*d * f).min(RP_MAX));
-                    let sign = if g > 0.0 {
-                        1.0
-                    } else if g < 0.0 {
-                        -1.0
-                    } else {
-                        0.0
-                    };
-                    *p -= sign * *d;
-                    *gp = g;
-                }
-            }
-        }
-    }
-}
-
-/// Subnormals to zero. The moments of a parameter whose gradient stays 0 (a dead ReLU's weights, a
-/// one-hot row of a held-out cell) decay geometrically into the subnormal range, where x86
-/// arithmetic is ~100 times slower: flushing cut the optimiser's share of one-hot training from 44%
-/// to 10% of the run time (perf, the nine paper networks).
-#[inline(always)]
-fn flush(x: f32) -> f32 {
-    if x.abs() < f32::MIN_POSITIVE {
-        0.0
-    } else {
-        x
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The blocked kernels against plain loops, over every block shape and tail.
-    #[test]
-    fn kernels_match_plain_loops() {
-        let np = 2 * CHUNK;
-        let val = |i: usize| ((i * 37 % 101) as f32 - 50.0) / 25.0;
-        for rows in 1..=9 {
-            for kdim in [1, 2, 4, 7] {
-                let inp: Vec<f32> = (0..kdim * np).map(val).collect();
-                let coef: Vec<f32> = (0..rows * kdim).map(|i| val(i + 5)).collect();
-                let bias: Vec<f32> = (0..rows).map(|i| val(i + 9)).collect();
-                let mut out = vec![0.0f32; rows * np];
-                lincomb(&mut out, rows, &coef, 1, rows, Some(&bias), &inp, kdim, np);
-                let mut g = vec![0.0f32; rows * kdim];
-                gram(&out, rows, &inp, kdim, np, &mut Vec::new(), &mut g);
-                for r in 0..rows {
-                    for s in 0..np {
-                        let want: f64 = f64::from(bias[r])
-                            + (0..kdim)
-                                .map(|k| f64::from(coef[k * rows + r]) * f64::from(inp[k * np + s]))
-                                .sum::<f64>();
-                        assert!((f64::from(out[r * np + s]) - want).abs() < 1e-4, "lincomb {rows} {kdim}");
-                    }
-                    for k in 0..kdim {
-                        let want: f64 =
-                            (0..np).map(|s| f64::from(out[r * np + s]) * f64::from(inp[k * np + s])).sum();
-                        assert!((f64::from(g[r * kdim + k]) - want).abs() < 1e-3 * (1.0 + want.abs()));
-                    }
-                }
-            }
-        }
-    }
+    out
 }

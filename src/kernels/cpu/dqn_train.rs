@@ -11,7 +11,7 @@
 //!   samples in one pass, the online network passed once per distinct input of a minibatch, and
 //!   the target network's Q-values cached per cell until the target network changes. Element-wise
 //!   work (the optimiser, padded copies, the backward pass's masks and sums) runs in blocks of eight
-//!   lanes (`dqn_train/lanes.rs`). A pass of one network on one input gives the same bits whatever else is in
+//!   lanes (the small-network core, `src/nn/`). A pass of one network on one input gives the same bits whatever else is in
 //!   its batch, so none of this shows in the results: the fast path is tested against the mirror
 //!   bit for bit (the DQN parity tests' CPU variants, `tests/it/dqn_grad.rs`), and its weights
 //!   against the golden runs of `tests/data/dqn_golden.txt`.
@@ -29,12 +29,12 @@
 // SYNC: shaders/dqn_train.wgsl
 
 mod fast;
-mod lanes;
 pub mod mirror;
 
 use crate::kernels::table::bind::dqn_train::Named;
 use rayon::prelude::*;
 
+pub use crate::nn::NetLayout;
 pub use fast::{forward, greedy_walk, minibatch_grad, Scratch};
 
 use super::{params, CpuArgs, Tables};
@@ -45,46 +45,10 @@ use crate::kernels::layout::{
 
 /// Widest hidden layer ([`crate::kernels::layout::HMAX`]), as an array length.
 pub const HMAX: usize = crate::kernels::layout::HMAX as usize;
+const _: () = assert!(HMAX == crate::nn::HMAX, "the small-network core's rows are HMAX lanes");
 
 /// Words per stored transition ([`crate::kernels::layout::REPLAY_WORDS`]), as an index stride.
 pub const REPLAY_WORDS: usize = crate::kernels::layout::REPLAY_WORDS as usize;
-
-/// Offsets (in f32s) of the parameters of a network with `d` inputs and `h` hidden neurons.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct NetLayout {
-    /// Inputs.
-    pub d: usize,
-    /// Neurons per hidden layer.
-    pub h: usize,
-    /// `W1[d][h]`, input-major.
-    pub w1: usize,
-    /// `b1[h]`.
-    pub b1: usize,
-    /// `W2[h][h]`, input-major.
-    pub w2: usize,
-    /// `b2[h]`.
-    pub b2: usize,
-    /// `W3[h][4]`, input-major.
-    pub w3: usize,
-    /// `b3[4]`.
-    pub b3: usize,
-    /// Parameters in all.
-    pub len: usize,
-}
-
-impl NetLayout {
-    /// The layout of a network with `d` inputs and `h` neurons per hidden layer.
-    // SYNC: shaders/dqn_train.wgsl (net_layout)
-    pub fn new(d: u32, h: u32) -> Self {
-        let (d, h) = (d as usize, h as usize);
-        let b1 = d * h;
-        let w2 = b1 + h;
-        let b2 = w2 + h * h;
-        let w3 = b2 + h;
-        let b3 = w3 + 4 * h;
-        Self { d, h, w1: 0, b1, w2, b2, w3, b3, len: b3 + 4 }
-    }
-}
 
 /// f32s of one agent's network region: online, target and gradient, then Adam's m and v.
 pub fn net_region_len(p: &DqnParams, ap: &DqnAgentParams) -> usize {

@@ -6,7 +6,6 @@
 
 use wide::f32x8;
 
-use super::lanes::*;
 use super::{input, next_cell, Acts, DqnCtx, Input, NetLayout, NetOps, HMAX, REPLAY_WORDS};
 use crate::kernels::cpu::common::env::reward_of;
 use crate::kernels::cpu::common::policy::{argmax_first, max4, mulb, walk_len};
@@ -14,6 +13,8 @@ use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, DRAW_SAMPLE, ENC_ONEHOT, ENTRY_CELL, ENTRY_GOAL, ENTRY_LAST,
     FLAG_DOUBLE_Q, LOSS_HUBER, MAX_BATCH, OPT_ADAM,
 };
+use crate::nn::lanes::*;
+use crate::nn::{update, PaddedNet, Step};
 use crate::rng;
 
 #[inline(always)]
@@ -65,50 +66,6 @@ impl BatchActs {
     fn new(b: usize) -> Self {
         let rows = || vec![[0.0f32; HMAX]; b];
         Self { x: rows(), a1: rows(), a2: rows(), q: rows() }
-    }
-}
-
-/// A network's dense layers copied into rows of `HMAX` lanes, zero from the layer's width to the
-/// next multiple of eight lanes (no pass reads further), so that every register block of a batched
-/// pass reads whole rows of this network alone.
-#[derive(Clone, Debug)]
-struct PaddedNet {
-    /// `W1`, one row per input (dense encodings only).
-    w1: Rows,
-    b1: Row,
-    /// `W2`, one row per input neuron.
-    w2: Rows,
-    b2: Row,
-    /// `W3`, one row per input neuron (four lanes used).
-    w3: Rows,
-    b3: Row,
-}
-
-impl Default for PaddedNet {
-    fn default() -> Self {
-        let rows = || vec![[0.0f32; HMAX]; HMAX];
-        Self { w1: Vec::new(), b1: [0.0; HMAX], w2: rows(), b2: [0.0; HMAX], w3: rows(), b3: [0.0; HMAX] }
-    }
-}
-
-impl PaddedNet {
-    /// Copies network `th` (laid out by `l`, `d_dense` dense inputs or 0 for one-hot): the rows
-    /// of each layer, each zero from its width to the next multiple of eight lanes.
-    fn load(&mut self, th: &[f32], l: &NetLayout, d_dense: usize) {
-        let (h, hp) = (l.h, padded(l.h));
-        self.w1.resize(d_dense, [0.0; HMAX]);
-        for (k, row) in self.w1.iter_mut().enumerate() {
-            pad_row(row, th, l.w1 + k * h, h, hp);
-        }
-        pad_row(&mut self.b1, th, l.b1, h, hp);
-        for (k, row) in self.w2[..h].iter_mut().enumerate() {
-            pad_row(row, th, l.w2 + k * h, h, hp);
-        }
-        pad_row(&mut self.b2, th, l.b2, h, hp);
-        for (k, row) in self.w3[..h].iter_mut().enumerate() {
-            pad_row(row, th, l.w3 + k * 4, 4, LANES);
-        }
-        pad_row(&mut self.b3, th, l.b3, 4, LANES);
     }
 }
 
@@ -369,30 +326,12 @@ fn opt_range_with<const ADAM: bool>(
     let (th, grad) = (&mut th[from..to], &grad[from..to]);
     let (m, v) = if ADAM { rest.split_at_mut(pn) } else { (&mut [][..], &mut [][..]) };
     let (m, v) = if ADAM { (&mut m[from..to], &mut v[from..to]) } else { (m, v) };
-    let sp = f32x8::splat;
-    let (b1, b2, c1, c2) = (sp(ap.beta1), sp(ap.beta2), sp(1.0 - ap.beta1), sp(1.0 - ap.beta2));
-    let (eps, lr) = (sp(ap.adam_eps), sp(lr_t));
-    // The new weight, m and v of lanes `at..at + len`.
-    let step = |(th, m, v): &(&mut [f32], &mut [f32], &mut [f32]), at: usize, len: usize| -> [f32x8; 3] {
-        let t = get8(th, at, len);
-        let g = prep(get8(grad, at, len), t);
-        if ADAM {
-            let m = flush8(b1 * get8(m, at, len) + c1 * g);
-            let v = flush8(b2 * get8(v, at, len) + c2 * (g * g));
-            [t - lr * m / (v.sqrt() + eps), m, v]
-        } else {
-            [t - lr * g, t, t]
-        }
+    let step = if ADAM {
+        Step::adam(lr_t, (ap.beta1, 1.0 - ap.beta1), (ap.beta2, 1.0 - ap.beta2), ap.adam_eps, 1.0)
+    } else {
+        Step::sgd(lr_t)
     };
-    let put =
-        |(th, m, v): &mut (&mut [f32], &mut [f32], &mut [f32]), at: usize, len: usize, new: [f32x8; 3]| {
-            put8(th, at, len, new[0]);
-            if ADAM {
-                put8(m, at, len, new[1]);
-                put8(v, at, len, new[2]);
-            }
-        };
-    in_blocks(&mut (th, m, v), to - from, step, put);
+    update::<ADAM, false>(&step, th, grad, m, v, prep);
 }
 
 /// The n-step part of the TD target of stored transition `idx` (see the module docs of

@@ -1,17 +1,16 @@
-//! Eight-lane helpers of the DQN fast path (candle keeps its SIMD helpers apart the same way):
+//! Eight-lane helpers of the small-network core (candle keeps its SIMD helpers apart the same way):
 //! rows of `HMAX` lanes, loads and stores of blocks of eight with a padded or overlapping last
-//! block, and the register-blocked products of a minibatch's passes. Every product is rounded on
-//! its own before its add (wide's `f32x8` multiplies and adds are separate instructions; nothing
-//! here is fused), and every sum keeps the kernel thread's order.
+//! block, and the register-blocked products of a batch's passes. Every product is rounded on its
+//! own before its add (wide's `f32x8` multiplies and adds are separate instructions; nothing here
+//! is fused), and every sum keeps the DQN kernel thread's order.
 
 use wide::f32x8;
 
 use super::HMAX;
-use crate::kernels::cpu::common::policy::mulb;
 
 /// [`relu`] of each lane.
 #[inline(always)]
-pub(super) fn relu8(z: f32x8) -> f32x8 {
+pub fn relu8(z: f32x8) -> f32x8 {
     z.simd_gt(f32x8::ZERO).select(z, f32x8::ZERO)
 }
 
@@ -22,7 +21,7 @@ pub(super) fn relu8(z: f32x8) -> f32x8 {
 /// the start of its last row's last block (callers pass the network region to its end, or padded
 /// scratch).
 #[inline(always)]
-pub(super) fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
+pub fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f32]) {
     let n = z.len();
     let mut j = 0;
     while j + 16 <= n {
@@ -41,23 +40,24 @@ pub(super) fn affine(w: &[f32], stride: usize, x: &[f32], b: &[f32], z: &mut [f3
 }
 
 #[inline(always)]
-pub(super) fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], init: &[f32], j: usize) -> [f32; N] {
+pub fn block<const N: usize>(w: &[f32], stride: usize, x: &[f32], init: &[f32], j: usize) -> [f32; N] {
     let mut acc = [0.0f32; N];
     acc.copy_from_slice(&init[..N]);
     for (k, &xk) in x.iter().enumerate() {
         let row = &w[k * stride + j..k * stride + j + N];
         for l in 0..N {
-            acc[l] += mulb(row[l], xk);
+            // The product rounded on its own, then the add (Rust never fuses them).
+            acc[l] += row[l] * xk;
         }
     }
     acc
 }
 
 /// One per-sample vector, `HMAX` lanes wide.
-pub(super) type Row = [f32; HMAX];
+pub type Row = [f32; HMAX];
 
 /// Rows of per-sample vectors.
-pub(super) type Rows = Vec<Row>;
+pub type Rows = Vec<Row>;
 
 /// `[f(0), f(1), ...]`, as `std::array::from_fn`, which LLVM was seen to leave out of line (a
 /// call per register block, 1.6% of the instructions at h = 10) once these helpers moved to a
@@ -72,11 +72,11 @@ fn array<T: Copy, const N: usize>(fill: T, f: impl Fn(usize) -> T) -> [T; N] {
 }
 
 /// Lanes of one register block (AVX2's eight floats).
-pub(super) const LANES: usize = 8;
+pub const LANES: usize = 8;
 
 /// `h` rounded up to whole register blocks (at most `HMAX`, a multiple of [`LANES`]).
 #[inline(always)]
-pub(super) fn padded(h: usize) -> usize {
+pub fn padded(h: usize) -> usize {
     h.div_ceil(LANES) * LANES
 }
 
@@ -84,7 +84,7 @@ pub(super) fn padded(h: usize) -> usize {
 /// [`LANES`]); lanes from `hp` on are left alone (no pass reads them). In blocks of eight lanes,
 /// masked where a block reads past `len` (reading on into the rest of `src` where it can).
 #[inline(always)]
-pub(super) fn pad_row(dst: &mut Row, src: &[f32], at: usize, len: usize, hp: usize) {
+pub fn pad_row(dst: &mut Row, src: &[f32], at: usize, len: usize, hp: usize) {
     for j in (0..hp).step_by(LANES) {
         dst[j..j + LANES].copy_from_slice(&row_block(src, at, len, j).to_array());
     }
@@ -93,7 +93,7 @@ pub(super) fn pad_row(dst: &mut Row, src: &[f32], at: usize, len: usize, hp: usi
 /// Lanes `j..j + 8` of the row of `len` lanes at `src[at..]`, zero from lane `len` on: one load,
 /// masked where the block runs past `len` (reading on into the rest of `src` where it can).
 #[inline(always)]
-pub(super) fn row_block(src: &[f32], at: usize, len: usize, j: usize) -> f32x8 {
+pub fn row_block(src: &[f32], at: usize, len: usize, j: usize) -> f32x8 {
     const IDX: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
     if j >= len {
         f32x8::ZERO
@@ -111,7 +111,7 @@ pub(super) fn row_block(src: &[f32], at: usize, len: usize, j: usize) -> f32x8 {
 /// and `jp` multiples of [`LANES`]), rows `k >= n` of `rows` taken as zero: in 8 x 8 blocks, each
 /// eight row loads, wide's shuffles and eight stores.
 #[inline(always)]
-pub(super) fn transpose_rows(rows: &[Row], n: usize, kp: usize, jp: usize, t: &mut [Row]) {
+pub fn transpose_rows(rows: &[Row], n: usize, kp: usize, jp: usize, t: &mut [Row]) {
     for k0 in (0..kp).step_by(LANES) {
         for j0 in (0..jp).step_by(LANES) {
             let block =
@@ -125,7 +125,7 @@ pub(super) fn transpose_rows(rows: &[Row], n: usize, kp: usize, jp: usize, t: &m
 
 /// `dst = src[..dst.len()]`, in blocks of eight lanes ([`in_blocks`]).
 #[inline(always)]
-pub(super) fn copy_lanes(dst: &mut [f32], src: &Row) {
+pub fn copy_lanes(dst: &mut [f32], src: &Row) {
     let n = dst.len();
     in_blocks(dst, n, |_, at, len| get8(src, at, len), put8);
 }
@@ -134,7 +134,7 @@ pub(super) fn copy_lanes(dst: &mut [f32], src: &Row) {
 /// `fresh` (the row's first sample of a minibatch: the sum starts from zero), in blocks of eight
 /// lanes ([`in_blocks`]).
 #[inline(always)]
-pub(super) fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
+pub fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
     // A lane mask rather than a branch on `fresh` (half the rows of a minibatch are new).
     let keep = f32x8::splat(f32::from_bits((fresh as u32).wrapping_sub(1)));
     let n = row.len();
@@ -148,7 +148,7 @@ pub(super) fn add_row(row: &mut [f32], d: &Row, fresh: bool) {
 /// block before them: they are computed before any block is stored, so the shared lanes get the
 /// values that block stores.
 #[inline(always)]
-pub(super) fn in_blocks<S: ?Sized, T>(
+pub fn in_blocks<S: ?Sized, T>(
     s: &mut S,
     n: usize,
     step: impl Fn(&S, usize, usize) -> T,
@@ -173,7 +173,7 @@ pub(super) fn in_blocks<S: ?Sized, T>(
 /// eight lanes per row, 12 accumulators, the two vectors of `w` and a broadcast fill 15 of AVX2's
 /// 16 ymm registers; each step of the `k` loop is then 2 loads of `w`, 6 broadcasts and 24 vector
 /// multiplies and adds (4 rows were 2, 4 and 16: more loads and loop per multiply).
-pub(super) const BS: usize = 6;
+pub const BS: usize = 6;
 
 /// `out[s][j] = init[j] + w[0][j] x[s][0] + w[1][j] x[s][1] + ... + w[n-1][j] x[s][n-1]` for the
 /// lanes `j < hp` (a multiple of [`LANES`]), `n = w.len()`, each product rounded on its own and
@@ -181,7 +181,7 @@ pub(super) const BS: usize = 6;
 /// samples x 16 (or 8) lanes stay in registers over the whole `k` loop, each row of `w` loaded
 /// once per block.
 #[inline(always)]
-pub(super) fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut [Row]) {
+pub fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize, out: &mut [Row]) {
     let w = &w[..w.len().min(HMAX)];
     let ns = x.len();
     for (s0, out) in (0..ns).step_by(BS).zip(out.chunks_mut(BS)) {
@@ -202,7 +202,7 @@ pub(super) fn gemm<const RELU: bool>(w: &[Row], x: &[Row], init: &Row, hp: usize
 
 /// Lanes `j..j + 8`.
 #[inline(always)]
-pub(super) fn lanes(row: &[f32], j: usize) -> f32x8 {
+pub fn lanes(row: &[f32], j: usize) -> f32x8 {
     let a: [f32; LANES] = row[j..j + LANES].try_into().expect("a whole block");
     f32x8::from(a)
 }
@@ -210,7 +210,7 @@ pub(super) fn lanes(row: &[f32], j: usize) -> f32x8 {
 /// One block of [`gemm`]: [`BS`] samples x `V` vectors of 8 lanes from lane `j` on. The
 /// accumulators are vector values, not an array in memory, so they stay in registers.
 #[inline(always)]
-pub(super) fn block_rows<const V: usize>(w: &[Row], r: [&Row; BS], init: &Row, j: usize) -> [[f32x8; V]; BS] {
+pub fn block_rows<const V: usize>(w: &[Row], r: [&Row; BS], init: &Row, j: usize) -> [[f32x8; V]; BS] {
     let start: [f32x8; V] = array(f32x8::ZERO, |v| lanes(init, j + v * LANES));
     let mut acc = [start; BS];
     for (k, wr) in w.iter().enumerate() {
@@ -218,7 +218,7 @@ pub(super) fn block_rows<const V: usize>(w: &[Row], r: [&Row; BS], init: &Row, j
         for (a, x) in acc.iter_mut().zip(r) {
             let x = f32x8::splat(x[k]);
             for v in 0..V {
-                // mulb: the product rounded on its own, then the add.
+                // The product rounded on its own, then the add (no fma).
                 a[v] += wv[v] * x;
             }
         }
@@ -231,7 +231,7 @@ pub(super) fn block_rows<const V: usize>(w: &[Row], r: [&Row; BS], init: &Row, j
 /// read transposed, through `rows`, so that no transposed copy is built. Blocks of [`BS`] `k` x
 /// 16 (or 8) lanes, each step broadcasting [`BS`] consecutive entries of one row of `x`.
 #[inline(always)]
-pub(super) fn gemm_xt(w: &[Row], x: &[Row], rows: &[usize], nk: usize, hp: usize, out: &mut [Row]) {
+pub fn gemm_xt(w: &[Row], x: &[Row], rows: &[usize], nk: usize, hp: usize, out: &mut [Row]) {
     let mut k0 = 0;
     while k0 < nk {
         let m = (nk - k0).min(BS);
@@ -253,7 +253,7 @@ pub(super) fn gemm_xt(w: &[Row], x: &[Row], rows: &[usize], nk: usize, hp: usize
 /// Outputs past `nk` read lanes of `x` past its width (the last lane, past `HMAX`); they are
 /// dropped.
 #[inline(always)]
-pub(super) fn block_xt<const V: usize>(
+pub fn block_xt<const V: usize>(
     w: &[Row],
     x: &[Row],
     rows: &[usize],
@@ -276,7 +276,7 @@ pub(super) fn block_xt<const V: usize>(
 }
 
 #[inline(always)]
-pub(super) fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; BS]) {
+pub fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize, acc: &[[f32x8; V]; BS]) {
     for (o, a) in out.iter_mut().zip(acc) {
         for v in 0..V {
             let z = if RELU { relu8(a[v]) } else { a[v] };
@@ -287,7 +287,7 @@ pub(super) fn store<const V: usize, const RELU: bool>(out: &mut [Row], j: usize,
 
 /// Lanes `at..at + len` of `s` (`len <= 8`), zero past `len`.
 #[inline(always)]
-pub(super) fn get8(s: &[f32], at: usize, len: usize) -> f32x8 {
+pub fn get8(s: &[f32], at: usize, len: usize) -> f32x8 {
     if len == LANES {
         lanes(s, at)
     } else {
@@ -299,12 +299,6 @@ pub(super) fn get8(s: &[f32], at: usize, len: usize) -> f32x8 {
 
 /// The first `len` lanes of `x` into `s[at..at + len]`.
 #[inline(always)]
-pub(super) fn put8(s: &mut [f32], at: usize, len: usize, x: f32x8) {
+pub fn put8(s: &mut [f32], at: usize, len: usize, x: f32x8) {
     s[at..at + len].copy_from_slice(&x.to_array()[..len]);
-}
-
-/// [`super::mirror::flush`] of each lane.
-#[inline(always)]
-pub(super) fn flush8(x: f32x8) -> f32x8 {
-    x.abs().simd_lt(f32x8::splat(f32::MIN_POSITIVE)).select(f32x8::ZERO, x)
 }
