@@ -38,7 +38,7 @@
 //! Glorot-uniform weights (MATLAB's `fullyConnectedLayer` default and the mazerl DQN's; fan-in 1
 //! for one-hot inputs), zero biases, drawn from the counter RNG as `hash(seed, case, index,
 //! INIT_DRAW)` (see [`INIT_DRAW`]; the two width-20 and width-15 cases differ by `case`). Each
-//! network trains on one thread on the small-network core the DQN CPU path uses ([`crate::nn`]:
+//! network trains on one thread on the small-network core the DQN CPU path uses (`src/nn/`:
 //! sums in a fixed order, no fused multiply-adds), so the same seed gives the same bits on any
 //! thread count (tested in 1- and 2-thread pools). Rayon spreads the networks, widest first.
 //! `cargo test --release --lib fit::tests::timing -- --ignored --nocapture` times the nine default
