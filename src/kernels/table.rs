@@ -20,29 +20,24 @@ pub struct Common {
     pub mirror: &'static str,
 }
 
+/// A [`COMMON`] entry: the file `shaders/common/<name>` (its text embedded) and its Rust twin.
+macro_rules! common {
+    ($($name:literal => $mirror:literal,)*) => {
+        &[$(Common {
+            wgsl: concat!("common/", $name),
+            text: include_str!(concat!("../../shaders/common/", $name)),
+            mirror: $mirror,
+        }),*]
+    };
+}
+
 /// Shared WGSL files, in the order kernels import them, each with its Rust twin.
-pub const COMMON: &[Common] = &[
-    Common {
-        wgsl: "common/rng.wgsl",
-        text: include_str!("../../shaders/common/rng.wgsl"),
-        mirror: "src/rng.rs",
-    },
-    Common {
-        wgsl: "common/env.wgsl",
-        text: include_str!("../../shaders/common/env.wgsl"),
-        mirror: "src/kernels/cpu/common/env.rs",
-    },
-    Common {
-        wgsl: "common/policy.wgsl",
-        text: include_str!("../../shaders/common/policy.wgsl"),
-        mirror: "src/kernels/cpu/common/policy.rs",
-    },
-    Common {
-        wgsl: "common/qlearn.wgsl",
-        text: include_str!("../../shaders/common/qlearn.wgsl"),
-        mirror: "src/kernels/cpu/common/qlearn.rs",
-    },
-];
+pub const COMMON: &[Common] = common! {
+    "rng.wgsl" => "src/rng.rs",
+    "env.wgsl" => "src/kernels/cpu/common/env.rs",
+    "policy.wgsl" => "src/kernels/cpu/common/policy.rs",
+    "qlearn.wgsl" => "src/kernels/cpu/common/qlearn.rs",
+};
 
 /// How a kernel uses one binding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -290,6 +290,36 @@ pub trait Learner: Sized {
     fn set_settings(&mut self, changes: &[(usize, Run<'_, Self::Settings>)]) -> Result<()>;
 }
 
+/// The [`Learner`] methods a batch type implements by its own method of the same name.
+macro_rules! same_as_batch {
+    ($batch:ident) => {
+        fn device(&self) -> &Device {
+            $batch::device(self)
+        }
+
+        fn advance(
+            &mut self,
+            until: u32,
+            stop: &AtomicBool,
+            progress: &mut dyn FnMut(&Snapshot),
+        ) -> Result<Advanced> {
+            $batch::advance(self, until, 0, stop, progress)
+        }
+
+        fn curve_points(&self) -> Result<Vec<Vec<CurvePoint>>> {
+            $batch::curve_points(self)
+        }
+
+        fn save(&self) -> Result<Vec<Saved>> {
+            $batch::save(self)
+        }
+
+        fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
+            $batch::copy_agents(self, pairs)
+        }
+    };
+}
+
 impl Learner for QBatch {
     type Settings = QSettings;
     const ALGORITHM: Algorithm = Algorithm::Q;
@@ -308,37 +338,14 @@ impl Learner for QBatch {
         QBatch::new(device, data)
     }
 
-    fn device(&self) -> &Device {
-        QBatch::device(self)
-    }
-
-    fn advance(
-        &mut self,
-        until: u32,
-        stop: &AtomicBool,
-        progress: &mut dyn FnMut(&Snapshot),
-    ) -> Result<Advanced> {
-        QBatch::advance(self, until, 0, stop, progress)
-    }
+    same_as_batch!(QBatch);
 
     fn outcomes(&self, _mazes: &Mazes<'_>) -> Result<Vec<Outcome>> {
         QBatch::outcomes(self)
     }
 
-    fn curve_points(&self) -> Result<Vec<Vec<CurvePoint>>> {
-        QBatch::curve_points(self)
-    }
-
-    fn save(&self) -> Result<Vec<Saved>> {
-        QBatch::save(self)
-    }
-
     fn result(&self, _mazes: &Mazes<'_>, advanced: &Advanced) -> Result<TrainResult> {
         QBatch::result(self, advanced)
-    }
-
-    fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
-        QBatch::copy_agents(self, pairs)
     }
 
     fn set_settings(&mut self, changes: &[(usize, Run<'_, QSettings>)]) -> Result<()> {
@@ -366,37 +373,14 @@ impl Learner for DqnBatch {
         DqnBatch::new(device, data)
     }
 
-    fn device(&self) -> &Device {
-        DqnBatch::device(self)
-    }
-
-    fn advance(
-        &mut self,
-        until: u32,
-        stop: &AtomicBool,
-        progress: &mut dyn FnMut(&Snapshot),
-    ) -> Result<Advanced> {
-        DqnBatch::advance(self, until, 0, stop, progress)
-    }
+    same_as_batch!(DqnBatch);
 
     fn outcomes(&self, mazes: &Mazes<'_>) -> Result<Vec<Outcome>> {
         DqnBatch::outcomes(self, mazes.train, mazes.eval)
     }
 
-    fn curve_points(&self) -> Result<Vec<Vec<CurvePoint>>> {
-        DqnBatch::curve_points(self)
-    }
-
-    fn save(&self) -> Result<Vec<Saved>> {
-        DqnBatch::save(self)
-    }
-
     fn result(&self, mazes: &Mazes<'_>, advanced: &Advanced) -> Result<TrainResult> {
         DqnBatch::result(self, mazes.train, mazes.eval, advanced)
-    }
-
-    fn copy_agents(&mut self, pairs: &[(usize, usize)]) -> Result<()> {
-        DqnBatch::copy_agents(self, pairs)
     }
 
     fn set_settings(&mut self, changes: &[(usize, Run<'_, DqnSettings>)]) -> Result<()> {

@@ -439,39 +439,29 @@ mod tests {
         hard.push((0..9000).map(|i| if i % 10 == 0 { (i as f64).exp2() } else { 93.0 }).collect());
         hard.push((0..5000).map(|i| if i % 3 == 0 { f64::INFINITY } else { -(i as f64) * 1e-300 }).collect());
         let shapes = hard;
-        let mut sel = Select::new(64 << 10);
-        for (g, v) in shapes.iter().enumerate() {
-            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let n = v.len() as u64;
-            sel.want(g as u32, n, min, max, &[0, n / 10, (n - 1) / 2, n / 2, n - 1]);
-        }
-        while sel.pending() {
-            sel.begin();
+        // Every shape's targets selected with a memory budget, pass after pass until done.
+        let select = |budget: usize| {
+            let mut sel = Select::new(budget);
             for (g, v) in shapes.iter().enumerate() {
-                for &x in v {
-                    sel.feed(g as u32, x);
+                let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let n = v.len() as u64;
+                sel.want(g as u32, n, min, max, &[0, n / 10, (n - 1) / 2, n / 2, n - 1]);
+            }
+            while sel.pending() {
+                sel.begin();
+                for (g, v) in shapes.iter().enumerate() {
+                    v.iter().for_each(|&x| sel.feed(g as u32, x));
                 }
+                sel.end();
+                assert!(sel.passes() < 40, "too many passes");
             }
-            sel.end();
-            assert!(sel.passes() < 40, "too many passes");
-        }
+            sel
+        };
+        let sel = select(64 << 10);
         // The budget admits one target or two a pass; without it every target takes at most 8.
-        let mut alone = Select::new(usize::MAX);
-        for (g, v) in shapes.iter().enumerate() {
-            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let n = v.len() as u64;
-            alone.want(g as u32, n, min, max, &[0, n / 10, (n - 1) / 2, n / 2, n - 1]);
-        }
-        while alone.pending() {
-            alone.begin();
-            for (g, v) in shapes.iter().enumerate() {
-                v.iter().for_each(|&x| alone.feed(g as u32, x));
-            }
-            alone.end();
-            assert!(alone.passes() <= 8, "{} passes", alone.passes());
-        }
+        let alone = select(usize::MAX);
+        assert!(alone.passes() <= 8, "{} passes", alone.passes());
         for (g, v) in shapes.iter().enumerate() {
             let mut sorted = v.clone();
             sorted.sort_by(f64::total_cmp);

@@ -126,8 +126,79 @@ enum Cell<'a> {
     Append(&'a mut Builder),
 }
 
-/// Methods of a leaf serializer that take no primitive: refused.
+/// Methods of [`Cell`] that append their primitive to a column of its kind (the [`Builder`]
+/// variant of the [`Kind`]'s name), or record that kind.
+macro_rules! cells {
+    ($($name:ident ( $t:ty ) => $kind:ident;)*) => {
+        $(fn $name(self, v: $t) -> std::result::Result<(), Mismatch> {
+            self.put(Kind::$kind, |b| match b {
+                Builder::$kind(b) => {
+                    b.append_value(v);
+                    true
+                }
+                _ => false,
+            })
+        })*
+    };
+}
+
+/// The compound serializers of a leaf serializer that refuses them (`Ok` its `Ok` type).
+macro_rules! impossible {
+    ($ok:ty: $($name:ident),*) => {
+        $(type $name = Impossible<$ok, Mismatch>;)*
+    };
+}
+
+/// The methods of a serializer that look through an `Option`'s `Some` and a newtype struct to
+/// the value inside.
+macro_rules! transparent {
+    ($ok:ty) => {
+        fn serialize_some<T: ?Sized + Serialize>(self, v: &T) -> std::result::Result<$ok, Mismatch> {
+            v.serialize(self)
+        }
+        fn serialize_newtype_struct<T: ?Sized + Serialize>(
+            self,
+            _: &'static str,
+            v: &T,
+        ) -> std::result::Result<$ok, Mismatch> {
+            v.serialize(self)
+        }
+    };
+}
+
+/// Methods of a serializer that are refused: those listed, every method but a cell's values and
+/// a struct or map (`@others`), or a cell's values (`@values`); `Ok` is the serializer's.
 macro_rules! not_a_cell {
+    (@others $ok:ty) => {
+        not_a_cell! {
+            serialize_i8(i8) -> $ok;
+            serialize_i16(i16) -> $ok;
+            serialize_i32(i32) -> $ok;
+            serialize_i64(i64) -> $ok;
+            serialize_u64(u64) -> $ok;
+            serialize_char(char) -> $ok;
+            serialize_bytes(&[u8]) -> $ok;
+            serialize_unit_struct(&'static str) -> $ok;
+            serialize_unit_variant(&'static str, u32, &'static str) -> $ok;
+            serialize_seq(Option<usize>) -> Self::SerializeSeq;
+            serialize_tuple(usize) -> Self::SerializeTuple;
+            serialize_tuple_struct(&'static str, usize) -> Self::SerializeTupleStruct;
+            serialize_tuple_variant(&'static str, u32, &'static str, usize) -> Self::SerializeTupleVariant;
+            serialize_struct_variant(&'static str, u32, &'static str, usize) -> Self::SerializeStructVariant;
+        }
+    };
+    (@values $ok:ty) => {
+        not_a_cell! {
+            serialize_bool(bool) -> $ok;
+            serialize_u8(u8) -> $ok;
+            serialize_u16(u16) -> $ok;
+            serialize_u32(u32) -> $ok;
+            serialize_f32(f32) -> $ok;
+            serialize_f64(f64) -> $ok;
+            serialize_none() -> $ok;
+            serialize_unit() -> $ok;
+        }
+    };
     ($($name:ident ( $($arg:ty),* ) -> $ret:ty;)*) => {
         $(fn $name(self, $(_: $arg),*) -> std::result::Result<$ret, Mismatch> {
             Err(Mismatch(concat!("a ", stringify!($name), " value is not a table cell").into()))
@@ -156,64 +227,21 @@ impl Cell<'_> {
 impl Serializer for Cell<'_> {
     type Ok = ();
     type Error = Mismatch;
-    type SerializeSeq = Impossible<(), Mismatch>;
-    type SerializeTuple = Impossible<(), Mismatch>;
-    type SerializeTupleStruct = Impossible<(), Mismatch>;
-    type SerializeTupleVariant = Impossible<(), Mismatch>;
-    type SerializeMap = Impossible<(), Mismatch>;
-    type SerializeStruct = Impossible<(), Mismatch>;
-    type SerializeStructVariant = Impossible<(), Mismatch>;
+    impossible!((): SerializeSeq, SerializeTuple, SerializeTupleStruct, SerializeTupleVariant,
+        SerializeMap, SerializeStruct, SerializeStructVariant);
 
-    fn serialize_bool(self, v: bool) -> std::result::Result<(), Mismatch> {
-        self.put(Kind::Bool, |b| match b {
-            Builder::Bool(b) => {
-                b.append_value(v);
-                true
-            }
-            _ => false,
-        })
+    cells! {
+        serialize_bool(bool) => Bool;
+        serialize_u32(u32) => U32;
+        serialize_f32(f32) => F32;
+        serialize_f64(f64) => F64;
+        serialize_str(&str) => Str;
     }
     fn serialize_u8(self, v: u8) -> std::result::Result<(), Mismatch> {
         self.serialize_u32(v as u32)
     }
     fn serialize_u16(self, v: u16) -> std::result::Result<(), Mismatch> {
         self.serialize_u32(v as u32)
-    }
-    fn serialize_u32(self, v: u32) -> std::result::Result<(), Mismatch> {
-        self.put(Kind::U32, |b| match b {
-            Builder::U32(b) => {
-                b.append_value(v);
-                true
-            }
-            _ => false,
-        })
-    }
-    fn serialize_f32(self, v: f32) -> std::result::Result<(), Mismatch> {
-        self.put(Kind::F32, |b| match b {
-            Builder::F32(b) => {
-                b.append_value(v);
-                true
-            }
-            _ => false,
-        })
-    }
-    fn serialize_f64(self, v: f64) -> std::result::Result<(), Mismatch> {
-        self.put(Kind::F64, |b| match b {
-            Builder::F64(b) => {
-                b.append_value(v);
-                true
-            }
-            _ => false,
-        })
-    }
-    fn serialize_str(self, v: &str) -> std::result::Result<(), Mismatch> {
-        self.put(Kind::Str, |b| match b {
-            Builder::Str(b) => {
-                b.append_value(v);
-                true
-            }
-            _ => false,
-        })
     }
     fn serialize_none(self) -> std::result::Result<(), Mismatch> {
         match self {
@@ -227,36 +255,14 @@ impl Serializer for Cell<'_> {
             }
         }
     }
-    fn serialize_some<T: ?Sized + Serialize>(self, v: &T) -> std::result::Result<(), Mismatch> {
-        v.serialize(self)
-    }
+    transparent!(());
     fn serialize_unit(self) -> std::result::Result<(), Mismatch> {
         self.serialize_none()
     }
+    not_a_cell!(@others ());
     not_a_cell! {
-        serialize_i8(i8) -> ();
-        serialize_i16(i16) -> ();
-        serialize_i32(i32) -> ();
-        serialize_i64(i64) -> ();
-        serialize_u64(u64) -> ();
-        serialize_char(char) -> ();
-        serialize_bytes(&[u8]) -> ();
-        serialize_unit_struct(&'static str) -> ();
-        serialize_unit_variant(&'static str, u32, &'static str) -> ();
-        serialize_seq(Option<usize>) -> Self::SerializeSeq;
-        serialize_tuple(usize) -> Self::SerializeTuple;
-        serialize_tuple_struct(&'static str, usize) -> Self::SerializeTupleStruct;
-        serialize_tuple_variant(&'static str, u32, &'static str, usize) -> Self::SerializeTupleVariant;
         serialize_map(Option<usize>) -> Self::SerializeMap;
         serialize_struct(&'static str, usize) -> Self::SerializeStruct;
-        serialize_struct_variant(&'static str, u32, &'static str, usize) -> Self::SerializeStructVariant;
-    }
-    fn serialize_newtype_struct<T: ?Sized + Serialize>(
-        self,
-        _: &'static str,
-        v: &T,
-    ) -> std::result::Result<(), Mismatch> {
-        v.serialize(self)
     }
     fn serialize_newtype_variant<T: ?Sized + Serialize>(
         self,
@@ -299,13 +305,9 @@ impl Row<'_> {
 impl<'a> Serializer for Row<'a> {
     type Ok = ();
     type Error = Mismatch;
-    type SerializeSeq = Impossible<(), Mismatch>;
-    type SerializeTuple = Impossible<(), Mismatch>;
-    type SerializeTupleStruct = Impossible<(), Mismatch>;
-    type SerializeTupleVariant = Impossible<(), Mismatch>;
+    impossible!((): SerializeSeq, SerializeTuple, SerializeTupleStruct, SerializeTupleVariant, SerializeStructVariant);
     type SerializeMap = RowMap<'a>;
     type SerializeStruct = Self;
-    type SerializeStructVariant = Impossible<(), Mismatch>;
 
     fn serialize_struct(self, _: &'static str, _: usize) -> std::result::Result<Self, Mismatch> {
         Ok(self)
@@ -322,40 +324,11 @@ impl<'a> Serializer for Row<'a> {
     ) -> std::result::Result<(), Mismatch> {
         v.serialize(self)
     }
-    fn serialize_newtype_struct<T: ?Sized + Serialize>(
-        self,
-        _: &'static str,
-        v: &T,
-    ) -> std::result::Result<(), Mismatch> {
-        v.serialize(self)
-    }
-    fn serialize_some<T: ?Sized + Serialize>(self, v: &T) -> std::result::Result<(), Mismatch> {
-        v.serialize(self)
-    }
+    transparent!(());
+    not_a_cell!(@others ());
+    not_a_cell!(@values ());
     not_a_cell! {
-        serialize_bool(bool) -> ();
-        serialize_i8(i8) -> ();
-        serialize_i16(i16) -> ();
-        serialize_i32(i32) -> ();
-        serialize_i64(i64) -> ();
-        serialize_u8(u8) -> ();
-        serialize_u16(u16) -> ();
-        serialize_u32(u32) -> ();
-        serialize_u64(u64) -> ();
-        serialize_f32(f32) -> ();
-        serialize_f64(f64) -> ();
-        serialize_char(char) -> ();
         serialize_str(&str) -> ();
-        serialize_bytes(&[u8]) -> ();
-        serialize_none() -> ();
-        serialize_unit() -> ();
-        serialize_unit_struct(&'static str) -> ();
-        serialize_unit_variant(&'static str, u32, &'static str) -> ();
-        serialize_seq(Option<usize>) -> Self::SerializeSeq;
-        serialize_tuple(usize) -> Self::SerializeTuple;
-        serialize_tuple_struct(&'static str, usize) -> Self::SerializeTupleStruct;
-        serialize_tuple_variant(&'static str, u32, &'static str, usize) -> Self::SerializeTupleVariant;
-        serialize_struct_variant(&'static str, u32, &'static str, usize) -> Self::SerializeStructVariant;
     }
 }
 
@@ -380,27 +353,13 @@ struct KeyIs<'a>(&'a str);
 impl Serializer for KeyIs<'_> {
     type Ok = bool;
     type Error = Mismatch;
-    type SerializeSeq = Impossible<bool, Mismatch>;
-    type SerializeTuple = Impossible<bool, Mismatch>;
-    type SerializeTupleStruct = Impossible<bool, Mismatch>;
-    type SerializeTupleVariant = Impossible<bool, Mismatch>;
-    type SerializeMap = Impossible<bool, Mismatch>;
-    type SerializeStruct = Impossible<bool, Mismatch>;
-    type SerializeStructVariant = Impossible<bool, Mismatch>;
+    impossible!(bool: SerializeSeq, SerializeTuple, SerializeTupleStruct, SerializeTupleVariant,
+        SerializeMap, SerializeStruct, SerializeStructVariant);
 
     fn serialize_str(self, v: &str) -> std::result::Result<bool, Mismatch> {
         Ok(v == self.0)
     }
-    fn serialize_some<T: ?Sized + Serialize>(self, v: &T) -> std::result::Result<bool, Mismatch> {
-        v.serialize(self)
-    }
-    fn serialize_newtype_struct<T: ?Sized + Serialize>(
-        self,
-        _: &'static str,
-        v: &T,
-    ) -> std::result::Result<bool, Mismatch> {
-        v.serialize(self)
-    }
+    transparent!(bool);
     fn serialize_newtype_variant<T: ?Sized + Serialize>(
         self,
         _: &'static str,
@@ -410,31 +369,11 @@ impl Serializer for KeyIs<'_> {
     ) -> std::result::Result<bool, Mismatch> {
         Ok(false)
     }
+    not_a_cell!(@others bool);
+    not_a_cell!(@values bool);
     not_a_cell! {
-        serialize_bool(bool) -> bool;
-        serialize_i8(i8) -> bool;
-        serialize_i16(i16) -> bool;
-        serialize_i32(i32) -> bool;
-        serialize_i64(i64) -> bool;
-        serialize_u8(u8) -> bool;
-        serialize_u16(u16) -> bool;
-        serialize_u32(u32) -> bool;
-        serialize_u64(u64) -> bool;
-        serialize_f32(f32) -> bool;
-        serialize_f64(f64) -> bool;
-        serialize_char(char) -> bool;
-        serialize_bytes(&[u8]) -> bool;
-        serialize_none() -> bool;
-        serialize_unit() -> bool;
-        serialize_unit_struct(&'static str) -> bool;
-        serialize_unit_variant(&'static str, u32, &'static str) -> bool;
-        serialize_seq(Option<usize>) -> Self::SerializeSeq;
-        serialize_tuple(usize) -> Self::SerializeTuple;
-        serialize_tuple_struct(&'static str, usize) -> Self::SerializeTupleStruct;
-        serialize_tuple_variant(&'static str, u32, &'static str, usize) -> Self::SerializeTupleVariant;
         serialize_map(Option<usize>) -> Self::SerializeMap;
         serialize_struct(&'static str, usize) -> Self::SerializeStruct;
-        serialize_struct_variant(&'static str, u32, &'static str, usize) -> Self::SerializeStructVariant;
     }
 }
 

@@ -410,13 +410,31 @@ fn num(x: f64) -> String {
 }
 
 impl Summary {
+    /// The headers of the columns that say which configuration a row is: `config`, `case` (when
+    /// the sweep has cases) and each varying setting.
+    fn key_header(&self) -> Vec<String> {
+        let mut head = vec!["config".to_string()];
+        if self.has_cases {
+            head.push("case".into());
+        }
+        head.extend(self.varying.iter().cloned());
+        head
+    }
+
+    /// Row `r`'s values of those columns: strings (maze paths) without their JSON quotes;
+    /// numbers, booleans and null as written.
+    fn key_columns(&self, r: &Row) -> Vec<String> {
+        let mut f = vec![r.config.to_string()];
+        if self.has_cases {
+            f.push(r.case.map_or(String::new(), |c| c.to_string()));
+        }
+        f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
+        f
+    }
+
     /// summary.csv's text.
     pub fn csv(&self) -> String {
-        let mut header = vec!["config".to_string()];
-        if self.has_cases {
-            header.push("case".into());
-        }
-        header.extend(self.varying.iter().cloned());
+        let mut header = self.key_header();
         header.extend(["runs", "converged_rate", "success_rate"].map(String::from));
         for m in metrics(self.algorithm) {
             for s in ["n", "mean", "std", "median", "ci95_low", "ci95_high"] {
@@ -425,12 +443,7 @@ impl Summary {
         }
         let mut lines = vec![header];
         for r in &self.rows {
-            let mut f = vec![r.config.to_string()];
-            if self.has_cases {
-                f.push(r.case.map_or(String::new(), |c| c.to_string()));
-            }
-            // Strings (maze paths) without their JSON quotes; numbers, booleans and null as written.
-            f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
+            let mut f = self.key_columns(r);
             f.extend([r.runs.to_string(), num(r.converged_rate), num(r.success_rate)]);
             for s in &r.metrics {
                 match s {
@@ -473,22 +486,14 @@ impl Summary {
              at a check; success = final greedy path reaches a goal. Metrics over the runs that have \
              them: mean ± 95% CI half-width (median). Wall time depends on the machine.\n\n",
         );
-        let mut head = vec!["config".to_string()];
-        if self.has_cases {
-            head.push("case".into());
-        }
-        head.extend(self.varying.iter().cloned());
+        let mut head = self.key_header();
         let defs = metrics(self.algorithm);
         head.extend(["runs", "converged", "success"].map(String::from));
         head.extend(defs.iter().map(|m| m.header(self.algorithm).to_string()));
         md.push_str(&format!("| {} |\n", head.join(" | ")));
         md.push_str(&format!("|{}\n", "---:|".repeat(head.len())));
         for r in &self.rows {
-            let mut f = vec![r.config.to_string()];
-            if self.has_cases {
-                f.push(r.case.map_or(String::new(), |c| c.to_string()));
-            }
-            f.extend(r.settings.iter().map(|s| s.trim_matches('"').to_string()));
+            let mut f = self.key_columns(r);
             f.extend([r.runs.to_string(), pct(r.converged_rate), pct(r.success_rate)]);
             for (i, s) in r.metrics.iter().enumerate() {
                 f.push(s.map_or("–".into(), |s| md_stat(&s, defs[i].digits)));
