@@ -140,6 +140,46 @@ fn bar(total: u64) -> (Bar, impl Fn(&Snapshot)) {
     (bar, move |p: &Snapshot| shown.set(p.episodes_done, &rate(p.steps as f64, p.seconds, "agent-steps")))
 }
 
+/// Writes every agent's Q-values on `maze` (`[agents][height][width][4]`, float32) to `path`.
+fn write_q(path: &std::path::Path, agents: usize, maze: &Maze, q: &[[f32; 4]]) -> Result<()> {
+    mazerl::io::npy::write(
+        path,
+        &[agents, maze.height(), maze.width(), 4],
+        bytemuck::cast_slice::<_, f32>(q),
+    )?;
+    eprintln!("wrote {} (float32, shape [{agents}, {}, {}, 4])", path.display(), maze.height(), maze.width());
+    Ok(())
+}
+
+/// What both learners do after training: `--out`'s files, the note that training was
+/// interrupted, and `--json`'s text (then `true`: no summary to print).
+fn outputs(c: &Common, result: &mazerl::learn::TrainResult) -> Result<bool> {
+    if let Some(dir) = &c.out {
+        result.write_outputs(dir)?;
+        eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
+    }
+    if result.interrupted {
+        interrupted(c);
+    }
+    if c.json {
+        emit(&json_text(result)?)?;
+    }
+    Ok(c.json)
+}
+
+/// The start of a summary: `N <what> on <backend> (<adapter>)`, with notes for a software adapter
+/// and an interrupted run.
+fn headline(result: &mazerl::learn::TrainResult, what: &str) -> String {
+    format!(
+        "{} {what} on {} ({}{}){}",
+        result.agents,
+        result.backend,
+        result.adapter,
+        if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
+        if result.interrupted { " [interrupted]" } else { "" },
+    )
+}
+
 fn train_q(a: TrainQArgs) -> Result<()> {
     // Ctrl-C from here on stops training after the dispatch in flight (installed before the
     // device line is printed, so a script that waits for that line can interrupt).
@@ -166,39 +206,16 @@ fn train_q(a: TrainQArgs) -> Result<()> {
     if let Some(path) = &a.save_q {
         // One maze: each agent's table is exactly height x width rows of 4. The batch is done
         // with: its tables move out, no second copy of gigabytes of them.
-        let q = batch.into_q_tables()?;
-        mazerl::io::npy::write(
-            path,
-            &[a.agents, maze.height(), maze.width(), 4],
-            bytemuck::cast_slice::<_, f32>(&q),
-        )?;
-        eprintln!(
-            "wrote {} (float32, shape [{}, {}, {}, 4])",
-            path.display(),
-            a.agents,
-            maze.height(),
-            maze.width()
-        );
+        write_q(path, a.agents, &maze, &batch.into_q_tables()?)?;
     }
-    if let Some(dir) = &a.common.out {
-        result.write_outputs(dir)?;
-        eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
-    }
-    if result.interrupted {
-        interrupted(&a.common);
-    }
-    if a.common.json {
-        return emit(&json_text(&result)?);
+    if outputs(&a.common, &result)? {
+        return Ok(());
     }
     let shortest = maze.metrics().shortest_path.map_or("none".into(), |d| d.to_string());
     emit(&format!(
-        "Q-learning: {} agents on {} ({}{}){}\n  {} steps in {:.3} s: {:.3e} agent-steps/s\n  converged (greedy path = \
+        "Q-learning: {}\n  {} steps in {:.3} s: {:.3e} agent-steps/s\n  converged (greedy path = \
          BFS shortest {shortest}): {:.0}% of agents\n  mean final greedy path length: {}\n",
-        result.agents,
-        result.backend,
-        result.adapter,
-        if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
-        if result.interrupted { " [interrupted]" } else { "" },
+        headline(&result, "agents"),
         result.total_steps,
         result.wall_seconds,
         result.agent_steps_per_second,
@@ -249,35 +266,15 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     let result = batch.train(&mazes, &eval, a.common.steps_per_dispatch, &stop, progress)?;
     shown.clear();
     if let Some(path) = &a.save_q {
-        let maze = &mazes[0];
-        let q = batch.q_values(0)?;
-        mazerl::io::npy::write(
-            path,
-            &[a.agents, maze.height(), maze.width(), 4],
-            bytemuck::cast_slice::<_, f32>(&q),
-        )?;
-        eprintln!(
-            "wrote {} (float32, shape [{}, {}, {}, 4])",
-            path.display(),
-            a.agents,
-            maze.height(),
-            maze.width()
-        );
+        write_q(path, a.agents, &mazes[0], &batch.q_values(0)?)?;
     }
     if let Some(path) = &a.save_weights {
         let bytes = mazerl::dqn::weights::safetensors(&batch.nets()?, batch.layout())?;
         mazerl::io::write_file(path, &bytes)?;
         eprintln!("wrote {} (safetensors, {} networks)", path.display(), a.agents);
     }
-    if let Some(dir) = &a.common.out {
-        result.write_outputs(dir)?;
-        eprintln!("wrote {}/agents.csv, curves.csv, summary.json", dir.display());
-    }
-    if result.interrupted {
-        interrupted(&a.common);
-    }
-    if a.common.json {
-        return emit(&json_text(&result)?);
+    if outputs(&a.common, &result)? {
+        return Ok(());
     }
     let shortest = mazes[0].metrics().shortest_path.map_or("none".into(), |d| d.to_string());
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
@@ -285,14 +282,10 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         return Err(Error::invalid("train dqn", "a DQN batch reported no DQN totals"));
     };
     let mut text = format!(
-        "DQN: {} networks on {} ({}{}){}, encoding {}\n  {} env steps, {} gradient steps in {:.2} s ({:.2} ms per \
+        "DQN: {}, encoding {}\n  {} env steps, {} gradient steps in {:.2} s ({:.2} ms per \
          iteration): {:.3e} sample-gradients/s\n  greedy path = BFS shortest {shortest}: {:.0}% of networks (converged \
          at a check: {:.0}%); reaches the goal: {:.0}%\n  R^2 vs TD targets (held out): {}   R^2 vs V*: {}\n",
-        result.agents,
-        result.backend,
-        result.adapter,
-        if result.software_adapter { ", software adapter: not a speed figure" } else { "" },
-        if result.interrupted { " [interrupted]" } else { "" },
+        headline(&result, "networks"),
         totals.encoding,
         result.total_steps,
         totals.total_updates,
