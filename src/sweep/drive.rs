@@ -1,6 +1,6 @@
 //! What every schedule's driver shares: [`Drive`] (the folder, device, batch size, Ctrl-C, the
 //! records writer and the progress bar), training a batch of runs to a boundary
-//! ([`train_ids`], [`build`], [`measure`]) and making their records ([`records`]).
+//! ([`Drive::train`], [`build`], [`measure`]) and making their records ([`records`]).
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -12,7 +12,7 @@ use super::store::{Curve, RunRecord, RunsWriter, Timing};
 use crate::dqn::DqnBatch;
 use crate::error::Result;
 use crate::kernels::Device;
-use crate::learn::{Algorithm, Outcome, Saved};
+use crate::learn::{Algorithm, Outcome, Saved, Snapshot};
 use crate::progress::{rate, Bar};
 use crate::qlearn::QBatch;
 use crate::settings::learner::typed;
@@ -75,6 +75,43 @@ impl Drive<'_> {
         self.report.interrupted = true;
     }
 
+    /// Trains runs `ids` (one batch: they share a batch key) to `until` episodes, each from its
+    /// `saved` state when it has one (fresh otherwise), drawing the bar as they go; `keep`: also
+    /// save every run's state. `None` when Ctrl-C cut it short.
+    pub fn train(
+        &self,
+        ids: &[u32],
+        saved: &[Option<Saved>],
+        until: u32,
+        keep: bool,
+    ) -> Result<Option<Trained>> {
+        match self.spec.algorithm {
+            Algorithm::Q => self.train_as::<QBatch>(ids, saved, until, keep),
+            Algorithm::Dqn => self.train_as::<DqnBatch>(ids, saved, until, keep),
+        }
+    }
+
+    fn train_as<L: Learner>(
+        &self,
+        ids: &[u32],
+        saved: &[Option<Saved>],
+        until: u32,
+        keep: bool,
+    ) -> Result<Option<Trained>> {
+        let spec = self.spec;
+        let restored: Vec<Option<&Saved>> = saved.iter().map(Option::as_ref).collect();
+        let settings: Vec<&Settings> = ids.iter().map(|&id| spec.settings(id)).collect();
+        let mut batch = build::<L>(spec, self.device, ids, &settings, &restored)?;
+        let share = |p: &Snapshot| p.episodes_done as f64 / p.episodes_total.max(1) as f64;
+        let advanced = batch.advance(until, self.stop, &mut |p| self.draw(ids.len(), share(p)))?;
+        if advanced.interrupted {
+            return Ok(None);
+        }
+        let (outcomes, curves, timing) = measure(spec, &batch, ids, advanced.wall_seconds)?;
+        let saved = if keep { batch.save()? } else { Vec::new() };
+        Ok(Some(Trained { outcomes, curves, timing, saved }))
+    }
+
     /// Draws the bar with `runs` more runs under way (`share` of them done).
     pub fn draw(&self, runs: usize, share: f64) {
         let before = self.report.done_before as f64 + self.report.trained as f64;
@@ -107,25 +144,6 @@ pub struct Trained {
     pub timing: Timing,
     /// Every run's whole state (when asked for).
     pub saved: Vec<Saved>,
-}
-
-/// Trains runs `ids` (one batch: they share a batch key) to `until` episodes, each from its
-/// `saved` state when it has one (fresh otherwise); `keep`: also save every run's state. `None`
-/// when `stop` cut it short.
-pub fn train_ids(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    saved: &[Option<Saved>],
-    until: u32,
-    keep: bool,
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Trained>> {
-    match spec.algorithm {
-        Algorithm::Q => train_to::<QBatch>(spec, device, ids, saved, until, keep, stop, progress),
-        Algorithm::Dqn => train_to::<DqnBatch>(spec, device, ids, saved, until, keep, stop, progress),
-    }
 }
 
 /// The runs of `ids` as a batch of learner `L` with `settings` (one each), restored from `saved`
@@ -176,29 +194,6 @@ pub fn measure<L: Learner>(
         batch_seconds: wall_seconds,
     };
     Ok((outcomes, curves, timing))
-}
-
-fn train_to<L: Learner>(
-    spec: &Spec,
-    device: &Device,
-    ids: &[u32],
-    saved: &[Option<Saved>],
-    until: u32,
-    keep: bool,
-    stop: &AtomicBool,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Option<Trained>> {
-    let restored: Vec<Option<&Saved>> = saved.iter().map(Option::as_ref).collect();
-    let settings: Vec<&Settings> = ids.iter().map(|&id| spec.settings(id)).collect();
-    let mut batch = build::<L>(spec, device, ids, &settings, &restored)?;
-    let advanced = batch
-        .advance(until, stop, &mut |p| progress(p.episodes_done as f64 / p.episodes_total.max(1) as f64))?;
-    if advanced.interrupted {
-        return Ok(None);
-    }
-    let (outcomes, curves, timing) = measure(spec, &batch, ids, advanced.wall_seconds)?;
-    let saved = if keep { batch.save()? } else { Vec::new() };
-    Ok(Some(Trained { outcomes, curves, timing, saved }))
 }
 
 /// The records of runs `ids` from what their batch gave, with each run's schedule part.

@@ -15,7 +15,7 @@
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::Path;
 
-use super::drive::{record, train_ids, Drive};
+use super::drive::{record, Drive};
 use super::schedule::{rank, Halving, RunSchedule};
 use super::spec::Spec;
 use super::state::{self, Entry, Header, Index, STATE_DIR};
@@ -93,10 +93,7 @@ pub(super) fn run(drive: &mut Drive<'_>, manifest: &Manifest, done: &IdSet, h: &
                 None => vec![],
             };
             let n = ids.len();
-            let trained = {
-                let d = &*drive;
-                train_ids(spec, d.device, &ids, &saved, rung, !last, d.stop, &mut |share| d.draw(n, share))?
-            };
+            let trained = drive.train(&ids, &saved, rung, !last)?;
             let Some(t) = trained else {
                 drive.interrupted();
                 return Ok(());

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use super::drive::{records, train_ids, Drive, RunReport};
+use super::drive::{records, Drive, RunReport};
 use super::schedule::Schedule;
 use super::shard::Shard;
 use super::spec::Spec;
@@ -329,11 +329,7 @@ fn full(drive: &mut Drive<'_>, manifest: &Manifest, done: &IdSet) -> Result<()> 
         if drive.stopped() {
             break;
         }
-        let n = ids.len();
-        let trained = {
-            let d = &*drive;
-            train_ids(spec, d.device, &ids, &[], u32::MAX, false, d.stop, &mut |share| d.draw(n, share))?
-        };
+        let trained = drive.train(&ids, &[], u32::MAX, false)?;
         let Some(t) = trained else {
             drive.interrupted();
             break;
