@@ -379,15 +379,7 @@ fn spreads_and_medians(
 pub fn mean_curve<'a>(curves: impl Iterator<Item = &'a [Option<f64>]>) -> Vec<Option<f64>> {
     let mut sum: Vec<(f64, u32)> = Vec::new();
     for c in curves {
-        if sum.len() < c.len() {
-            sum.resize(c.len(), (0.0, 0));
-        }
-        for (s, v) in sum.iter_mut().zip(c) {
-            if let Some(v) = v {
-                s.0 += v;
-                s.1 += 1;
-            }
-        }
+        add_curve(&mut sum, c);
     }
     sum.into_iter().map(|(s, n)| (n > 0).then(|| s / n as f64)).collect()
 }
