@@ -10,18 +10,24 @@
 // returns; the forward passes, layer by layer, in tiles of 4 x 4 outputs (four passes on one
 // network, four neurons), for the bootstrap states on the target network, for double DQN on the
 // online one, and the samples; the samples' errors; the backward pass, dz2 per (sample, neuron),
-// dz1 and every weight gradient in 4 x 4 tiles; the optimiser and the target update per parameter.
-// Passes run in chunks of as many as workgroup memory holds, the samples' chunks each followed by
-// their backward pass. Every sum still runs serially in one thread, in the CPU mirror's order: an
-// activation over its inputs, a gradient entry over the samples from zero in sample order. No
-// float atomics, no tree reductions, so results do not depend on scheduling or on how items fall
-// to threads. Per gradient step at h = 10, batch 64, double DQN: 11 barriers and a chain of about
-// 275 dependent multiply-adds per thread (the kernel before, sample after sample: 709 and about
-// 5,600); tools/dqn_chain.py counts them at any width, docs/performance.md has the table.
+// dz1 in 4 x 4 tiles, the gradients of W3 a row of four actions an item, of W2 tiles of one or four
+// rows x four neurons (whichever takes fewer rounds of the threads), of b1 and the one-hot rows
+// four neurons an item; the optimiser and the target update per parameter. Passes run in chunks
+// of equal size, as few as workgroup memory allows (chunk_passes), the samples' chunks each
+// followed by their backward pass; workgroup memory holds the passes in blocks of four, so one
+// vec4 load gives four passes' (or samples') value of a neuron. Every sum still runs serially in
+// one thread, in the CPU mirror's order: an activation over its inputs, a gradient entry over the
+// samples from zero in sample order. No float atomics, no tree reductions, so results do not
+// depend on scheduling or on how items fall to threads (tile shapes and chunk sizes change no
+// bit). Per gradient step at h = 10, batch 64, double DQN: 11 barriers and a chain of about 275
+// dependent multiply-adds per thread (the kernel before, sample after sample: 709 and about
+// 5,600); the busiest warp's lane operations 4,905 (4556a34's 4 x 4 gradient tiles: 9,513);
+// tools/dqn_chain.py counts them at any width, docs/performance.md has the table.
 //
 // Every thread keeps its own copy of the agent's state and computes every control decision from
 // the same values, so control flow is uniform across the workgroup (barriers stay legal) without a
-// broadcast; thread 0 alone writes the state, replay and curve.
+// broadcast; thread 0 alone writes the state, replay and curve (and alone sums the minibatch's
+// loss, which decides nothing).
 // Prepended by the kernel table (src/kernels/table.rs): the constants and structs
 // of src/kernels/layout.rs, common/rng.wgsl, common/env.wgsl, common/policy.wgsl.
 
@@ -38,13 +44,15 @@
 
 // SYNC: src/kernels/cpu/dqn_train.rs, src/kernels/cpu/dqn_train/mirror.rs
 
-// Workgroup memory, 30 KiB whatever h. The passes in flight, a row of h floats each: layer-1 and
-// layer-2 activations (act2 then holds the samples' dz1 in the backward pass), and the samples'
-// dz2. DQN_ROWS / h passes (rounded down to a multiple of 4) fit at a time: all 192 of a batch of
-// 64 up to h = 10, 68 at h = 30, 32 at h = 64.
-var<workgroup> act1: array<f32, DQN_ROWS>;
-var<workgroup> act2: array<f32, DQN_ROWS>;
-var<workgroup> dz2: array<f32, DQN_ROWS>;
+// Workgroup memory, 30 KiB whatever h. The passes in flight, h values each: layer-1 and layer-2
+// activations (act2 then holds the samples' dz1 in the backward pass), and the samples' dz2, in
+// blocks of four passes: element [(r / 4) * h + k][r % 4] is row r's neuron k, so one vec4 load
+// gives four passes' (or samples') values of one neuron. DQN_ROWS / h passes (rounded down to a
+// multiple of 4) fit at a time; a gradient step's passes go in chunks of equal size (chunk_passes):
+// all 192 of a batch of 64 up to h = 10, three chunks of 64 at h = 30, six of 32 at h = 64.
+var<workgroup> act1: array<vec4<f32>, DQN_ROWS / 4u>;
+var<workgroup> act2: array<vec4<f32>, DQN_ROWS / 4u>;
+var<workgroup> dz2: array<vec4<f32>, DQN_ROWS / 4u>;
 // Every pass of a gradient step (see minibatch_grad: the samples, the bootstrap states on the
 // target network, on the online network): its input (the cell for one-hot, else the feature row's
 // offset, PASS_TARGET set for the target network) and its Q-values.
@@ -92,6 +100,10 @@ fn relu(z: f32) -> f32 {
     return select(0.0, z, z > 0.0);
 }
 
+fn relu4(z: vec4<f32>) -> vec4<f32> {
+    return select(vec4<f32>(0.0), z, z > vec4<f32>(0.0));
+}
+
 // Both kinds of barrier: storage writes (network, gradients, replay) and workgroup arrays are
 // read by other threads after every phase.
 fn sync() {
@@ -137,8 +149,8 @@ fn pass_net(on: u32, l: Layout, p: u32) -> u32 {
 // Forward passes p0 .. p0 + cn (p0 a multiple of 4) of the network region at net[on] (online, or
 // target for inputs with PASS_TARGET): for each layer, items of 4 x 4 outputs (four passes, four
 // neurons or the four actions), each output summed over its inputs in order; every weight loaded
-// serves four passes, every activation four outputs. Row r of act1/act2 holds pass p0 + r; the
-// Q-values go to pq. Every thread must call it.
+// serves four passes, every vec4 of activations (four passes' input k) four outputs. Block r / 4
+// of act1/act2 holds passes p0 + r; the Q-values go to pq. Every thread must call it.
 fn forward_passes(on: u32, l: Layout, p0: u32, cn: u32, lid: u32) {
     let h = l.h;
     let nj = (h + 3u) / 4u;
@@ -149,10 +161,8 @@ fn forward_passes(on: u32, l: Layout, p0: u32, cn: u32, lid: u32) {
         let rc = lanes4(r0, cn);
         let jc = lanes4(j0, h);
         let th = pass_net(on, l, p0 + r0);
-        var z = array<vec4<f32>, 4>();
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            z[q] = net4(th + l.b1, jc);
-        }
+        let bias = net4(th + l.b1, jc);
+        var z = array<vec4<f32>, 4>(bias, bias, bias, bias);
         for (var q = 0u; q < 4u; q = q + 1u) {
             let x = pin[p0 + rc[q]] & ~PASS_TARGET;
             if (params.encoding == ENC_ONEHOT) {
@@ -163,11 +173,9 @@ fn forward_passes(on: u32, l: Layout, p0: u32, cn: u32, lid: u32) {
                 }
             }
         }
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            for (var c = 0u; c < 4u; c = c + 1u) {
-                if (r0 + q < cn && j0 + c < h) {
-                    act1[(r0 + q) * h + j0 + c] = relu(z[q][c]);
-                }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            if (j0 + c < h) {
+                act1[(r0 / 4u) * h + j0 + c] = relu4(vec4<f32>(z[0][c], z[1][c], z[2][c], z[3][c]));
             }
         }
     }
@@ -175,41 +183,35 @@ fn forward_passes(on: u32, l: Layout, p0: u32, cn: u32, lid: u32) {
     for (var t = lid; t < nr * nj; t = t + DQN_THREADS) {
         let r0 = (t / nj) * 4u;
         let j0 = (t % nj) * 4u;
-        let rc = lanes4(r0, cn);
         let jc = lanes4(j0, h);
         let th = pass_net(on, l, p0 + r0);
-        var z = array<vec4<f32>, 4>();
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            z[q] = net4(th + l.b2, jc);
-        }
+        let bias = net4(th + l.b2, jc);
+        var z = array<vec4<f32>, 4>(bias, bias, bias, bias);
         for (var k = 0u; k < h; k = k + 1u) {
             let w = net4(th + l.w2 + k * h, jc);
+            let a = act1[(r0 / 4u) * h + k];
             for (var q = 0u; q < 4u; q = q + 1u) {
-                z[q] = z[q] + mulb4(w, act1[rc[q] * h + k]);
+                z[q] = z[q] + mulb4(w, a[q]);
             }
         }
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            for (var c = 0u; c < 4u; c = c + 1u) {
-                if (r0 + q < cn && j0 + c < h) {
-                    act2[(r0 + q) * h + j0 + c] = relu(z[q][c]);
-                }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            if (j0 + c < h) {
+                act2[(r0 / 4u) * h + j0 + c] = relu4(vec4<f32>(z[0][c], z[1][c], z[2][c], z[3][c]));
             }
         }
     }
     workgroupBarrier();
     for (var t = lid; t < nr; t = t + DQN_THREADS) {
         let r0 = t * 4u;
-        let rc = lanes4(r0, cn);
         let ac = vec4<u32>(0u, 1u, 2u, 3u);
         let th = pass_net(on, l, p0 + r0);
-        var z = array<vec4<f32>, 4>();
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            z[q] = net4(th + l.b3, ac);
-        }
+        let bias = net4(th + l.b3, ac);
+        var z = array<vec4<f32>, 4>(bias, bias, bias, bias);
         for (var k = 0u; k < h; k = k + 1u) {
             let w = net4(th + l.w3 + k * 4u, ac);
+            let a = act2[t * h + k];
             for (var q = 0u; q < 4u; q = q + 1u) {
-                z[q] = z[q] + mulb4(w, act2[rc[q] * h + k]);
+                z[q] = z[q] + mulb4(w, a[q]);
             }
         }
         for (var q = 0u; q < 4u; q = q + 1u) {
@@ -355,21 +357,20 @@ fn sample_errors(ap: DqnAgentParams, s0: u32, cn: u32, bp: u32, sp: u32, lid: u3
     workgroupBarrier();
 }
 
-// Rows of four of act2 (row stride h) at lanes kc: a sample's values of four neurons.
-fn act2_4(o: u32, kc: vec4<u32>) -> vec4<f32> {
-    return vec4<f32>(act2[o + kc.x], act2[o + kc.y], act2[o + kc.z], act2[o + kc.w]);
+// Row r's neurons kc of act2 (four scalar loads).
+fn act2_4(r: u32, h: u32, kc: vec4<u32>) -> vec4<f32> {
+    let o = (r / 4u) * h;
+    let c = r % 4u;
+    return vec4<f32>(act2[o + kc.x][c], act2[o + kc.y][c], act2[o + kc.z][c], act2[o + kc.w][c]);
 }
 
-fn dz2_4(o: u32, kc: vec4<u32>) -> vec4<f32> {
-    return vec4<f32>(dz2[o + kc.x], dz2[o + kc.y], dz2[o + kc.z], dz2[o + kc.w]);
-}
-
-// The backward pass of samples s0 .. s0 + cn, whose passes are rows a0 .. a0 + cn of act1/act2,
-// added to the gradient region (which the first chunk of samples starts from zero). Items: dz2
-// per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons) and of every weight gradient, each
-// gradient entry summed over the chunk's samples in order. A sample whose action is not a's adds
-// +0 to W3[.][a]'s entries, which changes no sum: one started from +0 never reaches -0. Each kind
-// of item has a loop of its own (a software rasteriser runs a branch's code even where no
+// The backward pass of samples s0 .. s0 + cn, whose passes are rows a0 .. a0 + cn of act1/act2
+// (a0 a multiple of 4), added to the gradient region (which the first chunk of samples starts
+// from zero). Items: dz2 per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons); the
+// weight gradients in tiles of one or four rows x four columns, each entry summed over the
+// chunk's samples in order, four samples' values a vec4 load. A sample whose action is not a's
+// adds +0 to W3[.][a]'s entries, which changes no sum: one started from +0 never reaches -0. Each
+// kind of item has a loop of its own (a software rasteriser runs a branch's code even where no
 // thread takes it).
 fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, sp: u32, lid: u32) {
     let h = l.h;
@@ -377,65 +378,91 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
     let first = s0 == 0u;
     let nk = (h + 3u) / 4u;
     let nr = (cn + 3u) / 4u;
+    let ab = a0 / 4u;
     let ac = vec4<u32>(0u, 1u, 2u, 3u);
     // dz2[k] = W3[k][a] g where z2[k] > 0.
     for (var t = lid; t < cn * h; t = t + DQN_THREADS) {
         let r = t / h;
         let k = t - r * h;
-        dz2[t] = select(0.0, net[on + l.w3 + k * 4u + (sact[s0 + r] & 3u)] * sg[s0 + r], act2[a0 * h + t] > 0.0);
+        let z2 = act2[(ab + r / 4u) * h + k][r % 4u];
+        dz2[(r / 4u) * h + k][r % 4u] =
+            select(0.0, net[on + l.w3 + k * 4u + (sact[s0 + r] & 3u)] * sg[s0 + r], z2 > 0.0);
     }
-    // The gradients of W3, tiles of four rows, and of b3 (row h).
-    for (var t = lid; t < (h + 4u) / 4u; t = t + DQN_THREADS) {
-        let k0 = t * 4u;
-        let kc = lanes4(k0, h + 1u);
-        var acc = array<vec4<f32>, 4>();
-        for (var c = 0u; c < 4u; c = c + 1u) {
-            acc[c] = select(net4(gr + l.w3 + kc[c] * 4u, ac), vec4<f32>(0.0), first);
-        }
-        for (var r = 0u; r < cn; r = r + 1u) {
-            let g = sg[s0 + r];
-            let hit = ac == vec4<u32>(sact[s0 + r] & 3u);
-            let a2 = act2_4((a0 + r) * h, min(kc, vec4<u32>(h - 1u)));
-            for (var c = 0u; c < 4u; c = c + 1u) {
-                // Row h of the tile is b3 (the gradient g itself).
-                let v = select(mulb(a2[c], g), g, k0 + c == h);
-                acc[c] = acc[c] + select(vec4<f32>(0.0), vec4<f32>(v), hit);
-            }
-        }
-        for (var c = 0u; c < 4u; c = c + 1u) {
-            if (k0 + c <= h) {
-                for (var a = 0u; a < 4u; a = a + 1u) {
-                    net[gr + l.w3 + (k0 + c) * 4u + a] = acc[c][a];
+    // The gradients of W3, a row of four actions an item, and of b3 (row h).
+    for (var k = lid; k <= h; k = k + DQN_THREADS) {
+        var acc = select(net4(gr + l.w3 + k * 4u, ac), vec4<f32>(0.0), first);
+        let kk = min(k, h - 1u);
+        for (var r = 0u; r < cn; r = r + 4u) {
+            let a2 = act2[(ab + r / 4u) * h + kk];
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                if (r + q < cn) {
+                    let g = sg[s0 + r + q];
+                    let hit = ac == vec4<u32>(sact[s0 + r + q] & 3u);
+                    // Row h is b3 (the gradient g itself).
+                    let v = select(mulb(a2[q], g), g, k == h);
+                    acc = acc + select(vec4<f32>(0.0), vec4<f32>(v), hit);
                 }
             }
+        }
+        for (var a = 0u; a < 4u; a = a + 1u) {
+            net[gr + l.w3 + k * 4u + a] = acc[a];
         }
     }
     sync();
     // da1[k] = sum_j W2[k][j] dz2[j], dz1 = da1 where z1 > 0 (into act2).
     for (var t = lid; t < nr * nk; t = t + DQN_THREADS) {
-        let r0 = (t / nk) * 4u;
+        let rb = t / nk;
         let k0 = (t % nk) * 4u;
-        let rc = lanes4(r0, cn);
         let kc = lanes4(k0, h);
         var da = array<vec4<f32>, 4>();
         for (var j = 0u; j < h; j = j + 1u) {
             let w = vec4<f32>(net[on + l.w2 + kc.x * h + j], net[on + l.w2 + kc.y * h + j],
                               net[on + l.w2 + kc.z * h + j], net[on + l.w2 + kc.w * h + j]);
+            let d = dz2[rb * h + j];
             for (var q = 0u; q < 4u; q = q + 1u) {
-                da[q] = da[q] + mulb4(w, dz2[rc[q] * h + j]);
+                da[q] = da[q] + mulb4(w, d[q]);
             }
         }
-        for (var q = 0u; q < 4u; q = q + 1u) {
-            for (var c = 0u; c < 4u; c = c + 1u) {
-                if (r0 + q < cn && k0 + c < h) {
-                    let at = (a0 + r0 + q) * h + k0 + c;
-                    act2[at] = select(0.0, da[q][c], act1[at] > 0.0);
-                }
+        for (var c = 0u; c < 4u; c = c + 1u) {
+            if (k0 + c < h) {
+                let at = (ab + rb) * h + k0 + c;
+                let dz = vec4<f32>(da[0][c], da[1][c], da[2][c], da[3][c]);
+                act2[at] = select(vec4<f32>(0.0), dz, act1[at] > vec4<f32>(0.0));
             }
         }
     }
-    // The gradients of W2 and b2 (row h of the tiles).
-    for (var t = lid; t < (h + 4u) / 4u * nk; t = t + DQN_THREADS) {
+    // The gradients of W2 and b2 (row h): tiles of four rows x four neurons where that takes no
+    // more rounds of the threads (per row of the tiles) than tiles of one row.
+    let n4 = (h + 4u) / 4u * nk;
+    let n1 = (h + 1u) * nk;
+    let rows4 = (n4 + DQN_THREADS - 1u) / DQN_THREADS * 4u <= (n1 + DQN_THREADS - 1u) / DQN_THREADS;
+    for (var t = lid; t < select(n1, 0u, rows4); t = t + DQN_THREADS) {
+        let k = t / nk;
+        let j0 = (t - k * nk) * 4u;
+        let jc = lanes4(j0, h);
+        let kk = min(k, h - 1u);
+        var acc = select(net4(gr + l.w2 + k * h, jc), vec4<f32>(0.0), first);
+        for (var r = 0u; r < cn; r = r + 4u) {
+            let o = (r / 4u) * h;
+            let d0 = dz2[o + jc.x];
+            let d1 = dz2[o + jc.y];
+            let d2 = dz2[o + jc.z];
+            let d3 = dz2[o + jc.w];
+            let a1 = act1[(ab + r / 4u) * h + kk];
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                if (r + q < cn) {
+                    let d = vec4<f32>(d0[q], d1[q], d2[q], d3[q]);
+                    acc = acc + select(mulb4(d, a1[q]), d, k == h);
+                }
+            }
+        }
+        for (var e = 0u; e < 4u; e = e + 1u) {
+            if (j0 + e < h) {
+                net[gr + l.w2 + k * h + j0 + e] = acc[e];
+            }
+        }
+    }
+    for (var t = lid; t < select(0u, n4, rows4); t = t + DQN_THREADS) {
         let k0 = (t / nk) * 4u;
         let j0 = (t % nk) * 4u;
         let kc = lanes4(k0, h + 1u);
@@ -444,11 +471,22 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
         for (var c = 0u; c < 4u; c = c + 1u) {
             acc[c] = select(net4(gr + l.w2 + kc[c] * h, jc), vec4<f32>(0.0), first);
         }
-        for (var r = 0u; r < cn; r = r + 1u) {
-            let d = dz2_4(r * h, jc);
-            for (var c = 0u; c < 4u; c = c + 1u) {
-                let a1 = act1[(a0 + r) * h + min(kc[c], h - 1u)];
-                acc[c] = acc[c] + select(mulb4(d, a1), d, kc[c] == h);
+        for (var r = 0u; r < cn; r = r + 4u) {
+            let o = (r / 4u) * h;
+            let d0 = dz2[o + jc.x];
+            let d1 = dz2[o + jc.y];
+            let d2 = dz2[o + jc.z];
+            let d3 = dz2[o + jc.w];
+            let oa = (ab + r / 4u) * h;
+            var a1 = array<vec4<f32>, 4>(act1[oa + min(kc.x, h - 1u)], act1[oa + min(kc.y, h - 1u)],
+                                         act1[oa + min(kc.z, h - 1u)], act1[oa + min(kc.w, h - 1u)]);
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                if (r + q < cn) {
+                    let d = vec4<f32>(d0[q], d1[q], d2[q], d3[q]);
+                    for (var c = 0u; c < 4u; c = c + 1u) {
+                        acc[c] = acc[c] + select(mulb4(d, a1[c][q]), d, kc[c] == h);
+                    }
+                }
             }
         }
         for (var c = 0u; c < 4u; c = c + 1u) {
@@ -465,8 +503,17 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
         let k0 = t * 4u;
         let kc = lanes4(k0, h);
         var acc = select(net4(gr + l.b1, kc), vec4<f32>(0.0), first);
-        for (var r = 0u; r < cn; r = r + 1u) {
-            acc = acc + act2_4((a0 + r) * h, kc);
+        for (var r = 0u; r < cn; r = r + 4u) {
+            let o = (ab + r / 4u) * h;
+            let v0 = act2[o + kc.x];
+            let v1 = act2[o + kc.y];
+            let v2 = act2[o + kc.z];
+            let v3 = act2[o + kc.w];
+            for (var q = 0u; q < 4u; q = q + 1u) {
+                if (r + q < cn) {
+                    acc = acc + vec4<f32>(v0[q], v1[q], v2[q], v3[q]);
+                }
+            }
         }
         for (var c = 0u; c < 4u; c = c + 1u) {
             if (k0 + c < h) {
@@ -484,7 +531,7 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
             let at = gr + l.w1 + pin[sp + i] * h;
             var acc = select(net4(at, kc), vec4<f32>(0.0), sprev[i] == NEVER);
             for (var j = i; j != NEVER && j < s0 + cn; j = snext[j]) {
-                acc = acc + act2_4((a0 + j - s0) * h, kc);
+                acc = acc + act2_4(a0 + j - s0, h, kc);
             }
             for (var c = 0u; c < 4u; c = c + 1u) {
                 if (k0 + c < h) {
@@ -506,7 +553,7 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
         }
         for (var r = 0u; r < cn; r = r + 1u) {
             let x = pin[sp + s0 + r];
-            let dz = act2_4((a0 + r) * h, kc);
+            let dz = act2_4(a0 + r, h, kc);
             for (var e = 0u; e < 4u; e = e + 1u) {
                 acc[e] = acc[e] + mulb4(dz, feat[x + dc[e]]);
             }
@@ -522,7 +569,16 @@ fn backward(on: u32, l: Layout, ap: DqnAgentParams, s0: u32, cn: u32, a0: u32, s
     sync();
 }
 
-// The gradient of the minibatch in samp into the gradient region; returns the summed loss.
+// Passes per chunk of a gradient step's np passes: as few chunks as workgroup memory allows
+// (DQN_ROWS / h passes, a multiple of 4, each), of equal size (rounded up to a multiple of 4).
+fn chunk_passes(np: u32, h: u32) -> u32 {
+    let most = DQN_ROWS / h / 4u * 4u;
+    let chunks = (np + most - 1u) / most;
+    return ((np + chunks - 1u) / chunks + 3u) / 4u * 4u;
+}
+
+// The gradient of the minibatch in samp into the gradient region; returns the summed loss (in
+// thread 0; 0 in the others).
 fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> f32 {
     let h = l.h;
     let b = ap.batch;
@@ -543,10 +599,11 @@ fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> 
     workgroupBarrier();
     // One-hot: the samples of each W1 row, as a list in sample order.
     for (var i = lid; i < select(0u, b, params.encoding == ENC_ONEHOT); i = i + DQN_THREADS) {
+        let x = pin[sp + i];
         var prev = NEVER;
         var next = NEVER;
         for (var j = 0u; j < b; j = j + 1u) {
-            if (pin[sp + j] == pin[sp + i]) {
+            if (pin[sp + j] == x) {
                 if (j < i) {
                     prev = j;
                 } else if (j > i && next == NEVER) {
@@ -559,8 +616,8 @@ fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> 
     }
     // The passes in chunks of as many as workgroup memory holds, each chunk's samples (the last
     // chunks') followed by their errors and backward pass.
-    let per = DQN_ROWS / h / 4u * 4u;
     let np = sp + bp;
+    let per = chunk_passes(np, h);
     for (var p0 = 0u; p0 < np; p0 = p0 + per) {
         let p1 = min(p0 + per, np);
         forward_passes(on, l, p0, p1 - p0, lid);
@@ -571,9 +628,12 @@ fn minibatch_grad(on: u32, l: Layout, ap: DqnAgentParams, ro: u32, lid: u32) -> 
             backward(on, l, ap, s0, cn, sp + s0 - p0, sp, lid);
         }
     }
+    // Thread 0's alone: only it writes the state and the curve that hold the loss.
     var batch_loss = 0.0;
-    for (var i = 0u; i < b; i = i + 1u) {
-        batch_loss = batch_loss + sloss[i];
+    if (lid == 0u) {
+        for (var i = 0u; i < b; i = i + 1u) {
+            batch_loss = batch_loss + sloss[i];
+        }
     }
     return batch_loss;
 }

@@ -9,12 +9,11 @@
 
 use std::borrow::Cow;
 
+use super::cpu::dqn_train::mirror::chunk_passes;
 use super::cpu::dqn_train::{net_region_len, NetLayout, REPLAY_WORDS};
 use super::exec::{params_block, words, Exec};
 use super::gpu::{Part, Rebase};
-use super::layout::{
-    DqnAgentParams, DqnAgentState, DqnParams, DQN_ROWS, DQN_THREADS, ENC_ONEHOT, FLAG_DOUBLE_Q,
-};
+use super::layout::{DqnAgentParams, DqnAgentState, DqnParams, DQN_THREADS, ENC_ONEHOT, FLAG_DOUBLE_Q};
 use super::q_learn::longest_walk;
 use super::table::bind::dqn_train::{
     agents as AGENTS, curve as CURVE, net as NET, replay as REPLAY, state as STATE, Named,
@@ -67,19 +66,21 @@ fn loop_cost(p: &DqnParams, ap: &DqnAgentParams, walk: u32) -> u64 {
         let nr = n.div_ceil(4);
         items(nr * nk) * (2 + 4 * d + h) + items(nr) * (1 + h)
     };
+    // Sums over a chunk's samples run over blocks of four (a vec4 of four samples' values).
     let backward = |n: u64| {
         let rows = if onehot { items(n * nk) * (1 + n) } else { items(d.div_ceil(4) * nk) * (1 + n) };
+        let blocks = 1 + n.div_ceil(4);
         items(n)
             + items(n * h)
-            + items(nk1) * (1 + n)
+            + items(h + 1) * blocks
             + items(n.div_ceil(4) * nk) * (1 + h)
-            + items(nk1 * nk) * (1 + n)
-            + items(nk) * (1 + n)
+            + (items(nk1 * nk) + items((h + 1) * nk)) * blocks
+            + items(nk) * blocks
             + rows
     };
     let bp = b.div_ceil(4) * 4;
     let np = if ap.flags & FLAG_DOUBLE_Q != 0 { 3 } else { 2 } * bp;
-    let per = DQN_ROWS as u64 / h / 4 * 4;
+    let per = chunk_passes(np as usize, h as usize) as u64;
     let (mut passes, mut p0) = (0, 0);
     while p0 < np {
         let p1 = (p0 + per).min(np);

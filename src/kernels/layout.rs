@@ -134,8 +134,9 @@ device_consts! {
     /// out their items among (the kernel table's `WORKGROUP`).
     DQN_THREADS = 64;
     /// Floats of each of `dqn_train`'s three per-pass arrays in workgroup memory (layer-1 and
-    /// layer-2 activations, the backward pass's `dz2`): a gradient step runs `DQN_ROWS / h`
-    /// forward passes at a time (30 KiB of workgroup memory in all).
+    /// layer-2 activations, the backward pass's `dz2`; `DQN_ROWS / 4` vec4s of four passes each): a
+    /// gradient step runs its forward passes in chunks of at most `DQN_ROWS / h` (30 KiB of
+    /// workgroup memory in all).
     DQN_ROWS = 2048;
     /// Forward passes a gradient step may make: its samples, the target network's bootstrap
     /// states and, for double DQN, the online network's (3 * `MAX_BATCH`).

@@ -16,9 +16,9 @@ use crate::kernels::cpu::common::policy::{
     argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb,
 };
 use crate::kernels::layout::{
-    DqnAgentParams, DqnAgentState, DQN_PASSES, DQN_ROWS, DRAW_EXPLORE, DRAW_SAMPLE, ENC_ONEHOT, ENTRY_BUMP,
-    ENTRY_CELL, ENTRY_GOAL, ENTRY_LAST, EPS_NONE, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, LOSS_HUBER, MAX_BATCH,
-    NEVER, OPT_ADAM, PASS_TARGET,
+    DqnAgentParams, DqnAgentState, DQN_PASSES, DQN_ROWS, DQN_THREADS, DRAW_EXPLORE, DRAW_SAMPLE, ENC_ONEHOT,
+    ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, ENTRY_LAST, EPS_NONE, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, LOSS_HUBER,
+    MAX_BATCH, NEVER, OPT_ADAM, PASS_TARGET,
 };
 use crate::rng;
 
@@ -26,13 +26,14 @@ const B: usize = MAX_BATCH as usize;
 const ROWS: usize = DQN_ROWS as usize;
 const PASSES: usize = DQN_PASSES as usize;
 
-/// The kernel's workgroup memory (see the WGSL): the passes in flight (`act1`, `act2`, `dz2`, a
-/// row of `h` floats each), every pass's input and Q-values, and the per-sample values.
+/// The kernel's workgroup memory (see the WGSL): the passes in flight (`act1`, `act2`, `dz2`, `h`
+/// values each, in blocks of four passes: `[(r / 4) * h + k][r % 4]` is row `r`'s neuron `k`),
+/// every pass's input and Q-values, and the per-sample values.
 #[derive(Clone, Debug)]
 pub struct Workgroup {
-    act1: Vec<f32>,
-    act2: Vec<f32>,
-    dz2: Vec<f32>,
+    act1: Vec<V4>,
+    act2: Vec<V4>,
+    dz2: Vec<V4>,
     pin: Vec<u32>,
     pq: Vec<f32>,
     samp: [u32; B],
@@ -48,9 +49,9 @@ pub struct Workgroup {
 impl Default for Workgroup {
     fn default() -> Self {
         Self {
-            act1: vec![0.0; ROWS],
-            act2: vec![0.0; ROWS],
-            dz2: vec![0.0; ROWS],
+            act1: vec![[0.0; 4]; ROWS / 4],
+            act2: vec![[0.0; 4]; ROWS / 4],
+            dz2: vec![[0.0; 4]; ROWS / 4],
             pin: vec![0; PASSES],
             pq: vec![0.0; 4 * PASSES],
             samp: [0; B],
@@ -93,6 +94,10 @@ fn relu(z: f32) -> f32 {
     } else {
         0.0
     }
+}
+
+fn relu4(z: V4) -> V4 {
+    z.map(relu)
 }
 
 /// The input of cell `cell` of maze `m` as a pass input (the cell for one-hot, else the feature
@@ -148,7 +153,7 @@ fn pass_net(wg: &Workgroup, l: &super::NetLayout, p: usize) -> usize {
 
 /// Forward passes `p0 .. p0 + cn` (`p0` a multiple of 4): for each layer, items of 4 x 4 outputs
 /// (four passes, four neurons or the four actions), each output summed over its inputs in order.
-/// Row `r` of act1/act2 holds pass `p0 + r`, the Q-values go to pq.
+/// Block `r / 4` of act1/act2 holds passes `p0 + r`, the Q-values go to pq.
 // SYNC: shaders/dqn_train.wgsl (forward_passes)
 fn forward_passes(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, p0: usize, cn: usize) {
     let (p, l) = (cx.p, &cx.l);
@@ -161,10 +166,8 @@ fn forward_passes(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, p0: usize, c
         let rc = lanes4(r0, cn);
         let jc = lanes4(j0, h);
         let th = pass_net(wg, l, p0 + r0);
-        let mut z = [[0.0f32; 4]; 4];
-        for q in 0..4 {
-            z[q] = net4(net, th + l.b1, jc);
-        }
+        let bias = net4(net, th + l.b1, jc);
+        let mut z = [bias; 4];
         for q in 0..4 {
             let x = (wg.pin[p0 + rc[q]] & !PASS_TARGET) as usize;
             if p.encoding == ENC_ONEHOT {
@@ -175,51 +178,43 @@ fn forward_passes(wg: &mut Workgroup, net: &[f32], cx: &DqnCtx<'_>, p0: usize, c
                 }
             }
         }
-        for q in 0..4 {
-            for c in 0..4 {
-                if r0 + q < cn && j0 + c < h {
-                    wg.act1[(r0 + q) * h + j0 + c] = relu(z[q][c]);
-                }
+        for c in 0..4 {
+            if j0 + c < h {
+                wg.act1[(r0 / 4) * h + j0 + c] = relu4([z[0][c], z[1][c], z[2][c], z[3][c]]);
             }
         }
     }
     for t in 0..nr * nj {
         let r0 = (t / nj) * 4;
         let j0 = (t % nj) * 4;
-        let rc = lanes4(r0, cn);
         let jc = lanes4(j0, h);
         let th = pass_net(wg, l, p0 + r0);
-        let mut z = [[0.0f32; 4]; 4];
-        for q in 0..4 {
-            z[q] = net4(net, th + l.b2, jc);
-        }
+        let bias = net4(net, th + l.b2, jc);
+        let mut z = [bias; 4];
         for k in 0..h {
             let w = net4(net, th + l.w2 + k * h, jc);
+            let a = wg.act1[(r0 / 4) * h + k];
             for q in 0..4 {
-                z[q] = add4(z[q], mulb4(w, wg.act1[rc[q] * h + k]));
+                z[q] = add4(z[q], mulb4(w, a[q]));
             }
         }
-        for q in 0..4 {
-            for c in 0..4 {
-                if r0 + q < cn && j0 + c < h {
-                    wg.act2[(r0 + q) * h + j0 + c] = relu(z[q][c]);
-                }
+        for c in 0..4 {
+            if j0 + c < h {
+                wg.act2[(r0 / 4) * h + j0 + c] = relu4([z[0][c], z[1][c], z[2][c], z[3][c]]);
             }
         }
     }
     for t in 0..nr {
         let r0 = t * 4;
-        let rc = lanes4(r0, cn);
         let ac = [0, 1, 2, 3];
         let th = pass_net(wg, l, p0 + r0);
-        let mut z = [[0.0f32; 4]; 4];
-        for q in 0..4 {
-            z[q] = net4(net, th + l.b3, ac);
-        }
+        let bias = net4(net, th + l.b3, ac);
+        let mut z = [bias; 4];
         for k in 0..h {
             let w = net4(net, th + l.w3 + k * 4, ac);
+            let a = wg.act2[t * h + k];
             for q in 0..4 {
-                z[q] = add4(z[q], mulb4(w, wg.act2[rc[q] * h + k]));
+                z[q] = add4(z[q], mulb4(w, a[q]));
             }
         }
         for q in 0..4 {
@@ -383,12 +378,9 @@ fn sample_errors(wg: &mut Workgroup, cx: &DqnCtx<'_>, s0: usize, cn: usize, bp: 
     }
 }
 
-fn act2_4(wg: &Workgroup, o: usize, kc: [usize; 4]) -> V4 {
-    gather4(kc, |k| wg.act2[o + k])
-}
-
-fn dz2_4(wg: &Workgroup, o: usize, kc: [usize; 4]) -> V4 {
-    gather4(kc, |k| wg.dz2[o + k])
+/// Row `r`'s neurons `kc` of act2.
+fn act2_4(wg: &Workgroup, r: usize, h: usize, kc: [usize; 4]) -> V4 {
+    gather4(kc, |k| wg.act2[(r / 4) * h + k][r % 4])
 }
 
 /// Four lanes of `v` where `hit`, else +0.
@@ -396,12 +388,24 @@ fn keep4(v: V4, hit: [bool; 4]) -> V4 {
     [0, 1, 2, 3].map(|a| if hit[a] { v[a] } else { 0.0 })
 }
 
+/// Lane `q` of each of four vectors.
+fn lane_of(v: [V4; 4], q: usize) -> V4 {
+    [v[0][q], v[1][q], v[2][q], v[3][q]]
+}
+
+/// Whether the gradients of W2 and b2 go in tiles of four rows (else one): where that takes no
+/// more rounds of the kernel's threads per row of the tiles.
+fn w2_rows4(h: usize) -> bool {
+    let (nk, th) = (h.div_ceil(4), DQN_THREADS as usize);
+    ((h + 4) / 4 * nk).div_ceil(th) * 4 <= ((h + 1) * nk).div_ceil(th)
+}
+
 /// The backward pass of samples `s0 .. s0 + cn`, whose passes are rows `a0 .. a0 + cn` of
-/// act1/act2, added to the gradient region (which the first chunk of samples starts from zero):
-/// dz2 per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons) and of every weight gradient,
-/// each gradient entry summed over the chunk's samples in order. A sample whose action is not
-/// `a`'s adds +0 to `W3[.][a]`'s entries, which changes no sum: one started from +0 never
-/// reaches -0.
+/// act1/act2 (`a0` a multiple of 4), added to the gradient region (which the first chunk of
+/// samples starts from zero): dz2 per (sample, neuron); 4 x 4 tiles of dz1 (samples x neurons);
+/// the weight gradients in tiles of one or four rows x four columns, each entry summed over the
+/// chunk's samples in order. A sample whose action is not `a`'s adds +0 to `W3[.][a]`'s entries,
+/// which changes no sum: one started from +0 never reaches -0.
 // SYNC: shaders/dqn_train.wgsl (backward)
 fn backward(
     wg: &mut Workgroup,
@@ -418,60 +422,79 @@ fn backward(
     let first = s0 == 0;
     let nk = h.div_ceil(4);
     let nr = cn.div_ceil(4);
+    let ab = a0 / 4;
     let ac = [0, 1, 2, 3];
     for t in 0..cn * h {
         let r = t / h;
         let k = t - r * h;
         let a = (wg.sact[s0 + r] & 3) as usize;
-        wg.dz2[t] = if wg.act2[a0 * h + t] > 0.0 { net[l.w3 + k * 4 + a] * wg.sg[s0 + r] } else { 0.0 };
+        let z2 = wg.act2[(ab + r / 4) * h + k][r % 4];
+        wg.dz2[(r / 4) * h + k][r % 4] = if z2 > 0.0 { net[l.w3 + k * 4 + a] * wg.sg[s0 + r] } else { 0.0 };
     }
-    for t in 0..(h + 4) / 4 {
-        let k0 = t * 4;
-        let kc = lanes4(k0, h + 1);
-        let mut acc = [[0.0f32; 4]; 4];
-        for c in 0..4 {
-            acc[c] = if first { [0.0; 4] } else { net4(net, gr + l.w3 + kc[c] * 4, ac) };
-        }
-        for r in 0..cn {
-            let g = wg.sg[s0 + r];
-            let hit = ac.map(|a| a as u32 == wg.sact[s0 + r] & 3);
-            let a2 = act2_4(wg, (a0 + r) * h, kc.map(|k| k.min(h - 1)));
-            for c in 0..4 {
-                // Row h of the tile is b3 (the gradient g itself).
-                let v = if k0 + c == h { g } else { mulb(a2[c], g) };
-                acc[c] = add4(acc[c], keep4([v; 4], hit));
-            }
-        }
-        for c in 0..4 {
-            if k0 + c <= h {
-                for a in 0..4 {
-                    net[gr + l.w3 + (k0 + c) * 4 + a] = acc[c][a];
+    for k in 0..=h {
+        let mut acc = if first { [0.0; 4] } else { net4(net, gr + l.w3 + k * 4, ac) };
+        let kk = k.min(h - 1);
+        for r in (0..cn).step_by(4) {
+            let a2 = wg.act2[(ab + r / 4) * h + kk];
+            for q in 0..4 {
+                if r + q < cn {
+                    let g = wg.sg[s0 + r + q];
+                    let hit = ac.map(|a| a as u32 == wg.sact[s0 + r + q] & 3);
+                    // Row h is b3 (the gradient g itself).
+                    let v = if k == h { g } else { mulb(a2[q], g) };
+                    acc = add4(acc, keep4([v; 4], hit));
                 }
             }
         }
+        for a in 0..4 {
+            net[gr + l.w3 + k * 4 + a] = acc[a];
+        }
     }
     for t in 0..nr * nk {
-        let r0 = (t / nk) * 4;
+        let rb = t / nk;
         let k0 = (t % nk) * 4;
-        let rc = lanes4(r0, cn);
         let kc = lanes4(k0, h);
         let mut da = [[0.0f32; 4]; 4];
         for j in 0..h {
             let w = gather4(kc, |k| net[l.w2 + k * h + j]);
+            let d = wg.dz2[rb * h + j];
             for q in 0..4 {
-                da[q] = add4(da[q], mulb4(w, wg.dz2[rc[q] * h + j]));
+                da[q] = add4(da[q], mulb4(w, d[q]));
             }
         }
-        for q in 0..4 {
-            for c in 0..4 {
-                if r0 + q < cn && k0 + c < h {
-                    let at = (a0 + r0 + q) * h + k0 + c;
-                    wg.act2[at] = if wg.act1[at] > 0.0 { da[q][c] } else { 0.0 };
-                }
+        for c in 0..4 {
+            if k0 + c < h {
+                let at = (ab + rb) * h + k0 + c;
+                let m = wg.act1[at];
+                wg.act2[at] = [0, 1, 2, 3].map(|q| if m[q] > 0.0 { da[q][c] } else { 0.0 });
             }
         }
     }
-    for t in 0..(h + 4) / 4 * nk {
+    let rows4 = w2_rows4(h);
+    for t in 0..if rows4 { 0 } else { (h + 1) * nk } {
+        let k = t / nk;
+        let j0 = (t - k * nk) * 4;
+        let jc = lanes4(j0, h);
+        let kk = k.min(h - 1);
+        let mut acc = if first { [0.0; 4] } else { net4(net, gr + l.w2 + k * h, jc) };
+        for r in (0..cn).step_by(4) {
+            let o = (r / 4) * h;
+            let d4 = jc.map(|j| wg.dz2[o + j]);
+            let a1 = wg.act1[(ab + r / 4) * h + kk];
+            for q in 0..4 {
+                if r + q < cn {
+                    let d = lane_of(d4, q);
+                    acc = add4(acc, if k == h { d } else { mulb4(d, a1[q]) });
+                }
+            }
+        }
+        for e in 0..4 {
+            if j0 + e < h {
+                net[gr + l.w2 + k * h + j0 + e] = acc[e];
+            }
+        }
+    }
+    for t in 0..if rows4 { (h + 4) / 4 * nk } else { 0 } {
         let k0 = (t / nk) * 4;
         let j0 = (t % nk) * 4;
         let kc = lanes4(k0, h + 1);
@@ -480,11 +503,18 @@ fn backward(
         for c in 0..4 {
             acc[c] = if first { [0.0; 4] } else { net4(net, gr + l.w2 + kc[c] * h, jc) };
         }
-        for r in 0..cn {
-            let d = dz2_4(wg, r * h, jc);
-            for c in 0..4 {
-                let a1 = wg.act1[(a0 + r) * h + kc[c].min(h - 1)];
-                acc[c] = add4(acc[c], if kc[c] == h { d } else { mulb4(d, a1) });
+        for r in (0..cn).step_by(4) {
+            let o = (r / 4) * h;
+            let d4 = jc.map(|j| wg.dz2[o + j]);
+            let oa = (ab + r / 4) * h;
+            let a1 = kc.map(|k| wg.act1[oa + k.min(h - 1)]);
+            for q in 0..4 {
+                if r + q < cn {
+                    let d = lane_of(d4, q);
+                    for c in 0..4 {
+                        acc[c] = add4(acc[c], if kc[c] == h { d } else { mulb4(d, a1[c][q]) });
+                    }
+                }
             }
         }
         for c in 0..4 {
@@ -499,8 +529,14 @@ fn backward(
         let k0 = t * 4;
         let kc = lanes4(k0, h);
         let mut acc = if first { [0.0; 4] } else { net4(net, gr + l.b1, kc) };
-        for r in 0..cn {
-            acc = add4(acc, act2_4(wg, (a0 + r) * h, kc));
+        for r in (0..cn).step_by(4) {
+            let o = (ab + r / 4) * h;
+            let v4 = kc.map(|k| wg.act2[o + k]);
+            for q in 0..4 {
+                if r + q < cn {
+                    acc = add4(acc, lane_of(v4, q));
+                }
+            }
         }
         for c in 0..4 {
             if k0 + c < h {
@@ -519,7 +555,7 @@ fn backward(
             let mut acc = if prev == NEVER { [0.0; 4] } else { net4(net, at, kc) };
             let mut j = i as u32;
             while j != NEVER && (j as usize) < s0 + cn {
-                acc = add4(acc, act2_4(wg, (a0 + j as usize - s0) * h, kc));
+                acc = add4(acc, act2_4(wg, a0 + j as usize - s0, h, kc));
                 j = wg.snext[j as usize];
             }
             for c in 0..4 {
@@ -542,7 +578,7 @@ fn backward(
         }
         for r in 0..cn {
             let x = wg.pin[sp + s0 + r] as usize;
-            let dz = act2_4(wg, (a0 + r) * h, kc);
+            let dz = act2_4(wg, a0 + r, h, kc);
             for e in 0..4 {
                 acc[e] = add4(acc[e], mulb4(dz, cx.feat[x + dc[e]]));
             }
@@ -565,6 +601,15 @@ fn pass_slots(ap: &DqnAgentParams) -> (usize, usize) {
     (bp, if ap.flags & FLAG_DOUBLE_Q != 0 { 2 } else { 1 } * bp)
 }
 
+/// Passes per chunk of a gradient step's `np` passes: as few chunks as workgroup memory allows
+/// (`DQN_ROWS / h` passes, a multiple of 4, each), of equal size (rounded up to a multiple of 4).
+// SYNC: shaders/dqn_train.wgsl (chunk_passes)
+pub fn chunk_passes(np: usize, h: usize) -> usize {
+    let most = ROWS / h / 4 * 4;
+    let chunks = np.div_ceil(most);
+    np.div_ceil(chunks).div_ceil(4) * 4
+}
+
 /// The gradient of the minibatch in `wg` (its replay indices, `samp`) into the gradient region of
 /// `net`; returns the summed loss (`inv_batch` times it is the mean).
 // SYNC: shaders/dqn_train.wgsl (minibatch_grad)
@@ -582,10 +627,11 @@ pub fn minibatch_grad(wg: &mut Workgroup, net: &mut [f32], replay: &[u32], cx: &
         }
     }
     for i in 0..if p.encoding == ENC_ONEHOT { b } else { 0 } {
+        let x = wg.pin[sp + i];
         let mut prev = NEVER;
         let mut next = NEVER;
         for j in 0..b {
-            if wg.pin[sp + j] == wg.pin[sp + i] {
+            if wg.pin[sp + j] == x {
                 if j < i {
                     prev = j as u32;
                 } else if j > i && next == NEVER {
@@ -596,8 +642,8 @@ pub fn minibatch_grad(wg: &mut Workgroup, net: &mut [f32], replay: &[u32], cx: &
         wg.sprev[i] = prev;
         wg.snext[i] = next;
     }
-    let per = ROWS / h / 4 * 4;
     let np = sp + bp;
+    let per = chunk_passes(np, h);
     for p0 in (0..np).step_by(per) {
         let p1 = (p0 + per).min(np);
         forward_passes(wg, net, cx, p0, p1 - p0);
