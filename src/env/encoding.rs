@@ -80,26 +80,22 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
     }
     let mut feat = vec![0.0f32; mazes.len() * cells as usize * d];
     for (m, maze) in mazes.iter().enumerate() {
-        let inv = |n: usize| if n > 1 { 1.0 / (n - 1) as f64 } else { 0.0 };
-        let (ih, iw) = (inv(maze.height()), inv(maze.width()));
+        let scale = CoordsScale::new(maze);
+        let (ih, iw) = (scale.row, scale.col);
         let goals: Vec<(usize, usize)> = maze.goals().iter().map(|&g| maze.coords(g)).collect();
         let trans = transition_table(maze);
         for cell in 0..maze.len() {
             let (r, c) = maze.coords(cell);
             let x = &mut feat[(m * cells as usize + cell) * d..][..d];
-            let pos = [r as f64 * ih, c as f64 * iw];
+            let pos = scale.of(cell as u32);
             match encoding {
                 Encoding::OneHot => {}
-                Encoding::Coords => {
-                    x[0] = pos[0] as f32;
-                    x[1] = pos[1] as f32;
-                }
+                Encoding::Coords => x.copy_from_slice(&pos),
                 Encoding::Sensors => {
                     for a in 0..4 {
                         x[a] = (trans[cell * 4 + a] & ENTRY_BUMP != 0) as u32 as f32;
                     }
-                    x[4] = pos[0] as f32;
-                    x[5] = pos[1] as f32;
+                    x[4..6].copy_from_slice(&pos);
                     let near = goals
                         .iter()
                         .min_by_key(|&&(gr, gc)| gr.abs_diff(r) + gc.abs_diff(c))
@@ -112,6 +108,49 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
         }
     }
     feat
+}
+
+/// The `coords` features of a maze's cells, computed from the cell index: `[r / (H - 1), c / (W -
+/// 1)]` (0 for a dimension of one cell), each quotient taken in f64 and rounded to f32 once. The
+/// feature table's rows are these, and so is a `coords` observation, which computes them instead of
+/// reading a table (on a pool, 8 bytes a cell of every maze read at random).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CoordsScale {
+    width: u32,
+    /// `ceil(2^shift / width)`: the row of a cell is `(cell * magic) >> shift`, exact for every
+    /// cell index below 2^24 ([`crate::maze::MAX_CELLS`]) with `shift = 24 + ceil(log2(width))`
+    /// (Granlund and Montgomery's bound; a test checks it against integer division).
+    magic: u64,
+    shift: u32,
+    /// `1 / (H - 1)`, or 0 for one row.
+    row: f64,
+    /// `1 / (W - 1)`, or 0 for one column.
+    col: f64,
+}
+
+impl CoordsScale {
+    /// The scale of `maze`.
+    pub fn new(maze: &Maze) -> Self {
+        let inv = |n: usize| if n > 1 { 1.0 / (n - 1) as f64 } else { 0.0 };
+        let width = maze.width() as u32;
+        let shift = 24 + (32 - (width - 1).leading_zeros());
+        let magic = (1u64 << shift).div_ceil(width as u64);
+        Self { width, magic, shift, row: inv(maze.height()), col: inv(maze.width()) }
+    }
+
+    /// The row and column of cell `cell` (row-major index).
+    #[inline(always)]
+    pub fn row_col(&self, cell: u32) -> (u32, u32) {
+        let r = ((cell as u64).wrapping_mul(self.magic) >> self.shift) as u32;
+        (r, cell.wrapping_sub(r.wrapping_mul(self.width)))
+    }
+
+    /// The `coords` features of cell `cell` (row-major index).
+    #[inline(always)]
+    pub fn of(&self, cell: u32) -> [f32; 2] {
+        let (r, c) = self.row_col(cell);
+        [(r as f64 * self.row) as f32, (c as f64 * self.col) as f32]
+    }
 }
 
 /// Largest view side (`obs="view"`, `--view-size`).
@@ -136,10 +175,9 @@ pub fn check_view_size(k: u32) -> crate::error::Result<u32> {
 #[derive(Clone, Debug)]
 pub struct ViewTable {
     k: usize,
-    /// Per maze: the offset of its padded grid in `grid` and its padded width.
-    mazes: Vec<(usize, usize)>,
-    /// Per maze its unpadded width (a cell's column is `cell % width`).
-    widths: Vec<usize>,
+    /// Per maze: the offset of its padded grid in `grid`, its padded width, and its scale (a
+    /// cell's row and column without a division).
+    mazes: Vec<(usize, usize, CoordsScale)>,
     /// Every maze's padded grid, `(H + k - 1) x (W + k - 1) x 2` bytes.
     grid: Vec<u8>,
 }
@@ -149,7 +187,7 @@ impl ViewTable {
     pub fn new(mazes: &[Maze], k: u32) -> crate::error::Result<Self> {
         let k = check_view_size(k)? as usize;
         let r = k / 2;
-        let mut t = Self { k, mazes: Vec::with_capacity(mazes.len()), widths: Vec::new(), grid: Vec::new() };
+        let mut t = Self { k, mazes: Vec::with_capacity(mazes.len()), grid: Vec::new() };
         for maze in mazes {
             let (h, w) = (maze.height(), maze.width());
             let pw = w + 2 * r;
@@ -165,8 +203,7 @@ impl ViewTable {
                     g[(pr * pw + pc) * 2 + 1] = (cell == crate::maze::Cell::Goal) as u8;
                 }
             }
-            t.mazes.push((off, pw));
-            t.widths.push(w);
+            t.mazes.push((off, pw, CoordsScale::new(maze)));
         }
         Ok(t)
     }
@@ -201,26 +238,87 @@ impl ViewTable {
         }
     }
 
+    /// The bytes of the padded grid the view of `cell` on maze `m` covers (its first row starts
+    /// at 0, the next ones `stride` bytes apart), and `stride`: one bounds check for the window.
+    #[inline(always)]
+    fn window(&self, row_bytes: usize, m: usize, cell: u32) -> (&[u8], usize) {
+        let (off, pw, scale) = self.mazes[m];
+        let (row, col) = scale.row_col(cell);
+        let (start, stride) = (off + (row as usize * pw + col as usize) * 2, pw * 2);
+        (&self.grid[start..start + (self.k - 1) * stride + row_bytes], stride)
+    }
+
     #[inline(always)]
     fn rows<const B: usize>(&self, m: usize, cell: u32, out: &mut [u8]) {
-        let (off, pw) = self.mazes[m];
-        let w = self.widths[m];
-        let (row, col) = (cell as usize / w, cell as usize % w);
+        let (win, stride) = self.window(B, m, cell);
         for (dr, dst) in out.chunks_exact_mut(B).enumerate() {
-            let start = off + ((row + dr) * pw + col) * 2;
-            let src: &[u8; B] = self.grid[start..start + B].try_into().expect("view row");
+            let src: &[u8; B] = win[dr * stride..][..B].try_into().expect("view row");
             let dst: &mut [u8; B] = dst.try_into().expect("view row");
             *dst = *src;
         }
     }
 
     fn rows_of(&self, row_bytes: usize, m: usize, cell: u32, out: &mut [u8]) {
-        let (off, pw) = self.mazes[m];
-        let w = self.widths[m];
-        let (row, col) = (cell as usize / w, cell as usize % w);
+        let (win, stride) = self.window(row_bytes, m, cell);
         for (dr, dst) in out.chunks_exact_mut(row_bytes).enumerate() {
-            let start = off + ((row + dr) * pw + col) * 2;
-            dst.copy_from_slice(&self.grid[start..start + row_bytes]);
+            dst.copy_from_slice(&win[dr * stride..][..row_bytes]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maze::{Cell, GenOptions, ParseOptions};
+
+    #[test]
+    fn coords_scale_rows_are_integer_division() {
+        for w in 1..=70u32 {
+            let row = ".".repeat(w as usize - 1);
+            let text = format!("S{row}\nG{row}\n");
+            let maze = Maze::parse(&text, &ParseOptions::default()).unwrap();
+            let s = CoordsScale::new(&maze);
+            let cells = (0..5000u32).chain((1u32 << 24) - 5000..1 << 24);
+            for cell in cells {
+                assert_eq!(s.row_col(cell), (cell / w, cell % w), "width {w} cell {cell}");
+            }
+        }
+    }
+
+    /// The view by its definition, cell by cell.
+    fn view_of(maze: &Maze, k: usize, cell: usize) -> Vec<u8> {
+        let (row, col) = maze.coords(cell);
+        let mut v = Vec::new();
+        for dr in 0..k {
+            for dc in 0..k {
+                let (r, c) = (
+                    row as isize + dr as isize - (k / 2) as isize,
+                    col as isize + dc as isize - (k / 2) as isize,
+                );
+                let inside =
+                    (0..maze.height() as isize).contains(&r) && (0..maze.width() as isize).contains(&c);
+                let x =
+                    if inside { maze.cells()[r as usize * maze.width() + c as usize] } else { Cell::Wall };
+                v.extend([(x == Cell::Wall) as u8, (x == Cell::Goal) as u8]);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn views_of_every_cell_and_size_match_their_definition() {
+        let parse = |t: &str| Maze::parse(t, &ParseOptions::default()).unwrap();
+        let mut mazes = vec![parse("G.S.G\n.#.#.\n"), parse("SG\n")];
+        mazes.extend(Maze::generate_pool(&GenOptions::new(21, 11, 5), 2).unwrap());
+        for k in [3, 5, 7, 9, 11, 13, 17, 63] {
+            let t = ViewTable::new(&mazes, k).unwrap();
+            let mut out = vec![7u8; t.len()];
+            for (m, maze) in mazes.iter().enumerate() {
+                for cell in 0..maze.len() {
+                    t.write(m, cell as u32, &mut out);
+                    assert_eq!(out, view_of(maze, k as usize, cell), "k {k} maze {m} cell {cell}");
+                }
+            }
         }
     }
 }

@@ -16,11 +16,13 @@
 //!   pool the same way.
 //!
 //! `coords` and `sensors` are rows of [`super::encoding::feature_table`] (the one definition the DQN's
-//! kernels read too), so an agent brought from Python sees exactly what mazerl's DQN sees.
+//! kernels read too), so an agent brought from Python sees exactly what mazerl's DQN sees. On
+//! several mazes (a pool) `coords` is computed by [`CoordsScale`], which the table's rows come
+//! from too, instead of read from a table of every maze's cells.
 
 use rayon::prelude::*;
 
-use super::encoding::{check_view_size, feature_table, Encoding, ViewTable};
+use super::encoding::{check_view_size, feature_table, CoordsScale, Encoding, ViewTable};
 use crate::error::{Error, Result};
 use crate::maze::{Cell, Maze};
 
@@ -108,6 +110,16 @@ fn rows<const L: usize>(out: &mut [f32], feat: &[f32], cells: usize, env_maze: &
     }
 }
 
+/// `coords` observations of environments on several mazes, computed from each maze's
+/// [`CoordsScale`] (the feature table's rows, without reading a table of 8 bytes a cell of every
+/// maze at random).
+fn coords_of(out: &mut [f32], scales: &[CoordsScale], env_maze: &[u32], pos: &[u32]) {
+    let out: &mut [[f32; 2]] = bytemuck::cast_slice_mut(out);
+    for ((x, &m), &cell) in out.iter_mut().zip(env_maze).zip(pos) {
+        *x = scales[m as usize].of(cell);
+    }
+}
+
 /// Below this many output bytes a batch is written on the calling thread: waking rayon's workers
 /// costs more than it saves.
 const PARALLEL_BYTES: usize = 1 << 18;
@@ -124,8 +136,11 @@ pub struct Observer {
     hw: (usize, usize),
     /// Per maze its width (grid coordinates of a cell).
     widths: Vec<usize>,
-    /// `coords`/`sensors`: the DQN's feature table, `len` floats per cell, `cells` cells per maze.
+    /// `coords` on one maze, `sensors`: the DQN's feature table, `len` floats per cell, `cells`
+    /// cells per maze.
     feat: Vec<f32>,
+    /// `coords` on several mazes: each maze's scale (its rows computed, not stored).
+    scales: Vec<CoordsScale>,
     /// `grid`: per maze its walls and goal channels (agent channel zero), `h * w * 3` bytes.
     grid: Vec<u8>,
     /// `view`: the padded mazes the views are cut from.
@@ -148,7 +163,10 @@ impl Observer {
         };
         let (len, feat, grid) = match kind {
             ObsKind::View(k) => (k as usize * k as usize * 2, Vec::new(), Vec::new()),
-            ObsKind::Coords => (2, feature_table(mazes, Encoding::Coords, cells as u32), Vec::new()),
+            ObsKind::Coords if mazes.len() == 1 => {
+                (2, feature_table(mazes, Encoding::Coords, cells as u32), Vec::new())
+            }
+            ObsKind::Coords => (2, Vec::new(), Vec::new()),
             ObsKind::Sensors => (8, feature_table(mazes, Encoding::Sensors, cells as u32), Vec::new()),
             ObsKind::OneHot => (cells, Vec::new(), Vec::new()),
             ObsKind::Grid => {
@@ -171,7 +189,12 @@ impl Observer {
             }
         };
         let widths = mazes.iter().map(Maze::width).collect();
-        Ok(Self { kind, len, cells, hw: (h, w), widths, feat, grid, view })
+        let scales = if kind == ObsKind::Coords && mazes.len() > 1 {
+            mazes.iter().map(CoordsScale::new).collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Self { kind, len, cells, hw: (h, w), widths, feat, scales, grid, view })
     }
 
     /// The kind.
@@ -278,7 +301,9 @@ impl Observer {
         };
         let len = self.len;
         match out {
-            // coords and sensors: rows of the feature table, in one pass (a Python step's hot loop).
+            // coords on several mazes: computed, in one pass (a Python step's hot loop).
+            ObsBuf::F32(o) if !self.scales.is_empty() => coords_of(o, &self.scales, env_maze, pos),
+            // coords on one maze and sensors: rows of the feature table, in one pass.
             ObsBuf::F32(o) if self.kind != ObsKind::OneHot => match len {
                 2 => rows::<2>(o, &self.feat, self.cells, env_maze, pos),
                 8 => rows::<8>(o, &self.feat, self.cells, env_maze, pos),

@@ -7,7 +7,9 @@
 //! step first tries the common case (every lane makes an ordinary move: no pending reset, no goal,
 //! no step cap) as straight-line code the compiler can vectorise; if any lane has an event, that
 //! step falls back to [`step_one`] lane by lane. The fast path is `step_one` specialised to its
-//! common case, so the results are bit-identical (the parity tests compare with the GPU).
+//! common case, so the results are bit-identical (the parity tests compare with the GPU). It reads
+//! each move from the maze's move bytes ([`crate::kernels::maze_set::moves`], one byte a cell) instead
+//! of its transition entries (16 bytes a cell): on a pool of many mazes the bytes stay in cache.
 // SYNC: shaders/env_step.wgsl
 
 use crate::kernels::table::bind::env_step::Named;
@@ -17,20 +19,21 @@ use wide::{f32x8, u32x8};
 use super::common::env::{random_action, refresh_action_word, step_one, EnvLocal, StepCtx};
 use super::{params, CpuArgs, Tables};
 use crate::kernels::layout::{
-    EnvParams, MazeDesc, ENTRY_BUMP, ENTRY_CELL, ENTRY_GOAL, FLAG_BUMPED, FLAG_NEEDS_RESET, N_FIELDS,
-    PARAM_ENV_SEEDS, PARAM_SUPPLIED_ACTIONS,
+    EnvParams, MazeDesc, FLAG_BUMPED, FLAG_NEEDS_RESET, N_FIELDS, PARAM_ENV_SEEDS, PARAM_SUPPLIED_ACTIONS,
 };
+use crate::kernels::maze_set::{move_target, moves, MOVE_GOAL_SHIFT};
 
 /// Environments a thread steps side by side. One environment's step is a chain of dependent
 /// loads and float adds; several in lockstep hide the latency and let the compiler use SIMD.
 pub const LANES: usize = 8;
 
-/// What every environment of a dispatch reads: its parameters, the maze tables, the supplied
-/// actions (step-major) and the per-environment seeds.
+/// What every environment of a dispatch reads: its parameters, the maze tables and move bytes, the
+/// supplied actions (step-major) and the per-environment seeds.
 #[derive(Clone, Copy)]
 struct Inputs<'a> {
     p: &'a EnvParams,
     set: &'a Tables<'a>,
+    moves: &'a [u8],
     actions: &'a [u32],
     env_seed: &'a [u32],
     n: usize,
@@ -89,7 +92,12 @@ pub fn env_step(
     let (ret, last_ret, reward): (&mut [f32], &mut [f32], &mut [f32]) =
         (bytemuck::cast_slice_mut(ret), bytemuck::cast_slice_mut(last_ret), bytemuck::cast_slice_mut(reward));
     let set = Tables { descs, trans, open };
-    let x = Inputs { p: params, set: &set, actions, env_seed, n };
+    let moves = moves(descs, trans);
+    assert!(
+        !moves.is_empty(),
+        "env_step: the transition buffer lacks its move bytes (build it with MazeSet::new)"
+    );
+    let x = Inputs { p: params, set: &set, moves, actions, env_seed, n };
     let run = |first: usize, mut f: Fields<'_>| {
         let len = f.pos.len();
         if params.k_steps == 1 && params.mode & PARAM_SUPPLIED_ACTIONS != 0 {
@@ -137,12 +145,12 @@ pub fn env_step(
 /// reset, a goal, the step cap), and the last few environments, go one by one through a lane of
 /// one ([`run_lanes`]).
 fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
-    let Inputs { p, set, actions, .. } = *x;
+    let Inputs { p, set, moves, actions, .. } = *x;
     let len = f.pos.len();
-    let base = if let [one] = set.descs { Some(one.trans_offset) } else { None };
+    let one = if let [one] = set.descs { Some(*one) } else { None };
     let mut j = 0;
     while j + LANES <= len {
-        if !plain_group(p, set, base, &actions[first + j..][..LANES], f, j) {
+        if !plain_group(p, set.descs, moves, one, &actions[first + j..][..LANES], f, j) {
             for g in j..j + LANES {
                 run_lanes::<1>(x, first + g, f, g);
             }
@@ -156,12 +164,13 @@ fn one_supplied_step(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>) {
 
 /// The step of [`LANES`] environments at `f[j..j + LANES]` when none of them has an event: each
 /// makes a [`plain_move`], in SIMD lanes. Returns false, changing nothing, when one of them has an
-/// event. `base`: the transition-table offset of every lane when the batch has one maze.
+/// event. `one`: the descriptor of every lane when the batch has one maze.
 #[inline(always)]
 fn plain_group(
     p: &EnvParams,
-    set: &Tables<'_>,
-    base: Option<u32>,
+    descs: &[MazeDesc],
+    moves: &[u8],
+    one: Option<MazeDesc>,
     actions: &[u32],
     f: &mut Fields<'_>,
     j: usize,
@@ -170,28 +179,36 @@ fn plain_group(
         (&mut s[j..j + LANES]).try_into().expect("lane slice")
     }
     let actions: &[u32; LANES] = actions.try_into().expect("lane slice");
-    let base = match base {
-        Some(b) => u32x8::splat(b),
+    let a = u32x8::from(*actions) & u32x8::splat(3);
+    // Each lane's move bytes start at `trans_offset / 4`; `width` gives the neighbours.
+    let (base, width) = match one {
+        Some(d) => (u32x8::splat(d.trans_offset >> 2), u32x8::splat(d.width)),
         None => {
             let m: &[u32; LANES] = group(f.maze, j);
-            u32x8::from(m.map(|m| set.descs[m as usize].trans_offset))
+            let d = m.map(|m| descs[m as usize]);
+            (u32x8::from(d.map(|d| d.trans_offset >> 2)), u32x8::from(d.map(|d| d.width)))
         }
     };
     let (pos, t, flags) = (group(f.pos, j), group(f.t, j), group(f.flags, j));
     let (pos_v, t_v, flags_v) = (u32x8::from(*pos), u32x8::from(*t), u32x8::from(*flags));
-    let ti = (base + (pos_v << 2u32) + (u32x8::from(*actions) & u32x8::splat(3))).to_array();
-    let entry = u32x8::from(ti.map(|i| set.trans[i as usize]));
+    let mi = (base + pos_v).to_array();
+    let byte = u32x8::from(mi.map(|i| moves[i as usize] as u32));
+    // The byte's bump and goal bits of each lane's action, at bits 0 and MOVE_GOAL_SHIFT.
+    let bits = byte >> a;
     let t1 = t_v + u32x8::splat(1);
     // (`any` tests each lane's top bit: a mask, not a bit pattern.)
-    let flagged = ((flags_v & u32x8::splat(FLAG_NEEDS_RESET)) | (entry & u32x8::splat(ENTRY_GOAL)))
+    let flagged = ((flags_v & u32x8::splat(FLAG_NEEDS_RESET)) | (bits & u32x8::splat(1 << MOVE_GOAL_SHIFT)))
         .simd_ne(u32x8::ZERO);
     if (flagged | t1.simd_ge(u32x8::splat(p.max_steps))).any() {
         return false;
     }
-    // plain_move, in lanes.
-    let bump = (entry & u32x8::splat(ENTRY_BUMP)).simd_eq(u32x8::splat(ENTRY_BUMP));
+    // plain_move, in lanes; the landing cell as move_target computes it.
+    let bump = (bits & u32x8::splat(1)).simd_eq(u32x8::splat(1));
+    let step = a.simd_lt(u32x8::splat(2)).select(width, u32x8::splat(1));
+    let up = (a & u32x8::splat(1)).simd_eq(u32x8::ZERO);
+    let moved = up.select(pos_v - step, pos_v + step);
     let r = f32x8::from_bits(bump).select(f32x8::splat(p.reward_wall), f32x8::splat(p.reward_step));
-    *pos = (entry & u32x8::splat(ENTRY_CELL)).to_array();
+    *pos = bump.select(pos_v, moved).to_array();
     *t = t1.to_array();
     *flags = (bump & u32x8::splat(FLAG_BUMPED)).to_array();
     let clock = group(f.clock, j);
@@ -202,12 +219,13 @@ fn plain_group(
     true
 }
 
-/// The common case of [`step_one`]: a move that neither resets nor ends an episode. Returns the new
-/// cell, the reward and the flags.
+/// The common case of [`step_one`]: a move that neither resets nor ends an episode, from the move
+/// byte of the cell `pos` (of a maze `width` wide). Returns the new cell, the reward and the flags.
 #[inline(always)]
-fn plain_move(entry: u32, p: &EnvParams) -> (u32, f32, u32) {
-    let bump = entry & ENTRY_BUMP != 0;
-    (entry & ENTRY_CELL, if bump { p.reward_wall } else { p.reward_step }, bump as u32 * FLAG_BUMPED)
+fn plain_move(byte: u32, pos: u32, action: u32, width: u32, p: &EnvParams) -> (u32, f32, u32) {
+    let bump = (byte >> action) & 1 != 0;
+    let cell = move_target(byte, pos, action, width);
+    (cell, if bump { p.reward_wall } else { p.reward_step }, bump as u32 * FLAG_BUMPED)
 }
 
 /// Below this many environment steps in one dispatch, the calling thread takes them all. Handing
@@ -226,7 +244,7 @@ pub fn splits(n_envs: usize, k_steps: u32) -> bool {
 /// `k_steps` steps of environments `first..first + G` (global ids), held at `f[j..j + G]`.
 #[inline(always)]
 fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j: usize) {
-    let Inputs { p, set, actions, env_seed, n } = *x;
+    let Inputs { p, set, moves, actions, env_seed, n } = *x;
     // Each lane's seed and stream: the batch's seed and its index, or its own seed (stream 0)
     // under PARAM_ENV_SEEDS. The full step context is built only for a step with an event.
     let own_seeds = p.mode & PARAM_ENV_SEEDS != 0;
@@ -234,7 +252,9 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
     let stream: [u32; G] =
         std::array::from_fn(|g| if own_seeds { 0 } else { p.stream_offset.wrapping_add((first + g) as u32) });
     let mut maze: [u32; G] = f.maze[j..j + G].try_into().expect("lane slice");
-    let mut base: [u32; G] = std::array::from_fn(|g| set.descs[maze[g] as usize].trans_offset);
+    // Each lane's move bytes (at trans_offset / 4) and width.
+    let mut base: [u32; G] = std::array::from_fn(|g| set.descs[maze[g] as usize].trans_offset >> 2);
+    let mut width: [u32; G] = std::array::from_fn(|g| set.descs[maze[g] as usize].width);
     let mut pos: [u32; G] = f.pos[j..j + G].try_into().expect("lane slice");
     let mut t: [u32; G] = f.t[j..j + G].try_into().expect("lane slice");
     let mut clock: [u32; G] = f.clock[j..j + G].try_into().expect("lane slice");
@@ -258,18 +278,18 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
                 random_action(word[g], clock[g])
             };
         }
-        let mut entry = [0u32; G];
+        let mut byte = [0u32; G];
         let mut event = false;
         for g in 0..G {
-            entry[g] = trans[(base[g] + pos[g] * 4 + a[g]) as usize];
+            byte[g] = moves[(base[g] + pos[g]) as usize] as u32;
             event |= (flags[g] & FLAG_NEEDS_RESET != 0)
-                | (entry[g] & ENTRY_GOAL != 0)
+                | ((byte[g] >> (MOVE_GOAL_SHIFT + a[g])) & 1 != 0)
                 | (t[g].wrapping_add(1) >= p.max_steps);
         }
         if !event {
             // step_one when the move neither resets nor ends an episode.
             for g in 0..G {
-                let (cell, r, f) = plain_move(entry[g], p);
+                let (cell, r, f) = plain_move(byte[g], pos[g], a[g], width[g], p);
                 clock[g] = clock[g].wrapping_add(1);
                 pos[g] = cell;
                 t[g] += 1;
@@ -297,7 +317,8 @@ fn run_lanes<const G: usize>(x: &Inputs<'_>, first: usize, f: &mut Fields<'_>, j
                 step_one(&mut s, a[g], &cx);
                 if s.maze != maze[g] {
                     maze[g] = s.maze;
-                    base[g] = set.descs[s.maze as usize].trans_offset;
+                    base[g] = set.descs[s.maze as usize].trans_offset >> 2;
+                    width[g] = set.descs[s.maze as usize].width;
                 }
                 (pos[g], t[g], clock[g], episodes[g], goals[g]) = (s.pos, s.t, s.clock, s.episodes, s.goals);
                 (flags[g], ret[g], last_ret[g], reward[g]) = (s.flags, s.ret, s.last_ret, s.reward);
