@@ -91,6 +91,13 @@ fn net_layout(d: u32, h: u32) -> Layout {
     return Layout(h, 0u, b1, w2, b2, w3, b3, b3 + 4u);
 }
 
+fn episode_maze(ap: DqnAgentParams, episode: u32) -> u32 {
+    if ((params.mode & PARAM_POOL) != 0u) {
+        return ap.maze + pool_maze(ap.maze_count, ap.seed, ap.stream, episode);
+    }
+    return ap.maze + episode % ap.maze_count;
+}
+
 fn random_start(mode: u32, episode: u32, fixed_from: u32) -> bool {
     return episode < fixed_from
         && ((mode & PARAM_RANDOM_START) != 0u || ((mode & PARAM_ALTERNATE_START) != 0u && episode % 2u == 1u));
@@ -704,7 +711,7 @@ fn end_episode(s: ptr<function, DqnAgentState>, agent: u32, on: u32, l: Layout, 
     (*s).ret = 0.0;
     (*s).loss_sum = 0.0;
     (*s).ep_updates = 0u;
-    (*s).maze_cur = ap.maze + (*s).episodes % ap.maze_count;
+    (*s).maze_cur = episode_maze(ap, (*s).episodes);
     let random = random_start(params.mode, (*s).episodes, ap.fixed_from);
     (*s).pos = episode_start(descs[(*s).maze_cur], random, ap.seed, ap.stream, (*s).episodes);
     let home = descs[ap.maze];

@@ -8,7 +8,7 @@ pub mod outcome;
 mod result;
 
 pub use outcome::{metric, Algorithm, Direction, Learners, Metric, Outcome, Place, METRICS};
-pub use result::{AgentRow, CurvePoint, DqnTotals, Shown, TrainResult};
+pub use result::{AgentRow, CurvePoint, DqnTotals, RandomScore, Shown, TrainResult};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;

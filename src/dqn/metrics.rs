@@ -10,7 +10,8 @@
 //! - **R^2 against V\***: `max_a Q(s, .)` against value iteration's exact V* over every
 //!   non-goal cell that reaches a goal — an oracle no sample can flatter.
 //! - The **greedy path** (first-max actions) from the start, at most `min(max_steps, cells)` steps.
-//! - **Generalisation**: the greedy policy's success rate on mazes the network never saw.
+//! - **Generalisation**: the greedy policy's success rate on mazes the network never saw, and its
+//!   path length against the shortest path there, beside a random policy's.
 
 use std::collections::HashMap;
 
@@ -26,6 +27,7 @@ use crate::kernels::layout::{
 };
 use crate::kernels::MazeSet;
 use crate::maze::{Cell, Maze, Rewards, SolveOptions};
+use crate::rng::Stream;
 use crate::stats::{pearson, r_squared};
 
 /// Q-values of every cell of maze `maze` under network `th` (walls included, as the network sees
@@ -195,16 +197,102 @@ impl EvalSet {
         Ok(Some(Self { feat: feature_table(mazes, enc, cells), set }))
     }
 
-    /// Fraction of the mazes whose greedy path from the start reaches a goal.
-    pub fn success(&self, net: &[f32], l: &NetLayout, p: &DqnParams) -> f64 {
+    /// The policy of network `net` from each maze's start: greedy (first-max actions, at most
+    /// a maze's cell count of steps; a bump ends it) when `ap.eval_epsilon` is 0, else
+    /// epsilon-greedy with that epsilon for at most `ap.max_steps` steps, one walk a maze, its
+    /// draws `hash(seed, stream, t, EXPLORE)` of a per-maze seed from the agent's.
+    pub fn score(
+        &self,
+        net: &[f32],
+        l: &NetLayout,
+        p: &DqnParams,
+        ap: &DqnAgentParams,
+        epsilon: f32,
+    ) -> Score {
         let cells = self.set.descs.iter().map(|d| d.cells).max().unwrap_or(1).max(p.cells);
         let p = DqnParams { cells, ..*p };
-        let ap = DqnAgentParams::default();
-        let cx = DqnCtx { p: &p, ap: &ap, set: self.set.tables(), feat: &self.feat, l: *l };
+        let cx = DqnCtx { p: &p, ap, set: self.set.tables(), feat: &self.feat, l: *l };
         let mut acts = Acts::default();
-        let reached = (0..self.set.len() as u32)
-            .filter(|&m| greedy_walk(&net[..l.len], &cx, m, u32::MAX, &mut acts) != NEVER)
-            .count();
-        reached as f64 / self.set.len() as f64
+        let th = &net[..l.len];
+        if epsilon <= 0.0 {
+            return Score::of(&self.set, |m| greedy_walk(th, &cx, m, u32::MAX, &mut acts));
+        }
+        let set = &self.set;
+        Score::of(set, |m| {
+            let d = &set.descs[m as usize];
+            let seed = crate::rng::hash(ap.seed, ap.stream, m, crate::rng::draw::HOST);
+            let mut cell = d.start;
+            for t in 0..ap.max_steps {
+                let word = crate::rng::hash(seed, ap.stream, t, crate::rng::draw::EXPLORE);
+                let a = if crate::rng::unit_f32(word) < epsilon {
+                    word & 3
+                } else {
+                    forward(th, l, input(&p, &self.feat, m, cell), &mut acts);
+                    argmax_first(acts.q)
+                };
+                let entry = set.trans[(d.trans_offset + cell * 4 + a) as usize];
+                if entry & ENTRY_GOAL != 0 {
+                    return t + 1;
+                }
+                cell = entry & ENTRY_CELL;
+            }
+            NEVER
+        })
+    }
+
+    /// A uniformly random policy from each maze's start, `walks` walks a maze of at most
+    /// `max_steps` steps each (actions from the counter RNG of `seed`, stream the maze and walk):
+    /// what a network's score is to be read against.
+    pub fn random_policy(&self, walks: u32, max_steps: u32, seed: u32) -> Score {
+        let set = &self.set;
+        let (mut reached, mut ratio) = (0u64, 0.0f64);
+        for (m, d) in set.descs.iter().enumerate() {
+            for w in 0..walks {
+                let mut rng = Stream::new(crate::rng::hash(seed, w, 0, crate::rng::draw::HOST), m as u32);
+                let mut cell = d.start;
+                for t in 1..=max_steps {
+                    let entry = set.trans[(d.trans_offset + cell * 4 + rng.below(4)) as usize];
+                    if entry & ENTRY_GOAL != 0 {
+                        reached += 1;
+                        ratio += t as f64 / d.shortest.max(1) as f64;
+                        break;
+                    }
+                    cell = entry & ENTRY_CELL;
+                }
+            }
+        }
+        Score {
+            success: reached as f64 / (set.len() as f64 * walks.max(1) as f64),
+            path_ratio: (reached > 0).then(|| ratio / reached as f64),
+        }
+    }
+}
+
+/// How a policy did on a set of mazes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Score {
+    /// Fraction of the mazes where it reached a goal from the start.
+    pub success: f64,
+    /// Mean over those mazes of its path length over the BFS shortest path (`None`: it reached
+    /// none).
+    pub path_ratio: Option<f64>,
+}
+
+impl Score {
+    /// The score of `path(m)`, the path length on each maze `m` of `set` (`NEVER`: no goal).
+    fn of(set: &MazeSet, mut path: impl FnMut(u32) -> u32) -> Self {
+        let (mut reached, mut ratio) = (0u32, 0.0f64);
+        for m in 0..set.len() as u32 {
+            let len = path(m);
+            let shortest = set.descs[m as usize].shortest;
+            if len != NEVER && shortest != NEVER {
+                reached += 1;
+                ratio += len as f64 / shortest.max(1) as f64;
+            }
+        }
+        Self {
+            success: reached as f64 / set.len().max(1) as f64,
+            path_ratio: (reached > 0).then(|| ratio / reached as f64),
+        }
     }
 }

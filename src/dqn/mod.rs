@@ -37,7 +37,7 @@ pub use train::restore;
 use crate::env::encoding::{feature_table, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::cpu::common::env::episode_start;
-use crate::kernels::cpu::dqn_train::{net_region_len, random_start, NetLayout, REPLAY_WORDS};
+use crate::kernels::cpu::dqn_train::{episode_maze, net_region_len, random_start, NetLayout, REPLAY_WORDS};
 use crate::kernels::dqn_train::{DqnTrain, DqnTrainData};
 use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, DRAW_INIT, NEVER, OPT_ADAM, PARAM_ALTERNATE_START,
@@ -126,6 +126,9 @@ pub fn batch_data(
         }
     }
     let encoding = Encoding::from_code(shared.encoding);
+    if let Encoding::View(k) = encoding {
+        crate::env::encoding::check_view_size(k)?;
+    }
     let cells = set.descs.iter().map(|d| d.cells).max().unwrap_or(1);
     let in_dim = encoding.in_dim(cells);
     for (i, ap) in agents.iter().enumerate() {
@@ -184,7 +187,8 @@ pub fn batch_data(
         net.extend_from_slice(&th);
         let extra = net_region_len(&params, &ap) - 2 * l.len;
         net.extend(std::iter::repeat_n(0.0, extra));
-        let desc = &set.descs[ap.maze as usize];
+        let maze0 = episode_maze(params.mode, &ap, 0);
+        let desc = &set.descs[maze0 as usize];
         state.push(DqnAgentState {
             pos: episode_start(
                 &set.open,
@@ -198,7 +202,7 @@ pub fn batch_data(
             prev_ret: -f32::MAX,
             beta1_t: 1.0,
             beta2_t: 1.0,
-            maze_cur: ap.maze,
+            maze_cur: maze0,
             first_goal_step: NEVER,
             conv_episode: NEVER,
             conv_step: NEVER,
@@ -232,6 +236,8 @@ pub struct DqnBatch {
     window: Window,
     /// `(steps per network, seconds)` at the end of each dispatch of the last advance.
     marks: Vec<(u64, f64)>,
+    /// The exploration rate of the policy scored on the evaluation mazes (0: greedy).
+    eval_epsilon: f32,
 }
 
 /// What a [`DqnBatch`] keeps on the host of the data it was built from: enough to read its buffers.
@@ -269,7 +275,14 @@ impl DqnBatch {
             layout,
             window,
             marks: Vec::new(),
+            eval_epsilon: 0.0,
         })
+    }
+
+    /// Scores the evaluation mazes with an epsilon-greedy policy of this `epsilon` (0, the
+    /// default: greedy); see [`metrics::EvalSet::score`].
+    pub fn set_eval_epsilon(&mut self, epsilon: f32) {
+        self.eval_epsilon = epsilon;
     }
 
     /// The device.

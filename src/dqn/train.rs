@@ -14,12 +14,15 @@ use crate::kernels::dqn_train::DqnTrainData;
 use crate::kernels::layout::{DqnAgentParams, DqnAgentState, FLAG_STOP_CONVERGED, NEVER};
 use crate::learn::{
     dispatch_loop, opt, seconds_at, Advanced, AgentRow, Algorithm, CurveLayout, CurvePoint, DqnTotals,
-    Outcome, Saved, Shown, Snapshot, TrainResult, Window,
+    Outcome, RandomScore, Saved, Shown, Snapshot, TrainResult, Window,
 };
 use crate::maze::Maze;
 use crate::stats::mean;
 
 /// Words of a [`DqnAgentState`].
+/// Random walks a maze of the random-policy baseline on the evaluation mazes.
+pub const RANDOM_WALKS: u32 = 20;
+
 const STATE_WORDS: usize = std::mem::size_of::<DqnAgentState>() / 4;
 
 /// True when agent `s` has stopped for good: its budget `budget` is spent, or it converged with
@@ -103,6 +106,7 @@ impl DqnBatch {
                 let l = NetLayout::new(p.in_dim, ap.hidden);
                 let region = &nets[ap.net_offset as usize..][..net_region_len(p, ap)];
                 let m = oracle.measure(region, &l, ap, s, &replay);
+                let score = eval_set.as_ref().map(|e| e.score(region, &l, p, ap, self.eval_epsilon));
                 let curve = &curves[i * p.curve_len as usize..][..p.curve_len as usize];
                 let (from_episode, from_clock) = self.window.start(i);
                 let returns: Vec<f64> = layout
@@ -138,7 +142,8 @@ impl DqnBatch {
                     r2_targets: m.r2_targets,
                     r_targets: m.r_targets,
                     r2_vstar: m.r2_vstar,
-                    eval_success: eval_set.as_ref().map(|e| e.success(region, &l, p)),
+                    eval_success: score.map(|e| e.success),
+                    eval_path_ratio: score.and_then(|e| e.path_ratio),
                     agent_seconds: agent_seconds.as_ref().map(|t| t[i]),
                     mean_steps: (s.episodes > from_episode)
                         .then(|| (s.clock - from_clock) as f64 / (s.episodes - from_episode) as f64),
@@ -278,6 +283,12 @@ impl DqnBatch {
             r_targets_mean: mean(outcomes.iter().filter_map(|o| o.r_targets)),
             r2_vstar_mean: mean(outcomes.iter().filter_map(|o| o.r2_vstar)),
             eval_success_mean: mean(outcomes.iter().filter_map(|o| o.eval_success)),
+            eval_path_ratio_mean: mean(outcomes.iter().filter_map(|o| o.eval_path_ratio)),
+            eval_random: metrics::EvalSet::new(eval, &d.params)?.map(|e| {
+                let max_steps = d.agents.iter().map(|a| a.max_steps).max().unwrap_or(1);
+                let r = e.random_policy(RANDOM_WALKS, max_steps, 0);
+                RandomScore { walks: RANDOM_WALKS, max_steps, success: r.success, path_ratio: r.path_ratio }
+            }),
         };
         let rows = AgentRow::rows(Algorithm::Dqn, outcomes, curves, |i| {
             let a = &d.agents[i];

@@ -2,7 +2,7 @@
 //! one definition that the DQN's kernels and the environments' observations ([`super::obs`]) both
 //! read.
 
-use crate::kernels::layout::{ENC_COORDS, ENC_ONEHOT, ENC_SENSORS, ENTRY_BUMP};
+use crate::kernels::layout::{ENC_COORDS, ENC_ONEHOT, ENC_SENSORS, ENC_VIEW, ENTRY_BUMP};
 use crate::kernels::transition_table;
 use crate::maze::Maze;
 
@@ -20,6 +20,10 @@ pub enum Encoding {
     /// What a robot without the map senses: walls in the 4 neighbour cells (1 = wall), its
     /// normalised position, and the normalised offset to the nearest goal (by Manhattan distance).
     Sensors,
+    /// The agent-centred `k x k` view of [`ViewTable`] (odd `k`, see [`check_view_size`]),
+    /// flattened: `k * k * 2` inputs, row-major, channels wall and goal, 0 or 1; cells outside
+    /// the maze read as walls.
+    View(u32),
 }
 
 impl Encoding {
@@ -29,6 +33,7 @@ impl Encoding {
             Encoding::OneHot => ENC_ONEHOT,
             Encoding::Coords => ENC_COORDS,
             Encoding::Sensors => ENC_SENSORS,
+            Encoding::View(k) => ENC_VIEW | k << 8,
         }
     }
 
@@ -38,24 +43,28 @@ impl Encoding {
             Encoding::OneHot => cells,
             Encoding::Coords => 2,
             Encoding::Sensors => 8,
+            Encoding::View(k) => 2 * k * k,
         }
     }
 
-    /// The encoding `--encoding` names (`onehot`, `coords`, `sensors`; `one-hot` too).
+    /// The encoding `--encoding` names (`onehot`, `coords`, `sensors`, `view`; `one-hot` too);
+    /// `view` has the side [`DEFAULT_VIEW`] (the DQN's `view_size` setting sets another).
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "onehot" | "one-hot" => Some(Encoding::OneHot),
             "coords" => Some(Encoding::Coords),
             "sensors" => Some(Encoding::Sensors),
+            "view" => Some(Encoding::View(DEFAULT_VIEW)),
             _ => None,
         }
     }
 
     /// The encoding of a device code (unknown codes read as one-hot).
     pub fn from_code(code: u32) -> Self {
-        match code {
+        match code & 0xff {
             ENC_COORDS => Encoding::Coords,
             ENC_SENSORS => Encoding::Sensors,
+            ENC_VIEW => Encoding::View(code >> 8),
             _ => Encoding::OneHot,
         }
     }
@@ -66,6 +75,7 @@ impl Encoding {
             Encoding::OneHot => "onehot",
             Encoding::Coords => "coords",
             Encoding::Sensors => "sensors",
+            Encoding::View(_) => "view",
         }
     }
 }
@@ -79,6 +89,22 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
         return vec![0.0];
     }
     let mut feat = vec![0.0f32; mazes.len() * cells as usize * d];
+    if let Encoding::View(k) = encoding {
+        // An invalid side (callers check it with check_view_size) leaves the table zero.
+        if let Ok(view) = ViewTable::new(mazes, k) {
+            let mut bytes = vec![0u8; view.len()];
+            for (m, maze) in mazes.iter().enumerate() {
+                for cell in 0..maze.len() {
+                    view.write(m, cell as u32, &mut bytes);
+                    let x = &mut feat[(m * cells as usize + cell) * d..][..d];
+                    for (x, &b) in x.iter_mut().zip(&bytes) {
+                        *x = b as f32;
+                    }
+                }
+            }
+        }
+        return feat;
+    }
     for (m, maze) in mazes.iter().enumerate() {
         let scale = CoordsScale::new(maze);
         let (ih, iw) = (scale.row, scale.col);
@@ -89,7 +115,7 @@ pub fn feature_table(mazes: &[Maze], encoding: Encoding, cells: u32) -> Vec<f32>
             let x = &mut feat[(m * cells as usize + cell) * d..][..d];
             let pos = scale.of(cell as u32);
             match encoding {
-                Encoding::OneHot => {}
+                Encoding::OneHot | Encoding::View(_) => {}
                 Encoding::Coords => x.copy_from_slice(&pos),
                 Encoding::Sensors => {
                     for a in 0..4 {
@@ -155,6 +181,9 @@ impl CoordsScale {
 
 /// Largest view side (`obs="view"`, `--view-size`).
 pub const MAX_VIEW: u32 = 63;
+
+/// The view side when none is given (MiniGrid's 7).
+pub const DEFAULT_VIEW: u32 = 7;
 
 /// Checks a view side: odd, 3 to [`MAX_VIEW`].
 pub fn check_view_size(k: u32) -> crate::error::Result<u32> {

@@ -60,6 +60,8 @@ device_consts! {
     PARAM_ENV_SEEDS = 16;
     /// env_step: the environments run on a pool of mazes, each episode's maze drawn from the
     /// first `EnvParams::pool` mazes of the set (`below(hash(seed, stream, episode, DRAW_MAZE), pool)`).
+    /// DQN: each episode's maze is drawn so from the agent's training set (its `maze_count` mazes
+    /// from `maze`, with the agent's seed and stream) instead of taking them in turn.
     PARAM_POOL = 32;
 
     // -- Env state, structure of arrays in one u32 buffer: field `f` of env `i` at `f * n + i`.
@@ -117,6 +119,9 @@ device_consts! {
     ENC_COORDS = 1;
     /// State encoding: walls around, position, offset to the nearest goal.
     ENC_SENSORS = 2;
+    /// State encoding: the agent-centred `k x k x 2` view (walls, goal; outside reads as wall),
+    /// flattened; the code is `ENC_VIEW | k << 8`.
+    ENC_VIEW = 3;
     /// Optimiser: plain SGD.
     OPT_SGD = 0;
     /// Optimiser: Adam.
@@ -389,7 +394,7 @@ gpu_structs! {
         pub reward_step: f32,
         /// Reward of a step that bumps into a wall or the grid edge (the agent stays).
         pub reward_wall: f32,
-        /// [`PARAM_RANDOM_START`] only.
+        /// [`PARAM_RANDOM_START`] | [`PARAM_ALTERNATE_START`] | [`PARAM_POOL`].
         pub mode: u32,
         /// Workgroups per row of a 2-D dispatch (one workgroup per agent).
         pub row_groups: u32,
@@ -476,8 +481,8 @@ gpu_structs! {
         pub seed: u32,
         /// RNG stream (the agent's id in its run or sweep).
         pub stream: u32,
-        /// First maze of the agent's training set in the batch's maze set, and how many it cycles
-        /// through (episode `e` runs on maze `maze + e % maze_count`).
+        /// First maze of the agent's training set in the batch's maze set (episode `e` runs on
+        /// maze `maze + e % maze_count`, or on one drawn from the set under [`PARAM_POOL`]).
         pub maze: u32,
         /// Mazes in the agent's training set (at least 1).
         pub maze_count: u32,

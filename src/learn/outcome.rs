@@ -330,8 +330,13 @@ outcome! {
     r2_vstar: Option<f64> = { learners: Learners::DQN, rows: true, record: Metrics, summary: Learners::DQN,
         header: ("R² vs V*", "R² vs V*"), digits: 3, direction: Some(Higher) }
     /// Success rate of the greedy policy on the evaluation mazes (`None`: none given).
-    eval_success: Option<f64> = { learners: Learners::DQN, rows: true, record: Nowhere, summary: Learners::NONE,
-        header: NO_HEADER, digits: 0, direction: Some(Higher) }
+    eval_success: Option<f64> = { learners: Learners::DQN, rows: true, record: Metrics, summary: Learners::DQN,
+        header: ("success on unseen mazes", "success on unseen mazes"), digits: 3, direction: Some(Higher) }
+    /// Mean over the evaluation mazes it solved of the greedy path's length over the shortest
+    /// path (1 is optimal; `None`: no evaluation mazes, or none solved).
+    eval_path_ratio: Option<f64> = { learners: Learners::DQN, rows: true, record: Metrics,
+        summary: Learners::DQN, header: ("path / shortest, unseen", "path / shortest, unseen"), digits: 3,
+        direction: Some(Lower) }
     /// DQN on the CPU: the time this network's own computation took.
     agent_seconds: Option<f64> = { learners: Learners::DQN, rows: true, record: Timing, summary: Learners::DQN,
         header: ("seconds per network", "seconds per network"), digits: 3, direction: None }

@@ -142,6 +142,24 @@ pub struct DqnTotals {
     pub r2_vstar_mean: Option<f64>,
     /// Mean over networks of `eval_success` (`None`: no evaluation mazes).
     pub eval_success_mean: Option<f64>,
+    /// Mean over networks of `eval_path_ratio` (`None`: none reached a goal there).
+    pub eval_path_ratio_mean: Option<f64>,
+    /// A uniformly random policy on the evaluation mazes, to read the networks' scores against
+    /// (`None`: no evaluation mazes).
+    pub eval_random: Option<RandomScore>,
+}
+
+/// A uniformly random policy's score on the evaluation mazes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RandomScore {
+    /// Random walks from each maze's start.
+    pub walks: u32,
+    /// Steps a walk may take (the training episodes' cap).
+    pub max_steps: u32,
+    /// Fraction of the walks that reached a goal.
+    pub success: f64,
+    /// Mean over those walks of their length over the maze's shortest path.
+    pub path_ratio: Option<f64>,
 }
 
 /// A trained batch: its device, totals and rows.

@@ -8,15 +8,15 @@ use serde::{Deserialize, Serialize};
 
 use super::{at_most_one_schedule, check, off_or, unit, PAPER_MAZE_PATH};
 use crate::dqn::{MAX_N_STEP, MAX_TRAIN_MAZES};
-use crate::env::encoding::Encoding;
+use crate::env::encoding::{check_view_size, Encoding, DEFAULT_VIEW};
 use crate::error::{Error, Result};
 use crate::kernels::dqn_train::DqnTrainData;
 use crate::kernels::layout::{
     DqnAgentParams, DqnParams, FLAG_DOUBLE_Q, FLAG_STOP_CONVERGED, HMAX, LOSS_HUBER, LOSS_MSE, MAX_BATCH,
-    NEVER, OPT_ADAM, OPT_SGD, PARAM_ALTERNATE_START, PARAM_RANDOM_START,
+    NEVER, OPT_ADAM, OPT_SGD, PARAM_ALTERNATE_START, PARAM_POOL, PARAM_RANDOM_START,
 };
 use crate::learn::{CurveLayout, EpsilonSchedule};
-use crate::maze::{Maze, Rewards};
+use crate::maze::{GenOptions, Maze, MazeError, MazeErrorKind, Rewards, MAX_POOL};
 
 /// Every `holdout_every`-th transition goes to the held-out memory (the batch default).
 pub const HOLDOUT_EVERY: u32 = 10;
@@ -43,9 +43,14 @@ pub struct DqnSettings {
     #[arg(long, default_value_t = DqnSettings::default().max_steps)]
     pub max_steps: u32,
     /// What the network sees: onehot (cell index), coords (row, col), sensors (walls around,
-    /// position, offset to the goal).
+    /// position, offset to the goal), view (the --view-size square around the agent, walls and
+    /// goal, flattened).
     #[arg(long, default_value_t = DqnSettings::default().encoding)]
     pub encoding: String,
+    /// Side of the view encoding's square (odd, 3 to 63; cells outside the maze read as walls).
+    #[arg(long, default_value_t = DEFAULT_VIEW)]
+    #[serde(default = "default_view_size", skip_serializing_if = "is_default_view_size")]
+    pub view_size: u32,
     /// Discount, in [0, 1].
     #[arg(long, default_value_t = DqnSettings::default().gamma, allow_negative_numbers = true)]
     pub gamma: f32,
@@ -173,6 +178,82 @@ pub struct DqnSettings {
     /// Check the greedy path against the BFS shortest path every this many iterations (0: never).
     #[arg(long, default_value_t = DqnSettings::default().check_every)]
     pub check_every: u32,
+    /// Train on a pool of this many generated mazes instead of --maze: each iteration's maze is
+    /// drawn from it by the counter RNG (seed, network, iteration), as `env run --pool` draws.
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub pool: Option<u32>,
+    /// Size of the generated mazes (training and evaluation pools), WIDTHxHEIGHT, odd sides.
+    #[arg(long, default_value_t = DqnSettings::default().pool_size)]
+    #[serde(default = "default_pool_size", skip_serializing_if = "is_default_pool_size")]
+    pub pool_size: String,
+    /// Seed of the training pool's generator (maze j has generator seed hash(seed, j)).
+    #[arg(long, default_value_t = 0)]
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub pool_seed: u32,
+    /// The generator's braid (fraction of dead ends removed, in [0, 1]) for both pools.
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub pool_braid: Option<f64>,
+    /// The generator's wall density for both pools (see `maze gen --wall-density`).
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub pool_wall_density: Option<f64>,
+    /// The generator's branching for both pools (see `maze gen --branching`).
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub pool_branching: Option<f64>,
+    /// The generator's start-to-goal distance for both pools (see `maze gen --path-length`).
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub pool_path_length: Option<u32>,
+    /// Evaluate every network after training on a held-out pool of this many generated mazes
+    /// (--pool-size and the generator settings, seed --eval-pool-seed): greedy success rate and
+    /// path length against the shortest path, beside a random policy's.
+    #[arg(long)]
+    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    pub eval_pool: Option<u32>,
+    /// Seed of the evaluation pool's generator (default 1: pools of seeds 0 and 1 share no maze seed).
+    #[arg(long, default_value_t = DqnSettings::default().eval_pool_seed)]
+    #[serde(default = "default_eval_pool_seed", skip_serializing_if = "is_default_eval_pool_seed")]
+    pub eval_pool_seed: u32,
+    /// Score the evaluation mazes with an epsilon-greedy policy of this epsilon, one walk of at
+    /// most --max-steps a maze (default 0: greedy, where a bump ends the walk).
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default, skip_serializing_if = "is_zero_f32")]
+    pub eval_epsilon: f32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
+}
+
+fn is_zero_f32(v: &f32) -> bool {
+    *v == 0.0
+}
+
+fn default_view_size() -> u32 {
+    DEFAULT_VIEW
+}
+
+fn is_default_view_size(v: &u32) -> bool {
+    *v == DEFAULT_VIEW
+}
+
+fn default_pool_size() -> String {
+    "21x21".into()
+}
+
+fn is_default_pool_size(v: &str) -> bool {
+    v == default_pool_size()
+}
+
+fn default_eval_pool_seed() -> u32 {
+    1
+}
+
+fn is_default_eval_pool_seed(v: &u32) -> bool {
+    *v == default_eval_pool_seed()
 }
 
 /// The defaults of `train dqn`, of a DQN spec and of the library.
@@ -185,6 +266,7 @@ impl Default for DqnSettings {
             iterations: 2000,
             max_steps: 300,
             encoding: "onehot".into(),
+            view_size: DEFAULT_VIEW,
             gamma: 0.98,
             epsilon: 1.0,
             no_epsilon: false,
@@ -223,6 +305,16 @@ impl Default for DqnSettings {
             fixed_start: false,
             alternate_starts: false,
             check_every: 1,
+            pool: None,
+            pool_size: default_pool_size(),
+            pool_seed: 0,
+            pool_braid: None,
+            pool_wall_density: None,
+            pool_branching: None,
+            pool_path_length: None,
+            eval_pool: None,
+            eval_pool_seed: default_eval_pool_seed(),
+            eval_epsilon: 0.0,
         }
     }
 }
@@ -242,9 +334,19 @@ impl DqnSettings {
 
     /// The state encoding.
     pub fn encoding(&self) -> Result<Encoding> {
-        Encoding::from_name(&self.encoding).ok_or_else(|| {
-            Error::setting("encoding", format!("'{}' is not one of onehot, coords, sensors", self.encoding))
-        })
+        let e = Encoding::from_name(&self.encoding).ok_or_else(|| {
+            Error::setting(
+                "encoding",
+                format!("'{}' is not one of onehot, coords, sensors, view", self.encoding),
+            )
+        })?;
+        match e {
+            Encoding::View(_) => Ok(Encoding::View(check_view_size(self.view_size)?)),
+            _ if self.view_size != DEFAULT_VIEW => {
+                Err(Error::setting("view_size", "sets the view encoding's side; give encoding view too"))
+            }
+            e => Ok(e),
+        }
     }
 
     /// The epsilon schedule; more than one schedule option is an error.
@@ -299,6 +401,9 @@ impl DqnSettings {
         }
         self.encoding()?;
         self.rewards().validate()?;
+        check(unit(self.eval_epsilon), "eval_epsilon", || {
+            format!("{} must be in [0, 1]", self.eval_epsilon)
+        })?;
         check((1..=HMAX).contains(&self.hidden), "hidden", || {
             format!("{} must be between 1 and {HMAX}", self.hidden)
         })?;
@@ -364,9 +469,86 @@ impl DqnSettings {
                 self.iterations, self.max_steps
             )
         })?;
+        self.validate_pools()?;
         check((1..=MAX_TRAIN_MAZES as u32).contains(&maze_count), "maze", || {
             format!("an agent trains on 1 to {MAX_TRAIN_MAZES} mazes, not {maze_count}")
-        })?;
+        })
+    }
+
+    /// The generator options of the pools (generator seed `seed`); errors name the pool keys.
+    pub fn pool_options(&self, seed: u32) -> Result<GenOptions> {
+        let (width, height) = parse_pool_size(&self.pool_size)?;
+        let o = GenOptions {
+            wall_density: self.pool_wall_density,
+            branching: self.pool_branching,
+            path_length: self.pool_path_length,
+            braid: self.pool_braid,
+            ..GenOptions::new(width, height, seed)
+        };
+        o.validate().map_err(pool_error)?;
+        Ok(o)
+    }
+
+    /// The generated pools: the training pool (`None` without [`Self::pool`]) and the
+    /// evaluation pool (empty without [`Self::eval_pool`]). Generator settings that a maze of
+    /// the pool cannot meet are the error of the first such maze.
+    pub fn pools(&self) -> Result<(Option<Vec<Maze>>, Vec<Maze>)> {
+        let gen = |count: u32, seed: u32| -> Result<Vec<Maze>> {
+            Maze::generate_pool(&self.pool_options(seed)?, count as usize).map_err(pool_error)
+        };
+        let train = self.pool.map(|n| gen(n, self.pool_seed)).transpose()?;
+        let eval = self.eval_pool.map_or(Ok(Vec::new()), |n| gen(n, self.eval_pool_seed))?;
+        Ok((train, eval))
+    }
+
+    /// Errors for pool settings that make no sense (no maze generated).
+    fn validate_pools(&self) -> Result<()> {
+        let d = DqnSettings::default();
+        for (key, n) in [("pool", self.pool), ("eval_pool", self.eval_pool)] {
+            if let Some(n) = n {
+                check((1..=MAX_POOL).contains(&(n as usize)), key, || {
+                    format!("{n} mazes: a pool holds 1 to {MAX_POOL}")
+                })?;
+            }
+        }
+        if self.pool.is_none() && self.eval_pool.is_none() {
+            let given = [
+                ("pool_size", self.pool_size != d.pool_size),
+                ("pool_seed", self.pool_seed != d.pool_seed),
+                ("pool_braid", self.pool_braid.is_some()),
+                ("pool_wall_density", self.pool_wall_density.is_some()),
+                ("pool_branching", self.pool_branching.is_some()),
+                ("pool_path_length", self.pool_path_length.is_some()),
+                ("eval_pool_seed", self.eval_pool_seed != d.eval_pool_seed),
+            ];
+            if let Some((key, _)) = given.iter().find(|(_, g)| *g) {
+                return Err(Error::setting(*key, "describes a generated pool; give pool or eval_pool too"));
+            }
+            return Ok(());
+        }
+        self.pool_options(0)?;
+        if self.pool.is_some() {
+            if self.maze != d.maze {
+                return Err(Error::setting("maze/pool", "a pool replaces the maze; give one of them"));
+            }
+            if self.stop_at_converged {
+                return Err(Error::setting(
+                    "stop_at_converged",
+                    "stops at the shortest path of one training maze; a pool has none (drop it, or train on one maze)",
+                ));
+            }
+            if self.eval_pool.is_some() && self.eval_pool_seed == self.pool_seed {
+                return Err(Error::setting(
+                    "eval_pool_seed",
+                    format!(
+                        "{} is the training pool's seed: the evaluation pool would repeat its first mazes; give another",
+                        self.eval_pool_seed
+                    ),
+                ));
+            }
+        } else if self.pool_seed != d.pool_seed {
+            return Err(Error::setting("pool_seed", "seeds the training pool; give pool too"));
+        }
         Ok(())
     }
 
@@ -441,7 +623,7 @@ impl DqnSettings {
                 (false, true) => PARAM_ALTERNATE_START,
                 (false, false) => PARAM_RANDOM_START,
                 (true, _) => 0,
-            },
+            } | if self.pool.is_some() { PARAM_POOL } else { 0 },
             check_every: self.check_every,
             curve_len: CurveLayout::DEFAULT_LEN,
             curve_full: CurveLayout::DEFAULT_FULL,
@@ -451,21 +633,66 @@ impl DqnSettings {
         }
     }
 
-    /// Runs with equal keys can share a batch: maze, rewards, starts, encoding, check interval
-    /// and iteration budget (the learning-curve layout follows the largest budget).
+    /// Runs with equal keys can share a batch: maze or pools, rewards, starts, encoding, check
+    /// interval and iteration budget (the learning-curve layout follows the largest budget).
     pub fn batch_key(&self) -> String {
         format!(
             "dqn|{}|{:08x}{:08x}{:08x}|{}|{}|{}|{}|{}",
-            self.maze,
+            self.maze_key(),
             self.reward_goal.to_bits(),
             self.reward_step.to_bits(),
             self.reward_wall.to_bits(),
             self.fixed_start,
             self.alternate_starts,
-            self.encoding,
+            if self.encoding == "view" { format!("view {}", self.view_size) } else { self.encoding.clone() },
             self.check_every,
             self.iterations
         )
+    }
+
+    /// The key of the mazes a batch of these settings trains and is evaluated on: the maze,
+    /// or the pools' settings.
+    pub fn maze_key(&self) -> String {
+        if self.pool.is_none() && self.eval_pool.is_none() {
+            return self.maze.clone();
+        }
+        format!(
+            "{}|pool {:?} {} {} {:?} {:?} {:?} {:?}|eval {:?} {} {}",
+            if self.pool.is_some() { "" } else { self.maze.as_str() },
+            self.pool,
+            self.pool_size,
+            self.pool_seed,
+            self.pool_braid,
+            self.pool_wall_density,
+            self.pool_branching,
+            self.pool_path_length,
+            self.eval_pool,
+            self.eval_pool_seed,
+            self.eval_epsilon
+        )
+    }
+}
+
+/// `WIDTHxHEIGHT` (the `pool_size` setting) as two numbers.
+pub fn parse_pool_size(text: &str) -> Result<(usize, usize)> {
+    let bad = || Error::setting("pool_size", format!("'{text}' is not WIDTHxHEIGHT (for example 21x11)"));
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+}
+
+/// A generator error about pool settings, named by the pool key (`width` is `pool_size`,
+/// `braid` is `pool_braid`, ...).
+fn pool_error(e: MazeError) -> Error {
+    match e.kind {
+        MazeErrorKind::InvalidOption { name, message } => {
+            let (key, message) = match name.as_str() {
+                "width" | "height" => ("pool_size".to_string(), format!("{name} {message}")),
+                "pool" => ("pool".to_string(), message),
+                other => (format!("pool_{other}"), message),
+            };
+            Error::setting(key, message)
+        }
+        _ => e.into(),
     }
 }
 

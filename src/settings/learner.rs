@@ -67,6 +67,14 @@ impl Settings {
         self.common().maze()
     }
 
+    /// The key of the mazes its batch trains and is evaluated on (the maze, or a DQN's pools).
+    pub fn maze_key(&self) -> String {
+        match self {
+            Settings::Q(s) => s.maze.clone(),
+            Settings::Dqn(s) => s.maze_key(),
+        }
+    }
+
     /// Whether episodes start on random open cells.
     pub fn random_start(&self) -> bool {
         self.common().random_start()
@@ -209,7 +217,7 @@ impl LearnerSettings for DqnSettings {
         !self.fixed_start
     }
     fn check(&self) -> Result<()> {
-        self.validate(1)
+        self.validate(self.pool.unwrap_or(1).max(1))
     }
     fn batch_key(&self) -> String {
         DqnSettings::batch_key(self)
@@ -370,7 +378,10 @@ impl Learner for DqnBatch {
         saved: &[Option<&Saved>],
     ) -> Result<Self> {
         let data = crate::dqn::restore(super::dqn::batch_data(mazes.train, runs)?, saved)?;
-        DqnBatch::new(device, data)
+        let mut batch = DqnBatch::new(device, data)?;
+        // Runs of a batch share it (it is part of the batch key).
+        batch.set_eval_epsilon(runs.first().map_or(0.0, |r| r.settings.eval_epsilon));
+        Ok(batch)
     }
 
     same_as_batch!(DqnBatch);

@@ -166,8 +166,8 @@ pub fn build<L: Learner>(
 
 /// The mazes of run `id`'s batch.
 pub fn spec_mazes(spec: &Spec, id: u32) -> Mazes<'_> {
-    let maze = &spec.mazes[spec.settings(id).maze()];
-    Mazes { train: std::slice::from_ref(&maze.maze), set: &maze.set, eval: &[] }
+    let maze = &spec.mazes[&spec.settings(id).maze_key()];
+    Mazes { train: maze.train(), set: &maze.set, eval: &maze.eval }
 }
 
 /// Outcomes, thinned curves and timing of a batch that just advanced.

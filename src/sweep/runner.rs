@@ -270,7 +270,7 @@ pub fn run_sweep(
         (Algorithm::Dqn, false) => DEFAULT_BATCH_DQN_CPU,
         (Algorithm::Dqn, true) => DEFAULT_BATCH_DQN_GPU,
     });
-    let cells = spec.mazes.values().map(|m| m.maze.len()).max().unwrap_or(1) as u32;
+    let cells = spec.mazes.values().flat_map(|m| m.train().iter().map(|x| x.len())).max().unwrap_or(1) as u32;
     let per_run = spec.configs.iter().map(|c| c.settings.bytes_per_agent(cells)).max().unwrap_or(1);
     // The rule the learners' host-memory check applies, so no batch of this size is refused.
     let fit = kernels::mem::items_that_fit(per_run, 0).map_or(usize::MAX, |n| n.max(1) as usize);

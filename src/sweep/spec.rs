@@ -7,7 +7,7 @@
 //! `rng::hash(sweep seed, id, 0, SEED_DRAW)` and its RNG stream is `id`, so a run's result depends
 //! on the spec alone, never on batching, backend or shard.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Deserialize;
@@ -57,13 +57,34 @@ pub struct Run {
     pub seed: u32,
 }
 
-/// A maze a spec uses, loaded once.
+/// The mazes of a spec's batches of one maze key ([`Settings::maze_key`]), loaded or generated
+/// once.
 #[derive(Clone, Debug)]
 pub struct SpecMaze {
-    /// The maze as parsed from its file (or built-in name).
+    /// The maze as parsed from its file (or built-in name); a training pool's first maze.
     pub maze: Maze,
-    /// Its device tables (transitions, start candidates), a set of this one maze.
+    /// The training mazes' device tables (transitions, start candidates).
     pub set: MazeSet,
+    /// The training pool (empty: the one maze `maze`).
+    pub pool: Vec<Maze>,
+    /// The evaluation pool (may be empty).
+    pub eval: Vec<Maze>,
+}
+
+impl SpecMaze {
+    /// The mazes the batch trains on.
+    pub fn train(&self) -> &[Maze] {
+        if self.pool.is_empty() {
+            std::slice::from_ref(&self.maze)
+        } else {
+            &self.pool
+        }
+    }
+
+    /// True when the mazes are generated from the settings (no file to stamp).
+    pub fn generated(&self) -> bool {
+        !self.pool.is_empty()
+    }
 }
 
 /// A parsed, checked and expanded spec.
@@ -671,14 +692,23 @@ fn check_schedule(schedule: &Schedule, sample: Option<&Sample>, configs: &[Confi
 }
 
 fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
-    let names: BTreeSet<&str> = configs.iter().map(|c| c.settings.maze()).collect();
+    let keys: BTreeMap<String, &Config> = configs.iter().map(|c| (c.settings.maze_key(), c)).collect();
     let mut mazes = BTreeMap::new();
-    for name in names {
-        // A spec names the setting by its key (`maze`), never as a flag.
-        let maze = load_maze(name, &ParseOptions::default()).map_err(|e| e.in_spec(""))?;
-        let set = MazeSet::single(&maze)?;
-        if set.descs[0].n_open == 0
-            && configs.iter().any(|c| c.settings.maze() == name && c.settings.random_start())
+    for (key, config) in keys {
+        let (pool, eval) = match config.settings.as_dqn() {
+            Some(d) => d.pools().map_err(|e| e.in_spec(""))?,
+            None => (None, Vec::new()),
+        };
+        let pool = pool.unwrap_or_default();
+        let name = config.settings.maze();
+        let maze = match pool.first() {
+            Some(m) => m.clone(),
+            // A spec names the setting by its key (`maze`), never as a flag.
+            None => load_maze(name, &ParseOptions::default()).map_err(|e| e.in_spec(""))?,
+        };
+        let set = if pool.is_empty() { MazeSet::single(&maze)? } else { MazeSet::new(&pool)? };
+        if set.descs.iter().any(|d| d.n_open == 0)
+            && configs.iter().any(|c| c.settings.maze_key() == key && c.settings.random_start())
         {
             let key = match configs[0].settings.algorithm() {
                 Algorithm::Q => "random_start",
@@ -689,7 +719,7 @@ fn load_mazes(configs: &[Config]) -> Result<BTreeMap<String, SpecMaze>> {
                 format!("maze {name} has no open non-goal cell to start on (random starts need one)"),
             ));
         }
-        mazes.insert(name.to_string(), SpecMaze { maze, set });
+        mazes.insert(key, SpecMaze { maze, set, pool, eval });
     }
     Ok(mazes)
 }
@@ -712,7 +742,9 @@ fn digest(
     schedule: &Schedule,
 ) -> String {
     let settings: Vec<(Option<u32>, &Settings)> = configs.iter().map(|c| (c.case, &c.settings)).collect();
-    let cells: Vec<(&String, String)> = mazes.iter().map(|(k, m)| (k, m.maze.to_digits())).collect();
+    // Generated pools are a function of the settings, which the identity holds.
+    let cells: Vec<(&String, String)> =
+        mazes.iter().filter(|(_, m)| !m.generated()).map(|(k, m)| (k, m.maze.to_digits())).collect();
     let mut identity = serde_json::json!({
         "algorithm": algorithm.name(),
         "seed": raw.seed,

@@ -439,6 +439,129 @@ fn train_dqn_writes_what_train_q_writes_plus_its_own_keys() {
 }
 
 #[test]
+fn train_dqn_on_a_pool_reports_the_held_out_pool_beside_a_random_policy() {
+    let run = |seed: &str| {
+        let (code, stdout, err) = mazerl(&[
+            "train",
+            "dqn",
+            "--pool",
+            "30",
+            "--pool-size",
+            "7x5",
+            "--pool-braid",
+            "1",
+            "--eval-pool",
+            "8",
+            "--encoding",
+            "sensors",
+            "--agents",
+            "2",
+            "--hidden",
+            "8",
+            "--iterations",
+            "40",
+            "--max-steps",
+            "30",
+            "--seed",
+            seed,
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(&stdout).expect("json summary")
+    };
+    let v = run("3");
+    for r in v["rows"].as_array().unwrap() {
+        let s = r["eval_success"].as_f64().expect("eval_success");
+        assert!((0.0..=1.0).contains(&s), "{r}");
+        // 8 mazes: a success rate is a multiple of 1/8.
+        assert_eq!((s * 8.0).fract(), 0.0, "{r}");
+        assert!(r.get("eval_path_ratio").is_some(), "{r}");
+        if let Some(p) = r["eval_path_ratio"].as_f64() {
+            assert!(p >= 1.0, "a path is never shorter than the shortest: {r}");
+        }
+    }
+    let random = &v["eval_random"];
+    assert_eq!((random["walks"].as_u64(), random["max_steps"].as_u64()), (Some(20), Some(30)), "{v}");
+    assert!(
+        random["success"].as_f64().unwrap() > 0.0,
+        "random walks of 30 steps on 7x5 mazes reach goals: {v}"
+    );
+    assert!(random["path_ratio"].as_f64().unwrap() >= 1.0, "{v}");
+    // Deterministic: the same command gives the same rows (wall times aside).
+    let again = run("3");
+    let keep = |v: &serde_json::Value| {
+        v["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| (r["steps"].clone(), r["eval_success"].clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(keep(&v), keep(&again));
+    assert_eq!(v["eval_random"], again["eval_random"]);
+    let (code, text, err) = mazerl(&[
+        "train",
+        "dqn",
+        "--pool",
+        "5",
+        "--pool-size",
+        "7x5",
+        "--eval-pool",
+        "3",
+        "--encoding",
+        "view",
+        "--view-size",
+        "3",
+        "--agents",
+        "1",
+        "--hidden",
+        "4",
+        "--iterations",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("encoding view"), "{text}");
+    assert!(text.contains("on a pool of 5 7x5 mazes") && text.contains("greedy on 3 unseen mazes"), "{text}");
+    assert!(text.contains("random policy there"), "{text}");
+}
+
+#[test]
+fn train_dqn_refuses_pools_that_make_no_sense() {
+    let tiny = manifest("mazes/tiny-5x5.txt");
+    let q = temp_file("pool-q.npy", b"");
+    for (args, name) in [
+        (&["--pool", "0"][..], "--pool"),
+        (&["--eval-pool", "0"], "--eval-pool"),
+        (&["--pool", "20000000"], "--pool"),
+        (&["--pool", "3", "--pool-size", "8x5"], "--pool-size"),
+        (&["--pool", "3", "--pool-size", "seven"], "--pool-size"),
+        (&["--pool", "3", "--pool-size", "7x5", "--pool-braid", "2"], "--pool-braid"),
+        (&["--pool", "3", "--pool-size", "7x5", "--pool-path-length", "0"], "--pool-path-length"),
+        // Wanted wall density below what a maze's border allows: no maze can meet it.
+        (&["--pool", "3", "--pool-size", "7x5", "--pool-wall-density", "0.1"], "--pool-wall-density"),
+        (&["--pool-size", "7x5"], "--pool-size"),
+        (&["--pool-braid", "0.5"], "--pool-braid"),
+        (&["--eval-pool-seed", "4"], "--eval-pool-seed"),
+        (&["--eval-pool", "3", "--pool-seed", "4"], "--pool-seed"),
+        (
+            &["--pool", "3", "--pool-size", "7x5", "--eval-pool", "2", "--eval-pool-seed", "0"],
+            "--eval-pool-seed",
+        ),
+        (&["--pool", "3", "--pool-size", "7x5", "--maze", &tiny], "--maze"),
+        (&["--pool", "3", "--pool-size", "7x5", "--save-q", &q], "--save-q"),
+        (&["--pool", "3", "--pool-size", "7x5", "--stop-at-converged"], "--stop-at-converged"),
+    ] {
+        let mut all = vec!["train", "dqn", "--iterations", "1", "--agents", "1"];
+        all.extend_from_slice(args);
+        let (code, _, err) = mazerl(&all);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.contains(name), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
 fn train_dqn_rejects_nonsense() {
     for (args, name) in [
         (&["--hidden", "0"][..], "--hidden"),
@@ -450,6 +573,10 @@ fn train_dqn_rejects_nonsense() {
         (&["--agents", "0"], "--agents"),
         (&["--tau", "2"], "--tau"),
         (&["--eval-mazes", "/nonexistent/maze.txt"], "/nonexistent/maze.txt"),
+        (&["--encoding", "view", "--view-size", "4"], "--view-size"),
+        (&["--encoding", "view", "--view-size", "65"], "--view-size"),
+        (&["--encoding", "sensors", "--view-size", "5"], "--view-size"),
+        (&["--eval-epsilon", "1.5"], "--eval-epsilon"),
     ] {
         let mut all = vec!["train", "dqn", "--iterations", "1"];
         all.extend_from_slice(args);

@@ -13,7 +13,9 @@
 use crate::common::{self, test_device};
 
 use mazerl::dqn::DqnBatch;
+use mazerl::env::encoding::ViewTable;
 use mazerl::env::ENTRY_CELL;
+use mazerl::kernels::cpu::common::env::pool_maze;
 use mazerl::kernels::cpu::dqn_train::REPLAY_WORDS;
 use mazerl::kernels::dqn_train::{DqnTrain, DqnTrainData};
 use mazerl::kernels::Device;
@@ -247,6 +249,75 @@ fn sgd_seventy_mazes(device: &Device) {
     parity_of(device, d, "sensors", true, usize::MAX, 700);
 }
 test_device!(sgd_sensors_seventy_mazes_in_turn, sgd_seventy_mazes);
+
+/// Agents on a pool: each iteration's maze drawn by the counter RNG of the agent's seed, stream
+/// and iteration (the environments' `pool_maze`), the same on every device and whatever else is
+/// in the batch.
+fn sgd_pool(device: &Device) {
+    let mazes =
+        Maze::generate_pool(&GenOptions { braid: Some(1.0), ..GenOptions::new(7, 5, 2) }, 40).unwrap();
+    let shared = |s: &mut DqnSettings| {
+        s.encoding = "sensors".into();
+        s.max_steps = 8;
+        s.pool = Some(40);
+        s.pool_size = "7x5".into();
+        s.stop_at_converged = false;
+    };
+    let all = settings(3, true);
+    let d = data(&mazes, &all, shared, 5);
+    let mut cpu = DqnTrain::reference(d.clone()).unwrap();
+    run(|k| cpu.run(k), 400, 100);
+    let states = cpu.states().unwrap();
+    let replay = cpu.replay().unwrap();
+    for (i, (s, ap)) in states.iter().zip(&d.agents).enumerate() {
+        assert!(s.episodes > 20, "agent {i}: {} episodes check too little", s.episodes);
+        assert_eq!(s.maze_cur, pool_maze(40, ap.seed, ap.stream, s.episodes), "agent {i}'s maze");
+        // Agent i alone in a batch (same seed and stream) trains the same.
+        let mut s1 = all[i].clone();
+        shared(&mut s1);
+        let one = batch_data(&mazes, &[DqnRun { settings: &s1, seed: 5, stream: i as u32 }]).unwrap();
+        let mut alone = DqnTrain::reference(one).unwrap();
+        run(|k| alone.run(k), 400, 400);
+        assert_eq!(alone.states().unwrap()[0], *s, "agent {i} alone");
+    }
+    let slots: std::collections::BTreeSet<u32> =
+        replay.chunks(REPLAY_WORDS).map(|r| r[1] & ENTRY_CELL).collect();
+    assert!(slots.len() > 10, "the pool's mazes must be visited: {slots:?}");
+    parity_of(device, d, "sensors", true, usize::MAX, 400);
+}
+test_device!(sgd_sensors_on_a_pool, sgd_pool);
+
+/// The view encoding (5 x 5 around the agent, flattened: 50 inputs) on a pool: its inputs are
+/// the environment's views, and every device trains the mirror's bits.
+fn sgd_view(device: &Device) {
+    let mazes =
+        Maze::generate_pool(&GenOptions { braid: Some(0.5), ..GenOptions::new(9, 7, 8) }, 12).unwrap();
+    let d = data(
+        &mazes,
+        &settings(3, true),
+        |s| {
+            s.encoding = "view".into();
+            s.view_size = 5;
+            s.max_steps = 12;
+            s.pool = Some(12);
+            s.pool_size = "9x7".into();
+            s.stop_at_converged = false;
+        },
+        4,
+    );
+    assert_eq!(d.params.in_dim, 50);
+    let view = ViewTable::new(&mazes, 5).unwrap();
+    let mut bytes = vec![0u8; 50];
+    for (m, maze) in mazes.iter().enumerate() {
+        for cell in 0..maze.len() {
+            view.write(m, cell as u32, &mut bytes);
+            let row = &d.feat[(m * d.params.cells as usize + cell) * 50..][..50];
+            assert!(row.iter().zip(&bytes).all(|(&x, &b)| x == b as f32), "maze {m} cell {cell}");
+        }
+    }
+    parity_of(device, d, "view", true, usize::MAX, 300);
+}
+test_device!(sgd_view_on_a_pool, sgd_view);
 
 fn adam_coords(device: &Device) {
     let c = Case {

@@ -236,6 +236,51 @@ fn dqn_sweeps_learn_do_not_depend_on_batching_and_shard_cleanly() {
     }
 }
 
+/// A DQN sweep on a training pool with a held-out pool: the records and the summary carry the
+/// held-out success rate and path ratio, and the results do not depend on batching.
+#[test]
+fn dqn_sweeps_on_pools_record_the_held_out_scores() {
+    let dir = tmp("dqn-pool");
+    let spec = dir.join("pool.toml");
+    std::fs::write(
+        &spec,
+        r#"
+algorithm = "dqn"
+seed = 2
+[fixed]
+pool = 20
+pool_size = "7x5"
+pool_braid = 1.0
+eval_pool = 6
+encoding = "sensors"
+iterations = 30
+max_steps = 20
+buffer = 500
+learn_start = 16
+batch_size = 8
+[grid]
+hidden = [4, 8]
+"#,
+    )
+    .unwrap();
+    let whole = dir.join("whole");
+    assert_eq!(lib_run(&spec, &whole, 2, Shard::ALL, false).expected, 2);
+    let one = dir.join("one");
+    lib_run(&spec, &one, 1, Shard::ALL, false);
+    assert_eq!(canonical(&whole), canonical(&one), "results depend on the batch size");
+    let records = mazerl::sweep::store::read_runs(&whole, false).unwrap().0;
+    for r in &records {
+        let s = r.outcome.eval_success.expect("eval_success in the record");
+        assert_eq!((s * 6.0).fract(), 0.0, "6 mazes: {s}");
+    }
+    let line = std::fs::read_to_string(whole.join("runs.jsonl")).unwrap();
+    assert!(line.contains("\"eval_success\"") && line.contains("\"eval_path_ratio\""), "{line}");
+    let (code, text) = mazerl(&["sweep", "summary", p(&whole)]);
+    assert_eq!(code, 0, "{text}");
+    let md = std::fs::read_to_string(whole.join("summary.md")).unwrap();
+    assert!(md.contains("success on unseen mazes"), "{md}");
+}
+
 #[test]
 fn dqn_spec_errors_name_the_key() {
     let cases: Vec<(&str, &str)> = vec![
@@ -250,6 +295,18 @@ fn dqn_spec_errors_name_the_key() {
         ("algorithm = \"dqn\"\n[fixed]\nbatch_size = 0", "invalid batch_size"),
         ("algorithm = \"dqn\"\n[grid]\nhidden = [10, 0]", "(configuration 1: hidden = 0)"),
         ("algorithm = \"dqn\"\n[fixed]\nfixed_start = true\nalternate_starts = true", "alternate_starts"),
+        ("algorithm = \"dqn\"\n[fixed]\npool = 0", "invalid pool: 0 mazes"),
+        ("algorithm = \"dqn\"\n[fixed]\npool = 3\npool_size = \"8x5\"", "invalid pool_size: width 8"),
+        (
+            "algorithm = \"dqn\"\n[fixed]\npool = 3\npool_size = \"7x5\"\npool_braid = 2.0",
+            "invalid pool_braid",
+        ),
+        ("algorithm = \"dqn\"\n[fixed]\npool_size = \"7x5\"", "invalid pool_size"),
+        ("algorithm = \"dqn\"\n[fixed]\npool = 3\nmaze = \"x.txt\"", "maze/pool"),
+        (
+            "algorithm = \"dqn\"\n[fixed]\npool = 3\npool_size = \"7x5\"\nstop_at_converged = true",
+            "stop_at_converged",
+        ),
     ];
     for (text, needle) in cases {
         let err = Spec::parse(text, "test.toml").expect_err(text).to_string();

@@ -234,12 +234,27 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         return Err(Error::setting("hidden", "give at least one width"));
     }
     let read = a.common.read.options();
-    let mazes: Vec<Maze> = if a.maze.is_empty() {
-        vec![load_or_paper(None, &a.common.read)?]
-    } else {
-        a.maze.iter().map(|p| Ok(Maze::load(p, &read)?)).collect::<Result<_>>()?
+    let pooled = a.settings.pool.is_some();
+    if pooled && !a.maze.is_empty() {
+        return Err(Error::setting("maze/pool", "a pool replaces the mazes; give one of them"));
+    }
+    if pooled && a.save_q.is_some() {
+        return Err(Error::setting(
+            "save_q",
+            "saves the Q-values of one maze's cells; a pool has many mazes (use --save-weights)",
+        ));
+    }
+    // Checked before a pool is generated (the pool's size is checked there).
+    a.settings.validate(a.settings.pool.unwrap_or(1).max(1))?;
+    let (pool, eval_pool) = a.settings.pools()?;
+    let mazes: Vec<Maze> = match pool {
+        Some(pool) => pool,
+        None if a.maze.is_empty() => vec![load_or_paper(None, &a.common.read)?],
+        None => a.maze.iter().map(|p| Ok(Maze::load(p, &read)?)).collect::<Result<_>>()?,
     };
-    let eval: Vec<Maze> = a.eval_mazes.iter().map(|p| Ok(Maze::load(p, &read)?)).collect::<Result<_>>()?;
+    let mut eval: Vec<Maze> =
+        a.eval_mazes.iter().map(|p| Ok(Maze::load(p, &read)?)).collect::<Result<_>>()?;
+    eval.extend(eval_pool);
     // One settings value per width: the networks take the widths in turn.
     let widths: Vec<DqnSettings> =
         a.hidden.iter().map(|&hidden| DqnSettings { hidden, ..a.settings.clone() }).collect();
@@ -262,6 +277,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
     let device = a.common.backend.select()?.device;
     let _lock = lock_out(&a.common)?;
     let mut batch = DqnBatch::new(&device, data)?;
+    batch.set_eval_epsilon(a.settings.eval_epsilon);
     let (shown, progress) = bar(a.agents as u64 * a.settings.iterations as u64);
     let result = batch.train(&mazes, &eval, a.common.steps_per_dispatch, &stop, progress)?;
     shown.clear();
@@ -277,6 +293,15 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         return Ok(());
     }
     let shortest = mazes[0].metrics().shortest_path.map_or("none".into(), |d| d.to_string());
+    let on = if pooled {
+        format!(
+            " on a pool of {} {} mazes (path metrics on its first one),",
+            mazes.len(),
+            a.settings.pool_size
+        )
+    } else {
+        String::new()
+    };
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
     let Some(totals) = &result.dqn else {
         return Err(Error::invalid("train dqn", "a DQN batch reported no DQN totals"));
@@ -285,7 +310,7 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         "DQN: {}, encoding {}\n  {} env steps, {} gradient steps in {:.2} s ({:.2} ms per \
          iteration): {:.3e} sample-gradients/s\n  greedy path = BFS shortest {shortest}: {:.0}% of networks (converged \
          at a check: {:.0}%); reaches the goal: {:.0}%\n  R^2 vs TD targets (held out): {}   R^2 vs V*: {}\n",
-        headline(&result, "networks"),
+        headline(&result, &format!("networks{on}")),
         totals.encoding,
         result.total_steps,
         totals.total_updates,
@@ -299,7 +324,26 @@ fn train_dqn(a: TrainDqnArgs) -> Result<()> {
         f(totals.r2_vstar_mean),
     );
     if let Some(e) = totals.eval_success_mean {
-        text.push_str(&format!("  success on {} unseen mazes: {:.1}%\n", eval.len(), 100.0 * e));
+        text.push_str(&format!(
+            "  {} on {} unseen mazes: success {:.1}%, path / shortest {}\n",
+            if a.settings.eval_epsilon > 0.0 {
+                format!("epsilon {}", a.settings.eval_epsilon)
+            } else {
+                "greedy".into()
+            },
+            eval.len(),
+            100.0 * e,
+            f(totals.eval_path_ratio_mean)
+        ));
+    }
+    if let Some(r) = &totals.eval_random {
+        text.push_str(&format!(
+            "  random policy there ({} walks a maze, at most {} steps): success {:.1}%, path / shortest {}\n",
+            r.walks,
+            r.max_steps,
+            100.0 * r.success,
+            f(r.path_ratio)
+        ));
     }
     text.push_str("  hidden  path  R2_targets  R2_vstar  converged_at\n");
     for r in &result.rows {

@@ -37,10 +37,11 @@ use rayon::prelude::*;
 pub use crate::nn::NetLayout;
 pub use fast::{forward, greedy_walk, minibatch_grad, Scratch};
 
+use super::common::env::pool_maze;
 use super::{params, CpuArgs, Tables};
 use crate::kernels::layout::{
     DqnAgentParams, DqnAgentState, DqnParams, ENC_ONEHOT, ENTRY_CELL, OPT_ADAM, PARAM_ALTERNATE_START,
-    PARAM_RANDOM_START,
+    PARAM_POOL, PARAM_RANDOM_START,
 };
 
 /// Widest hidden layer ([`crate::kernels::layout::HMAX`]), as an array length.
@@ -106,6 +107,20 @@ pub fn input<'a>(p: &DqnParams, feat: &'a [f32], maze: u32, cell: u32) -> Input<
 pub fn next_cell(set: &Tables<'_>, maze: u32, rec: u32) -> u32 {
     let at = set.descs[maze as usize].trans_offset + (rec & ENTRY_CELL) * 4 + ((rec >> 24) & 3);
     set.trans[at as usize] & ENTRY_CELL
+}
+
+/// The maze (an index into the batch's set) of episode `episode` of agent `ap`: with
+/// [`PARAM_POOL`] in `mode`, drawn from the agent's training set by the counter RNG of its seed,
+/// stream and the episode, as an environment draws from its pool ([`pool_maze`]); otherwise the
+/// set in turn.
+// SYNC: shaders/dqn_train.wgsl (episode_maze)
+#[inline(always)]
+pub fn episode_maze(mode: u32, ap: &DqnAgentParams, episode: u32) -> u32 {
+    if mode & PARAM_POOL != 0 {
+        ap.maze + pool_maze(ap.maze_count, ap.seed, ap.stream, episode)
+    } else {
+        ap.maze + episode % ap.maze_count
+    }
 }
 
 /// Whether episode `episode` starts on a random open cell: always with

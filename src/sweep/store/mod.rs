@@ -110,6 +110,7 @@ pub fn maze_file(name: &str) -> String {
 fn maze_stamps(spec: &Spec) -> BTreeMap<String, MazeStamp> {
     spec.mazes
         .iter()
+        .filter(|(_, m)| !m.generated())
         .map(|(name, m)| {
             let stamp =
                 MazeStamp { file: maze_file(name), cells: super::spec::fnv1a(m.maze.to_digits().as_bytes()) };
@@ -390,7 +391,12 @@ pub fn folder_spec(dir: &Path, manifest: &Manifest) -> Result<Spec> {
                     ));
                 }
                 let also = if manifest.mazes.is_empty() {
-                    let files: Vec<String> = spec.mazes.keys().map(|m| maze_file(m)).collect();
+                    let files: Vec<String> = spec
+                        .mazes
+                        .iter()
+                        .filter(|(_, m)| !m.generated())
+                        .map(|(k, _)| maze_file(k))
+                        .collect();
                     format!(" (or a maze it names changed: {})", files.join(", "))
                 } else {
                     String::new()

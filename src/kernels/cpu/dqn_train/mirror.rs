@@ -10,7 +10,7 @@
 //! the fast path ([`super::Scratch`]) with the same bits, and both share the rest of the step.
 // SYNC: shaders/dqn_train.wgsl
 
-use super::{next_cell, random_start, DqnCtx, NetOps, REPLAY_WORDS};
+use super::{episode_maze, next_cell, random_start, DqnCtx, NetOps, REPLAY_WORDS};
 use crate::kernels::cpu::common::env::{episode_start, reward_of};
 use crate::kernels::cpu::common::policy::{
     argmax_first, argmax_tie, curve_slot_of, epsilon_after_episode, epsilon_after_step, max4, mulb,
@@ -741,7 +741,7 @@ pub fn end_episode<A: NetOps>(
     s.ret = 0.0;
     s.loss_sum = 0.0;
     s.ep_updates = 0;
-    s.maze_cur = ap.maze + s.episodes % ap.maze_count;
+    s.maze_cur = episode_maze(p.mode, ap, s.episodes);
     let random = random_start(p.mode, s.episodes, ap.fixed_from);
     s.pos = episode_start(
         cx.set.open,
