@@ -49,7 +49,7 @@ pub struct DqnSettings {
     pub encoding: String,
     /// Side of the view encoding's square (odd, 3 to 63; cells outside the maze read as walls).
     #[arg(long, default_value_t = DEFAULT_VIEW)]
-    #[serde(default = "default_view_size", skip_serializing_if = "is_default_view_size")]
+    #[serde(default = "default_view_size")]
     pub view_size: u32,
     /// Discount, in [0, 1].
     #[arg(long, default_value_t = DqnSettings::default().gamma, allow_negative_numbers = true)]
@@ -181,79 +181,59 @@ pub struct DqnSettings {
     /// Train on a pool of this many generated mazes instead of --maze: each iteration's maze is
     /// drawn from it by the counter RNG (seed, network, iteration), as `env run --pool` draws.
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "off_or")]
     pub pool: Option<u32>,
     /// Size of the generated mazes (training and evaluation pools), WIDTHxHEIGHT, odd sides.
     #[arg(long, default_value_t = DqnSettings::default().pool_size)]
-    #[serde(default = "default_pool_size", skip_serializing_if = "is_default_pool_size")]
+    #[serde(default = "default_pool_size")]
     pub pool_size: String,
     /// Seed of the training pool's generator (maze j has generator seed hash(seed, j)).
     #[arg(long, default_value_t = 0)]
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default)]
     pub pool_seed: u32,
     /// The generator's braid (fraction of dead ends removed, in [0, 1]) for both pools.
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
-    pub pool_braid: Option<f64>,
+    #[serde(default, deserialize_with = "off_or")]
+    pub pool_braid: Option<f32>,
     /// The generator's wall density for both pools (see `maze gen --wall-density`).
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
-    pub pool_wall_density: Option<f64>,
+    #[serde(default, deserialize_with = "off_or")]
+    pub pool_wall_density: Option<f32>,
     /// The generator's branching for both pools (see `maze gen --branching`).
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
-    pub pool_branching: Option<f64>,
+    #[serde(default, deserialize_with = "off_or")]
+    pub pool_branching: Option<f32>,
     /// The generator's start-to-goal distance for both pools (see `maze gen --path-length`).
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "off_or")]
     pub pool_path_length: Option<u32>,
     /// Evaluate every network after training on a held-out pool of this many generated mazes
     /// (--pool-size and the generator settings, seed --eval-pool-seed): greedy success rate and
     /// path length against the shortest path, beside a random policy's.
     #[arg(long)]
-    #[serde(default, deserialize_with = "off_or", skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "off_or")]
     pub eval_pool: Option<u32>,
     /// Seed of the evaluation pool's generator (default 1: pools of seeds 0 and 1 share no maze seed).
     #[arg(long, default_value_t = DqnSettings::default().eval_pool_seed)]
-    #[serde(default = "default_eval_pool_seed", skip_serializing_if = "is_default_eval_pool_seed")]
+    #[serde(default = "default_eval_pool_seed")]
     pub eval_pool_seed: u32,
     /// Score the evaluation mazes with an epsilon-greedy policy of this epsilon, one walk of at
     /// most --max-steps a maze (default 0: greedy, where a bump ends the walk).
     #[arg(long, default_value_t = 0.0)]
-    #[serde(default, skip_serializing_if = "is_zero_f32")]
+    #[serde(default)]
     pub eval_epsilon: f32,
-}
-
-fn is_zero(v: &u32) -> bool {
-    *v == 0
-}
-
-fn is_zero_f32(v: &f32) -> bool {
-    *v == 0.0
 }
 
 fn default_view_size() -> u32 {
     DEFAULT_VIEW
 }
 
-fn is_default_view_size(v: &u32) -> bool {
-    *v == DEFAULT_VIEW
-}
-
 fn default_pool_size() -> String {
     "21x21".into()
 }
 
-fn is_default_pool_size(v: &str) -> bool {
-    v == default_pool_size()
-}
-
 fn default_eval_pool_seed() -> u32 {
     1
-}
-
-fn is_default_eval_pool_seed(v: &u32) -> bool {
-    *v == default_eval_pool_seed()
 }
 
 /// The defaults of `train dqn`, of a DQN spec and of the library.
@@ -479,10 +459,10 @@ impl DqnSettings {
     pub fn pool_options(&self, seed: u32) -> Result<GenOptions> {
         let (width, height) = parse_pool_size(&self.pool_size)?;
         let o = GenOptions {
-            wall_density: self.pool_wall_density,
-            branching: self.pool_branching,
+            wall_density: self.pool_wall_density.map(f64::from),
+            branching: self.pool_branching.map(f64::from),
             path_length: self.pool_path_length,
-            braid: self.pool_braid,
+            braid: self.pool_braid.map(f64::from),
             ..GenOptions::new(width, height, seed)
         };
         o.validate().map_err(pool_error)?;

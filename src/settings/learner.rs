@@ -39,6 +39,9 @@ impl Algorithm {
 /// manifest names the algorithm; the two key sets differ, so a line reads back unambiguously).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
+// One value per configuration, made once and read many times: the size of the DQN variant (its
+// pool keys) costs nothing worth a box at every match.
+#[allow(clippy::large_enum_variant)]
 pub enum Settings {
     /// A Q-learning run.
     Q(QSettings),
