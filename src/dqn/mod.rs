@@ -128,6 +128,9 @@ pub fn batch_data(
     let encoding = Encoding::from_code(shared.encoding);
     if let Encoding::View(k) = encoding {
         crate::env::encoding::check_view_size(k)?;
+        if 2 * k * k > crate::kernels::layout::HMAX {
+            return Err(Error::setting("view_size", format!("{k}: more than 64 inputs; use 3 or 5")));
+        }
     }
     let cells = set.descs.iter().map(|d| d.cells).max().unwrap_or(1);
     let in_dim = encoding.in_dim(cells);

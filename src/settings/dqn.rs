@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{at_most_one_schedule, check, off_or, unit, PAPER_MAZE_PATH};
 use crate::dqn::{MAX_N_STEP, MAX_TRAIN_MAZES};
-use crate::env::encoding::{check_view_size, Encoding, DEFAULT_VIEW};
+use crate::env::encoding::{check_view_size, Encoding};
 use crate::error::{Error, Result};
 use crate::kernels::dqn_train::DqnTrainData;
 use crate::kernels::layout::{
@@ -47,8 +47,9 @@ pub struct DqnSettings {
     /// goal, flattened).
     #[arg(long, default_value_t = DqnSettings::default().encoding)]
     pub encoding: String,
-    /// Side of the view encoding's square (odd, 3 to 63; cells outside the maze read as walls).
-    #[arg(long, default_value_t = DEFAULT_VIEW)]
+    /// Side of the view encoding's square: 3 or 5 (2 k^2 inputs, at most 64; cells outside the
+    /// maze read as walls).
+    #[arg(long, default_value_t = DQN_VIEW)]
     #[serde(default = "default_view_size")]
     pub view_size: u32,
     /// Discount, in [0, 1].
@@ -225,8 +226,12 @@ pub struct DqnSettings {
 }
 
 fn default_view_size() -> u32 {
-    DEFAULT_VIEW
+    DQN_VIEW
 }
+
+/// The DQN's view side when none is given: 5, the largest whose 2 k^2 inputs fit a network's
+/// [`HMAX`] (the environments' default is 7).
+pub const DQN_VIEW: u32 = 5;
 
 fn default_pool_size() -> String {
     "21x21".into()
@@ -246,7 +251,7 @@ impl Default for DqnSettings {
             iterations: 2000,
             max_steps: 300,
             encoding: "onehot".into(),
-            view_size: DEFAULT_VIEW,
+            view_size: DQN_VIEW,
             gamma: 0.98,
             epsilon: 1.0,
             no_epsilon: false,
@@ -321,8 +326,17 @@ impl DqnSettings {
             )
         })?;
         match e {
-            Encoding::View(_) => Ok(Encoding::View(check_view_size(self.view_size)?)),
-            _ if self.view_size != DEFAULT_VIEW => {
+            Encoding::View(_) => {
+                let k = check_view_size(self.view_size)?;
+                check(2 * k * k <= HMAX, "view_size", || {
+                    format!(
+                        "{k} gives {} inputs, the networks take at most {HMAX} (the CPU path's rows); use 3 or 5",
+                        2 * k * k
+                    )
+                })?;
+                Ok(Encoding::View(k))
+            }
+            _ if self.view_size != DQN_VIEW => {
                 Err(Error::setting("view_size", "sets the view encoding's side; give encoding view too"))
             }
             e => Ok(e),

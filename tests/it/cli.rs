@@ -575,7 +575,8 @@ fn train_dqn_rejects_nonsense() {
         (&["--eval-mazes", "/nonexistent/maze.txt"], "/nonexistent/maze.txt"),
         (&["--encoding", "view", "--view-size", "4"], "--view-size"),
         (&["--encoding", "view", "--view-size", "65"], "--view-size"),
-        (&["--encoding", "sensors", "--view-size", "5"], "--view-size"),
+        (&["--encoding", "view", "--view-size", "7"], "--view-size"),
+        (&["--encoding", "sensors", "--view-size", "3"], "--view-size"),
         (&["--eval-epsilon", "1.5"], "--eval-epsilon"),
     ] {
         let mut all = vec!["train", "dqn", "--iterations", "1"];
